@@ -1,0 +1,1 @@
+"""nmpcbench's harness: closed-loop runner, sweeps, results tables, report, timing check."""

@@ -1,0 +1,118 @@
+"""Column names and file names of a results folder: the contract between runner, report and check.
+
+A results folder (``--out DIR``) holds:
+
+- ``run.json``        what was run, with what, on which machine (see :data:`RUN_JSON_KEYS`);
+- ``steps.csv``       one row per scenario x settings x solver x closed-loop step (:data:`STEP_COLUMNS`);
+- ``iterations.csv``  one row per solver iteration where the backend exposes it (:data:`ITERATION_COLUMNS`);
+- ``summary.csv``     one row per scenario x settings x solver (:data:`SUMMARY_COLUMNS`);
+- ``runs/``           one file set per finished (scenario, settings, solver) run; the three tables above
+                      are rebuilt from it after every finished run, so a killed sweep loses nothing.
+"""
+
+from __future__ import annotations
+
+SCHEMA_VERSION = 1
+
+RUN_JSON = "run.json"
+STEPS_CSV = "steps.csv"
+ITERATIONS_CSV = "iterations.csv"
+SUMMARY_CSV = "summary.csv"
+RUNS_DIR = "runs"
+
+KEY_COLUMNS = ["scenario", "settings", "solver"]
+
+STATE_COLUMNS = ["x", "y", "theta", "vx", "vy", "omega"]
+REF_COLUMNS = [c + "_ref" for c in STATE_COLUMNS]
+INPUT_COLUMNS = ["ax", "ay", "atheta"]
+
+#: Per closed-loop step. The state is the one the step solved from; the inputs are those it applied.
+#: ``solve_time_s``: wall time of the solve call (perf_counter_ns around it, the same for every solver).
+#: ``solver_time_s``: the solver's own reported time where it reports one (else NaN).
+#: ``cost``: the shared problem's cost at the returned input, evaluated by the harness.
+#: ``reference_cost``/``suboptimality``: tight IPOPT reference (NaN when the check is off).
+#: ``grad_inf``: max |dJ/du| of the shared problem at the returned input (NaN for hard constraints).
+#: ``kkt``: the solver's own final optimality measure (RCPROP: max|g|; IPOPT/SQP: max(inf_pr, inf_du)).
+#: ``violation``: largest breach of the eq. 13 limits by this step's state and applied input (>= 0).
+STEP_COLUMNS = (
+    KEY_COLUMNS
+    + ["step", "t"]
+    + STATE_COLUMNS
+    + REF_COLUMNS
+    + INPUT_COLUMNS
+    + [
+        "solve_time_s",
+        "solver_time_s",
+        "iterations",
+        "cost",
+        "reference_cost",
+        "suboptimality",
+        "grad_inf",
+        "kkt",
+        "violation",
+        "success",
+        "converged",
+        "status",
+    ]
+)
+
+#: Per solver iteration (where the backend exposes it). ``measure`` is max|g| for RCPROP/RPROP and
+#: max(inf_pr, inf_du) for IPOPT; ``delta_min``/``delta_max`` and ``backtrack`` are RCPROP's step-size
+#: range and global backtracks (NaN elsewhere); ``time_s`` is only filled by a ``--trace`` pass.
+ITERATION_COLUMNS = KEY_COLUMNS + [
+    "step",
+    "iteration",
+    "cost",
+    "measure",
+    "delta_min",
+    "delta_max",
+    "backtrack",
+    "time_s",
+]
+
+#: Per scenario x settings x solver. Times in seconds over every step (failed steps included);
+#: ``time_cold_s`` is the first step alone; ratios are this solver's time over RCPROP's in the same
+#: scenario and settings of the same run (NaN when RCPROP did not run).
+SUMMARY_COLUMNS = KEY_COLUMNS + [
+    "steps",
+    "failures",
+    "converged_steps",
+    "budget_exhausted_steps",
+    "time_mean_s",
+    "time_median_s",
+    "time_p95_s",
+    "time_max_s",
+    "time_cold_s",
+    "time_shgeom_s",
+    "ratio_mean",
+    "ratio_median",
+    "ratio_max",
+    "iterations_mean",
+    "rms_x",
+    "rms_y",
+    "rms_theta",
+    "subopt_median",
+    "subopt_max",
+    "max_violation",
+    "build_time_s",
+    "run_status",
+]
+
+#: Top-level keys of run.json.
+RUN_JSON_KEYS = [
+    "schema_version",
+    "command",          # the command line as typed (list of str)
+    "invocations",      # one entry per run/resume: {"command", "started", "finished"}
+    "started",
+    "finished",         # null while the sweep is unfinished
+    "complete",         # true once every planned run is on disk
+    "planned",          # [{"scenario", "settings", "solver"}] in sweep order
+    "done",             # the subset that finished (same dicts)
+    "scenarios",        # {scenario: {settings: full resolved parameter dict}}
+    "solvers",          # {solver: {"options": {...all...}, "non_default": {...}, "notes": str}}
+    "choices",          # the paper's open points and their values (sampling time, mu, Delta_0, ...)
+    "timing",           # timer boundary and hygiene (BLAS threads, gc, cold step)
+    "machine",          # cpu, cores, memory_gib, os, python
+    "packages",         # {name: version}
+    "git_commit",
+]
