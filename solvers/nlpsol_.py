@@ -1,0 +1,103 @@
+"""What the CasADi ``nlpsol`` backends (IPOPT, sqpmethod) share: transcription, call, result.
+
+A subclass names its plugin, its own options (``DEFAULTS``), the native options it hands to CasADi,
+and how the plugin's ``return_status`` strings map onto :class:`~solvers.base.Status`.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from collections.abc import Mapping
+from contextlib import contextmanager
+from typing import Any, ClassVar
+
+import casadi as ca
+import numpy as np
+
+from solvers.base import SolveResult, Status, require
+from solvers.errors import SolverBuildError
+from solvers.problem import OCP
+
+
+@contextmanager
+def quiet_stdout():
+    """Swallow what C code prints on file descriptor 1 (qpOASES' banner, IPOPT's header)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 1)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
+class NlpsolBackend:
+    """Base of the nlpsol backends. Not registered itself."""
+
+    name: ClassVar[str] = ""
+    PLUGIN: ClassVar[str] = ""
+    DEFAULTS: ClassVar[Mapping[str, Any]] = {}
+    NOTES: ClassVar[str] = ""
+    STATUS_MAP: ClassVar[Mapping[str, Status]] = {}
+
+    @classmethod
+    def check_options(cls, o: Mapping[str, Any]) -> None:
+        p = cls.name
+        require(o["shooting"] in ("single", "multiple"),
+                f"{p}.shooting must be 'single' or 'multiple', got {o['shooting']!r}")
+        require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
+
+    def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+        self.ocp = ocp
+        self.options = dict(options)
+        self._multiple = self.options["shooting"] == "multiple"
+        nlp = ocp.nlp_multiple() if self._multiple else ocp.nlp_single()
+        self._native = self.native(nlp)
+        problem = {k: nlp[k] for k in ("x", "p", "f", "g")}
+        try:
+            with quiet_stdout():
+                self._solver = ca.nlpsol(self.name, self.PLUGIN, problem, self._native)
+        except RuntimeError as e:
+            raise SolverBuildError(f"{self.name}: CasADi could not build the solver: {e}") from e
+        self._bounds = {k: nlp[k] for k in ("lbx", "ubx", "lbg", "ubg")}
+        self._n_u = ocp.spec.n_u
+        self._zeros = np.zeros(self._n_u)
+        self._stats: dict[str, Any] = {}
+
+    def native(self, nlp: dict) -> dict[str, Any]:
+        """The options handed to ``ca.nlpsol`` (all of them differ from CasADi's defaults)."""
+        raise NotImplementedError
+
+    @property
+    def native_options(self) -> dict[str, Any]:
+        return {k: (v if not isinstance(v, ca.Function) else f"<Function {v.name()}>")
+                for k, v in self._native.items()}
+
+    def solve(self, state: np.ndarray, ref_window: np.ndarray,
+              warm: np.ndarray | None) -> SolveResult:
+        p = self.ocp.param(state, ref_window)
+        w0 = self._zeros if warm is None else warm
+        x0 = self.ocp.lift(w0, p) if self._multiple else w0
+        sol = self._solver(x0=x0, p=p, **self._bounds)
+        stats = self._solver.stats()
+        self._stats = stats
+        u = np.asarray(sol["x"]).ravel()[: self._n_u]
+        status = self.STATUS_MAP.get(stats["return_status"], Status.FAILED)
+        if status.usable and not np.all(np.isfinite(u)):
+            status = Status.NONFINITE
+        return SolveResult(u, float(sol["f"]), status, int(stats.get("iter_count", 0)),
+                           solver_time_s=float(stats.get("t_wall_total", np.nan)),
+                           extras={"native_status": stats["return_status"]})
+
+    def trace(self) -> list[dict[str, float]]:
+        it = self._stats.get("iterations")
+        if not it or "obj" not in it:
+            return []
+        pr, du = it.get("inf_pr", []), it.get("inf_du", [])
+        return [{"iteration": i, "cost": float(f),
+                 "measure": float(max(pr[i], du[i])) if i < len(pr) and i < len(du) else np.nan}
+                for i, f in enumerate(it["obj"])]

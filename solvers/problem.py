@@ -1,0 +1,247 @@
+"""The one optimal-control problem every backend solves, built once with CasADi.
+
+:class:`ProblemSpec` holds the numbers (horizons, weights, limits, ``T``); :class:`OCP` builds from it
+the paper's single-shooting problem: eq. 4 (unconstrained), eq. 16 (exterior penalties, eq. 14) or the
+same limits as hard constraints. The current state and the reference window enter as the parameter
+vector ``p``, so a closed-loop step changes numbers only.
+
+Decision vector: the free inputs ``u_0 .. u_{Nc-1}``, stage-major (``w[3j:3j+3] = u_j``). Inputs after
+the control horizon are set by ``blocking``: ``"hold"`` repeats ``u_{Nc-1}`` (the default, SPEC
+choice), ``"zero"`` sets them to zero.
+
+The cost is written as a sum of squares ``J = 1/2 ||r(w, p)||^2`` of weighted residuals (state errors,
+inputs, and ``sqrt(2 mu) max(0, h_i)`` for the penalties), which is eq. 4 / eq. 16 term by term and
+gives the Gauss-Newton Hessian ``J_r' J_r`` for free.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+
+from solvers.model import NU, NX, euler_step
+
+Constraints = Literal["none", "penalty", "hard"]
+Blocking = Literal["hold", "zero"]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Eq. 13 limits (symmetric, as the paper's Remark 1 allows)."""
+
+    vmax: float = 2.0  # m/s, |vx| and |vy|
+    wmax: float = 3.0  # rad/s, |omega|
+    atmax: float = 1.0  # m/s^2, |ax| and |ay|
+    anmax: float = 2.0  # rad/s^2, |atheta|
+
+    def state_bounds(self) -> np.ndarray:
+        """Bounds on ``(vx, vy, omega)``."""
+        return np.array([self.vmax, self.vmax, self.wmax])
+
+    def input_bounds(self) -> np.ndarray:
+        """Bounds on ``(ax, ay, atheta)``."""
+        return np.array([self.atmax, self.atmax, self.anmax])
+
+
+@dataclass(frozen=True)
+class ProblemSpec:
+    """Every number of the optimal-control problem (eq. 4 and 16).
+
+    Weights are the diagonals of ``Q``, ``Q0`` (6 each) and ``R`` (3).
+    """
+
+    T: float = 0.05
+    Np: int = 6
+    Nc: int = 3
+    Q: tuple[float, ...] = (75.0, 75.0, 75.0, 5.0, 5.0, 5.0)
+    Q0: tuple[float, ...] = (75.0, 75.0, 75.0, 5.0, 5.0, 5.0)
+    R: tuple[float, ...] = (0.01, 0.01, 0.01)
+    constraints: Constraints = "none"
+    mu: float = 100.0
+    limits: Limits = field(default_factory=Limits)
+    blocking: Blocking = "hold"
+    terminal_penalty: bool = False
+
+    @property
+    def n_u(self) -> int:
+        """Number of decision variables (free inputs)."""
+        return NU * self.Nc
+
+    @property
+    def n_p(self) -> int:
+        """Length of the parameter vector: state, then the reference window ``q_d,0 .. q_d,Np``."""
+        return NX + NX * (self.Np + 1)
+
+    @property
+    def penalised(self) -> bool:
+        return self.constraints == "penalty"
+
+    def constrained_stages(self) -> range:
+        """Stages whose states and inputs carry the limits (eq. 16 as written: ``k = 0..N-1``)."""
+        return range(self.Np + 1 if self.terminal_penalty else self.Np)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class OCP:
+    """The CasADi construction of one :class:`ProblemSpec`, shared by every backend.
+
+    Attributes:
+        spec: the numbers.
+        w, p: the decision and parameter symbols (``SX``).
+        residuals: ``r(w, p)`` with ``J = 1/2 ||r||^2``.
+        J: the cost expression.
+        cost: ``Function(w, p) -> J``.
+        cost_grad: ``Function(w, p) -> (J, dJ/dw)`` (reverse mode).
+        g, lbg, ubg, lbw, ubw: hard constraints (empty unless ``constraints == "hard"``).
+    """
+
+    def __init__(self, spec: ProblemSpec) -> None:
+        if spec.Nc < 1 or spec.Nc > spec.Np:
+            raise ValueError(f"need 1 <= Nc <= Np, got Nc={spec.Nc}, Np={spec.Np}")
+        self.spec = spec
+        self.w = ca.SX.sym("w", spec.n_u)
+        self.p = ca.SX.sym("p", spec.n_p)
+        q0, ref = self._unpack_p(self.p)
+        inputs = self.stage_inputs(self.w)
+        states = [q0]
+        for k in range(spec.Np):
+            states.append(ca.vertcat(*euler_step(states[k], inputs[k], spec.T, lib=ca)))
+        self.residuals, g = self._terms(states, inputs, ref)
+        self.J = 0.5 * ca.sumsqr(self.residuals)
+        self.cost = ca.Function("J", [self.w, self.p], [self.J], ["w", "p"], ["J"])
+        self.cost_grad = ca.Function(
+            "J_grad", [self.w, self.p], [self.J, ca.gradient(self.J, self.w)], ["w", "p"], ["J", "g"]
+        )
+        self.g = g
+        self.lbw, self.ubw = self._input_bounds(spec.Nc)
+        n_g = g.numel()
+        sb = np.tile(spec.limits.state_bounds(), n_g // 3) if n_g else np.zeros(0)
+        self.lbg, self.ubg = -sb, sb
+
+    # -- parameters ----------------------------------------------------------------------------
+    def _unpack_p(self, p: ca.SX) -> tuple[ca.SX, ca.SX]:
+        return p[:NX], ca.reshape(p[NX:], NX, self.spec.Np + 1)
+
+    def param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
+        """Pack the measured state and the ``(Np+1, 6)`` reference window into ``p``."""
+        return np.concatenate([np.asarray(state, float).ravel(), np.asarray(ref_window, float).ravel()])
+
+    # -- inputs --------------------------------------------------------------------------------
+    def stage_inputs(self, w: ca.SX) -> list:
+        """``u_0 .. u_{Np-1}`` from the free inputs, by the move-blocking rule."""
+        s = self.spec
+        free = [w[NU * j : NU * (j + 1)] for j in range(s.Nc)]
+        zero = ca.SX.zeros(NU)
+        return [free[min(k, s.Nc - 1)] if (k < s.Nc or s.blocking == "hold") else zero
+                for k in range(s.Np)]
+
+    def expand(self, w: np.ndarray) -> np.ndarray:
+        """Stage inputs ``(Np, 3)`` of a numeric decision vector."""
+        s = self.spec
+        free = np.asarray(w, float).reshape(s.Nc, NU)
+        out = np.zeros((s.Np, NU))
+        out[: s.Nc] = free
+        if s.blocking == "hold":
+            out[s.Nc :] = free[-1]
+        return out
+
+    def shift(self, w: np.ndarray) -> np.ndarray:
+        """The warm start of the next step: the previous solution shifted by one stage.
+
+        ``[u_1, .., u_{Nc-1}, u_{Nc-1}]``; with ``blocking="zero"`` the last becomes zero.
+        """
+        free = np.asarray(w, float).reshape(self.spec.Nc, NU)
+        last = free[-1] if self.spec.blocking == "hold" else np.zeros(NU)
+        return np.vstack([free[1:], last[None, :]]).ravel()
+
+    def _input_bounds(self, n_free: int) -> tuple[np.ndarray, np.ndarray]:
+        if self.spec.constraints != "hard":
+            inf = np.full(NU * n_free, np.inf)
+            return -inf, inf
+        b = np.tile(self.spec.limits.input_bounds(), n_free)
+        return -b, b
+
+    # -- cost terms ----------------------------------------------------------------------------
+    def _terms(self, states: list, inputs: list, ref: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """Weighted residuals (eq. 4 + eq. 14 penalties) and hard-constraint rows over a trajectory."""
+        s = self.spec
+        sq, sq0, sr = (np.sqrt(np.asarray(v, float)) for v in (s.Q, s.Q0, s.R))
+        res = []
+        for k in range(s.Np):
+            res.append(sq * (states[k] - ref[:, k]))
+            res.append(sr * inputs[k])
+        res.append(sq0 * (states[s.Np] - ref[:, s.Np]))
+        g = []
+        lim_q, lim_u = s.limits.state_bounds(), s.limits.input_bounds()
+        for k in s.constrained_stages():
+            vel = states[k][3:6]
+            if s.penalised:
+                c = math.sqrt(2.0 * s.mu)
+                res.append(c * ca.fmax(0, vel**2 - lim_q**2))
+                if k < s.Np:
+                    res.append(c * ca.fmax(0, inputs[k] ** 2 - lim_u**2))
+            elif s.constraints == "hard" and k > 0:  # the k = 0 state is measured, not decided
+                g.append(vel)
+        return ca.vertcat(*res), (ca.vertcat(*g) if g else ca.SX(0, 1))
+
+    # -- transcriptions ------------------------------------------------------------------------
+    def nlp_single(self) -> dict:
+        """Single shooting (the paper's form): decision ``w`` = free inputs."""
+        return {"x": self.w, "p": self.p, "f": self.J, "g": self.g,
+                "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg,
+                "r": self.residuals}
+
+    def nlp_multiple(self) -> dict:
+        """Multiple shooting: decision ``[w; q_1; ..; q_Np]`` with the dynamics as equalities.
+
+        Same cost and limits; the first ``n_u`` entries of its solution are the free inputs.
+        """
+        s = self.spec
+        X = ca.SX.sym("X", NX, s.Np)
+        q0, ref = self._unpack_p(self.p)
+        inputs = self.stage_inputs(self.w)
+        states = [q0] + [X[:, k] for k in range(s.Np)]
+        r, g_hard = self._terms(states, inputs, ref)
+        dyn = [X[:, k] - ca.vertcat(*euler_step(states[k], inputs[k], s.T, lib=ca))
+               for k in range(s.Np)]
+        g = ca.vertcat(*dyn, g_hard)
+        n_dyn = NX * s.Np
+        inf = np.full(NX * s.Np, np.inf)
+        return {"x": ca.vertcat(self.w, ca.vec(X)), "p": self.p, "f": 0.5 * ca.sumsqr(r), "g": g,
+                "lbx": np.concatenate([self.lbw, -inf]), "ubx": np.concatenate([self.ubw, inf]),
+                "lbg": np.concatenate([np.zeros(n_dyn), self.lbg]),
+                "ubg": np.concatenate([np.zeros(n_dyn), self.ubg]), "r": r}
+
+    def lift(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """A multiple-shooting start from free inputs: the states they predict from ``p``'s state."""
+        return np.concatenate([np.asarray(w, float), self.predict(w, p[:NX])[1:].ravel()])
+
+    def predict(self, w: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """Predicted states ``(Np+1, 6)`` from ``state`` under the free inputs ``w``."""
+        q = np.asarray(state, float)
+        out = [q]
+        for u in self.expand(w):
+            q = np.array(euler_step(q, u, self.spec.T))
+            out.append(q)
+        return np.array(out)
+
+    @staticmethod
+    def gauss_newton_hessian(nlp: dict) -> ca.Function:
+        """``hess_lag`` for CasADi nlpsol: ``lam_f J_r' J_r``, full and symmetric.
+
+        Constraint curvature is left out (zero for single shooting, whose limits are linear in the
+        inputs; the usual Gauss-Newton choice for multiple shooting's dynamics).
+        """
+        x, p, r = nlp["x"], nlp["p"], nlp["r"]
+        lam_f = ca.SX.sym("lam_f")
+        lam_g = ca.SX.sym("lam_g", nlp["g"].numel())
+        Jr = ca.jacobian(r, x)
+        H = lam_f * ca.mtimes(Jr.T, Jr)
+        return ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [ca.densify(H)],
+                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
