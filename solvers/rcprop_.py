@@ -159,6 +159,7 @@ class Rcprop:
 
     name: ClassVar[str] = "rcprop"
     ROBUST: ClassVar[bool] = True
+    HARD_CONSTRAINTS: ClassVar[bool] = False  # penalties only: asking for hard limits is an error
     DEFAULTS: ClassVar[Mapping[str, Any]] = {
         "eta_plus": 1.6,
         "eta_minus": 0.5,

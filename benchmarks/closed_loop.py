@@ -1,0 +1,163 @@
+"""The closed-loop runner: one scenario, one solver, every step timed the same way.
+
+Per step: the reference window is cut from the precomputed trajectory, the warm start is the
+previous solution shifted by one stage (zeros at step 0), and then **only** ``solver.solve(...)`` runs
+between two ``perf_counter_ns`` calls, with the garbage collector off. Everything else (the shared
+problem's cost and gradient at the returned input, the tight IPOPT reference, the per-iteration trace,
+the plant step) happens outside that region.
+
+A step whose solve raises or returns an unusable input is recorded as a failure (its time counts, its
+status says why) and the plant gets the first input of the warm start, i.e. the previous plan
+shifted (the usual fallback of a real controller). A run whose plant state becomes non-finite stops
+there and is marked aborted; the steps before are kept.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchmarks.schema import ITERATION_COLUMNS, STEP_COLUMNS
+from scenarios import Scenario
+from solvers.base import SolveResult, Status, make_solver
+from solvers.model import plant_step
+from solvers.problem import OCP
+
+REFERENCE_TOL = 1e-10  # the tight IPOPT reference's tolerance
+SUBOPT_FLOOR = 1e-12  # suboptimality = (J - J_ref) / max(J_ref, SUBOPT_FLOOR)
+
+
+class Reference:
+    """Each step's problem solved again by IPOPT at a tight tolerance, best of warm and cold start."""
+
+    def __init__(self, ocp: OCP) -> None:
+        self.solver = make_solver("ipopt", ocp, {"tol": REFERENCE_TOL, "max_iter": 500})
+        self.ocp = ocp
+
+    def cost(self, state: np.ndarray, window: np.ndarray, candidate: np.ndarray | None) -> float:
+        best = math.inf
+        for start in (candidate, None):
+            if start is not None and not np.all(np.isfinite(start)):
+                continue
+            try:
+                r = self.solver.solve(state, window, start)
+            except RuntimeError:
+                continue
+            if r.success:
+                best = min(best, float(self.ocp.cost(r.u, self.ocp.param(state, window))))
+        return best if math.isfinite(best) else float("nan")
+
+
+@dataclass
+class RunOutput:
+    """One (scenario, settings, solver) run."""
+
+    steps: pd.DataFrame
+    iterations: pd.DataFrame
+    build_time_s: float
+    run_status: str  # "done" or "aborted: <why>"
+    options: dict[str, Any] = field(default_factory=dict)
+    native_options: dict[str, Any] = field(default_factory=dict)
+
+
+def violation(state: np.ndarray, u: np.ndarray, sc: Scenario) -> float:
+    """Largest breach of the eq. 13 limits by a state and an input (0 when within)."""
+    lim = sc.limits
+    v = np.concatenate([np.abs(state[3:6]) - lim.state_bounds(), np.abs(u) - lim.input_bounds()])
+    return float(max(0.0, np.max(v)))
+
+
+def run_closed_loop(
+    sc: Scenario,
+    solver_name: str,
+    settings: str,
+    ocp: OCP,
+    reference: Reference | None,
+    *,
+    on_step: Any = None,
+) -> RunOutput:
+    """Run ``solver_name`` on scenario ``sc`` in closed loop.
+
+    Args:
+        sc: the scenario (overrides already applied).
+        solver_name: a registered backend.
+        settings: the readable key of the overrides, written into every row.
+        ocp: the shared problem for ``sc.problem(solver_name)`` (built once, shared by all solvers
+            that get the same problem).
+        reference: the tight reference, or None to skip suboptimality.
+        on_step: called with no argument after every step (a progress bar's update).
+    """
+    options = sc.solver_options(solver_name)
+    t0 = time.perf_counter()
+    solver = make_solver(solver_name, ocp, options)
+    build_time_s = time.perf_counter() - t0
+
+    n, Np, T = sc.n_steps, sc.Np, sc.T
+    refs = sc.reference_trajectory(n + Np + 1)
+    hard = sc.constraints == "hard"
+    q = np.array(sc.q0, dtype=float)
+    warm: np.ndarray | None = None
+    rows: list[list[Any]] = []
+    trace_rows: list[list[Any]] = []
+    run_status = "done"
+    gc_was_enabled = gc.isenabled()
+    key = [sc.name, settings, solver_name]
+    try:
+        for j in range(n):
+            window = refs[j : j + Np + 1]
+            gc.disable()
+            start = time.perf_counter_ns()
+            try:
+                res = solver.solve(q, window, warm)
+            except Exception as e:  # any backend failure is a failed step, never a crash
+                stop = time.perf_counter_ns()
+                res = SolveResult.error(ocp.spec.n_u, f"{type(e).__name__}: {e}")
+            else:
+                stop = time.perf_counter_ns()
+            if gc_was_enabled:
+                gc.enable()
+            # ---- outside the timed region ----
+            plan = res.u if res.success else (warm if warm is not None else np.zeros(ocp.spec.n_u))
+            u_apply = plan[:3]
+            p = ocp.param(q, window)
+            cost = grad_inf = float("nan")
+            if np.all(np.isfinite(res.u)):
+                cost, grad = ocp.cost_grad(res.u, p)
+                cost = float(cost)
+                grad_inf = float("nan") if hard else float(np.max(np.abs(np.asarray(grad))))
+            ref_cost = reference.cost(q, window, res.u) if reference is not None else float("nan")
+            subopt = (cost - ref_cost) / max(ref_cost, SUBOPT_FLOOR) if res.success else float("nan")
+            it_rows = solver.trace()
+            kkt = res.kkt if not math.isnan(res.kkt) or not it_rows else it_rows[-1]["measure"]
+            for r in it_rows:
+                trace_rows.append(key + [j, r["iteration"], r.get("cost", np.nan),
+                                         r.get("measure", np.nan), r.get("delta_min", np.nan),
+                                         r.get("delta_max", np.nan), r.get("backtrack", np.nan),
+                                         np.nan])
+            rows.append(key + [j, j * T, *q, *window[0], *u_apply,
+                               (stop - start) * 1e-9, res.solver_time_s, res.iterations, cost,
+                               ref_cost, subopt, grad_inf, kkt, violation(q, u_apply, sc),
+                               res.success, res.converged, res.status.value])
+            warm = ocp.shift(plan)
+            q = plant_step(q, u_apply, T)
+            if on_step is not None:
+                on_step()
+            if not np.all(np.isfinite(q)):
+                run_status = f"aborted: the plant state became non-finite after step {j}"
+                break
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    steps = pd.DataFrame(rows, columns=STEP_COLUMNS)
+    iters = pd.DataFrame(trace_rows, columns=ITERATION_COLUMNS)
+    return RunOutput(steps, iters, build_time_s, run_status, dict(solver.options),
+                     solver.native_options)
+
+
+__all__ = ["Reference", "RunOutput", "Status", "run_closed_loop", "violation"]

@@ -1,0 +1,47 @@
+"""Reference trajectories of the paper's experiments, sampled on a time grid.
+
+Each function returns an ``(n, 6)`` array ``[x, y, theta, vx, vy, omega]`` (velocities in the robot
+frame, like the state) for the times ``t`` (s) and period ``P`` (s).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+
+def eight(t: np.ndarray, P: float) -> np.ndarray:
+    """Eq. 21: ``xd = -2 sin(2 pi t/P)``, ``yd = sin(4 pi t/P)``, ``vd = (xd', yd')``, heading zero."""
+    a, b = 2 * np.pi / P, 4 * np.pi / P
+    out = np.zeros((len(t), 6))
+    out[:, 0] = -2 * np.sin(a * t)
+    out[:, 1] = np.sin(b * t)
+    out[:, 3] = -2 * a * np.cos(a * t)
+    out[:, 4] = b * np.cos(b * t)
+    return out
+
+
+def eight_heading(t: np.ndarray, P: float) -> np.ndarray:
+    """Eq. 23: ``xd = 0.5 sin(4 pi t/P)``, ``yd = 1.5 sin(2 pi t/P)``, facing along the path.
+
+    The paper prints ``theta_d = tan(yd'/xd') + k pi``; it is read as the direction of travel,
+    ``atan2(yd', xd')`` unwrapped to stay continuous (SPEC choice), so that ``vxd = |vd| > 0`` and
+    ``vyd = 0`` hold in the robot frame. ``omega_d`` is its exact time derivative.
+    """
+    a, b = 4 * np.pi / P, 2 * np.pi / P
+    dx, dy = 0.5 * a * np.cos(a * t), 1.5 * b * np.cos(b * t)
+    ddx, ddy = -0.5 * a * a * np.sin(a * t), -1.5 * b * b * np.sin(b * t)
+    out = np.zeros((len(t), 6))
+    out[:, 0] = 0.5 * np.sin(a * t)
+    out[:, 1] = 1.5 * np.sin(b * t)
+    out[:, 2] = np.unwrap(np.arctan2(dy, dx))
+    out[:, 3] = np.hypot(dx, dy)
+    out[:, 5] = (dx * ddy - dy * ddx) / (dx * dx + dy * dy)
+    return out
+
+
+REFERENCES: dict[str, Callable[[np.ndarray, float], np.ndarray]] = {
+    "eight": eight,
+    "eight_heading": eight_heading,
+}
