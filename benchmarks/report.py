@@ -160,6 +160,12 @@ def fmt_rms(value: Any) -> str:
     return f"{v:.4f}" if abs(v) >= 1e-3 or v == 0 else fmt_sig(v, 2)
 
 
+def fmt_paper(value: Any) -> str:
+    """A figure of the paper, printed with the digits the paper printed."""
+    v = _float(value)
+    return DASH if v is None else f"{v:g}"
+
+
 def fmt_ratio(value: Any) -> str:
     """A time ratio to one decimal."""
     v = _float(value)
@@ -335,6 +341,26 @@ class Run:
         num, den = _float(row.get(time_col)), _float(rc.get(time_col))
         return num / den if num is not None and den else None
 
+    def solver_option(self, solver: str, option: str, settings: str | None) -> Any:
+        """The value of ``solver``'s ``option`` in ``settings`` (None when not recorded).
+
+        run.json keeps options per settings (``{settings: {option: value}}``) or flat; without
+        ``settings`` (or when it is absent) the recorded defaults answer.
+        """
+        info = (self.run.get("solvers") or {}).get(solver) or {}
+        options = info.get("options") or {}
+        if settings is not None and isinstance(options.get(settings), dict):
+            return options[settings].get(option)
+        if option in options and not isinstance(options[option], dict):
+            return options[option]
+        defaults = info.get("defaults") or {}
+        if option in defaults:
+            return defaults[option]
+        for opts in options.values():
+            if isinstance(opts, dict) and option in opts:
+                return opts[option]
+        return None
+
     def paper_tables_of(self, scenario: str) -> list[str]:
         """The paper's tables (as keys of paper_figures.toml) that ``scenario`` reproduces."""
         tables = []
@@ -421,7 +447,10 @@ def completeness(run: Run) -> list[str]:
     problems: list[str] = []
     planned = run._planned()
     done = [d for d in r.get("done") or [] if isinstance(d, dict)]
-    key = lambda d: (str(d.get("scenario")), str(d.get("settings")), str(d.get("solver")))
+
+    def key(d: dict[str, Any]) -> tuple[str, str, str]:
+        return (str(d.get("scenario")), str(d.get("settings")), str(d.get("solver")))
+
     done_keys = {key(d) for d in done} | {
         key(d) for d in run.summary[schema.KEY_COLUMNS].to_dict("records")
     }
@@ -442,7 +471,7 @@ def completeness(run: Run) -> list[str]:
     if absent:
         problems.append(
             "The paper's solvers absent from this run: "
-            + ", ".join(f"{s} ({display_name(s)})" for s in absent)
+            + ", ".join(absent)
             + "; their measured columns and ratios stay empty."
         )
     for scen in run.scenarios:
@@ -503,112 +532,140 @@ def section_verdict(run: Run) -> list[str]:
 
 
 def verdict_line(run: Run, claim: dict[str, Any]) -> str:
-    """The verdict line of one claim of paper_figures.toml."""
+    """The verdict line of one claim of paper_figures.toml: label, quote, paper's and measured."""
     table = str(claim["table"])
-    quote = f'Table {table}: "{claim["quote"]}"'
+    names = run.paper["paper"].get("names", {})
+    label = claim.get("label", claim["kind"])
+    if claim["kind"] == "speed":
+        solver = claim["solver"]
+        label = f"{names.get(solver, solver)} / {names.get('rcprop', 'RCPROP')} {label}"
+    head = f'**Table {table}, {label}.** Paper: "{claim["quote"]}"'
+    paper_fig = _paper_figure(run, claim)
+    head += f", {paper_fig}." if paper_fig else "."
     scenarios = run.scenarios_of_table(table)
     if not scenarios:
-        names = ", ".join(run.paper["tables"][table].get("scenarios", []))
-        return f"{quote} — not measured: scenario {names} did not run."
-    parts = [_verdict_measure(run, claim, scen) for scen in scenarios]
-    return f"{quote} — " + "; ".join(parts)
+        planned = ", ".join(run.paper["tables"][table].get("scenarios", []))
+        return f"{head} Not measured: {planned} did not run."
+    parts = []
+    for scen in scenarios:
+        settings = run.main_settings(scen)
+        where = scen + ("" if settings == "default" else f" ({settings})")
+        parts.append(f"Measured on {where}: {_verdict_measure(run, claim, scen, settings)}.")
+    return head + " " + " ".join(parts)
 
 
-def _verdict_measure(run: Run, claim: dict[str, Any], scenario: str) -> str:
-    settings = run.main_settings(scenario)
-    assert settings is not None  # scenarios_of_table keeps only scenarios that ran
-    where = f"{scenario}" + ("" if settings == "default" else f" ({settings})")
-    kind = claim["kind"]
-    if kind == "speed":
-        return _verdict_speed(run, claim, scenario, settings, where)
-    rc = run.row(scenario, settings, "rcprop")
-    peers = [(s, run.row(scenario, settings, s)) for s in BENCHMARKS]
-    peers = [(s, p) for s, p in peers if p is not None]
-    if rc is None or not peers:
-        return f"{where}: not measured (RCPROP and a benchmark must both run)"
-    axes = claim.get("axes", ["x", "y"])
-    unit = {"x": "m", "y": "m", "theta": "rad"}
-    sym = {"x": "Mx", "y": "My", "theta": "Mθ"}
-    if kind == "rms_close":
-        diffs = {}
-        for a in axes:
-            best = min(_float(p[f"rms_{a}"]) or math.inf for _, p in peers)
-            diffs[a] = (_float(rc[f"rms_{a}"]) or math.nan) - best
-        text = ", ".join(f"{sym[a]} {diffs[a]:+.4f} {unit[a]}" for a in axes)
-        tol = float(claim.get("tolerance", 0.01))
-        ok = all(d <= tol for d in diffs.values())
-        above = [a for a in axes if diffs[a] > 0]
-        verdict = (
-            ("holds" if above else "holds, RCPROP not higher at all")
-            if ok
-            else f"does not hold (more than {tol:g} above)"
-        )
-        return f"{where}: RCPROP minus the best benchmark: {text}: {verdict}"
-    if kind == "rms_better":
-        cmp = []
-        ok = True
-        for a in axes:
-            best = min(_float(p[f"rms_{a}"]) or math.inf for _, p in peers)
-            mine = _float(rc[f"rms_{a}"]) or math.nan
-            ok &= mine < best
-            cmp.append(f"{sym[a]} {fmt_rms(mine)} against {fmt_rms(best)} {unit[a]}")
-        return f"{where}: RCPROP {', '.join(cmp)} (best benchmark): " + (
-            "holds" if ok else "does not hold"
-        )
-    if kind in ("rms_reduction", "rms_comparable"):
-        texts = []
-        reductions = []
-        for name, p in peers:
-            red = []
-            for a in axes:
-                theirs = _float(p[f"rms_{a}"])
-                mine = _float(rc[f"rms_{a}"])
-                r = 1 - mine / theirs if theirs and mine is not None else math.nan
-                red.append(f"{a} {r * 100:+.0f}%")
-                reductions.append(r)
-            texts.append(f"against {display_name(name)} {', '.join(red)}")
-        finite = [r for r in reductions if math.isfinite(r)]
-        if kind == "rms_reduction":
-            target = float(claim.get("paper", 0.5))
-            if finite and min(finite) >= 0.8 * target:
-                verdict = "holds"
-            elif finite and min(finite) > 0:
-                verdict = "RCPROP lower, by less than the paper's"
-            else:
-                verdict = "does not hold here"
-            verdict += " (a simulation can only approach the robot's figures)"
-        else:
-            tol = float(claim.get("tolerance", 0.25))
-            ok = bool(finite) and all(abs(r) <= tol for r in finite)
-            verdict = f"{'holds' if ok else 'does not hold'} (comparable read as within {tol:.0%})"
-        return f"{where}: RCPROP's error reduction {'; '.join(texts)}: {verdict}"
-    return f"{where}: unknown claim kind {kind}"
+_AXIS_UNIT = {"x": "m", "y": "m", "theta": "rad"}
+_AXIS_SYM = {"x": "Mx", "y": "My", "theta": "Mθ"}
 
 
-def _verdict_speed(
-    run: Run, claim: dict[str, Any], scenario: str, settings: str, where: str
-) -> str:
-    solver = claim["solver"]
-    metric = claim["metric"]
+def _paper_figure(run: Run, claim: dict[str, Any]) -> str:
+    """The paper's own figure for a claim, computed from its table like the measured one."""
     table = run.paper["tables"][str(claim["table"])]
-    time_col = metric.replace("ratio_", "time_") + "_s"
-    paper_exact = table[time_col][solver] / table[time_col]["rcprop"]
-    paper_text = f"paper {claim['paper']} ({paper_exact:.1f} from its times)"
-    label = f"{display_name(solver)} / RCPROP, {'max' if metric == 'ratio_max' else 'average'}"
+    if claim["kind"] == "speed":
+        col = claim["metric"].replace("ratio_", "time_") + "_s"
+        exact = table[col][claim["solver"]] / table[col]["rcprop"]
+        return f"printed {claim['paper']} ({exact:.1f} from its times)"
+    rms = {s: {a: table.get(f"rms_{a}", {}).get(s) for a in _AXIS_UNIT} for s in PAPER_SOLVERS}
+    text, _ = _rms_judgement(claim, rms["rcprop"], {s: rms[s] for s in BENCHMARKS})
+    return f"its tables give {text}"
+
+
+def _verdict_measure(run: Run, claim: dict[str, Any], scenario: str, settings: str | None) -> str:
+    assert settings is not None  # scenarios_of_table keeps only scenarios that ran
+    if claim["kind"] == "speed":
+        return _verdict_speed(run, claim, scenario, settings)
+    rc = run.row(scenario, settings, "rcprop")
+    peers = {s: run.row(scenario, settings, s) for s in BENCHMARKS}
+    peers = {s: p for s, p in peers.items() if p is not None}
+    if rc is None or not peers:
+        return "not measured (RCPROP and a benchmark must both run)"
+
+    def as_rms(row: dict[str, Any]) -> dict[str, float | None]:
+        return {a: _float(row.get(f"rms_{a}")) for a in _AXIS_UNIT}
+
+    text, verdict = _rms_judgement(claim, as_rms(rc), {s: as_rms(p) for s, p in peers.items()})
+    missing = [s for s in BENCHMARKS if s not in peers]
+    if missing:
+        text += f" ({', '.join(missing)} did not run)"
+    return f"{text}: {verdict}"
+
+
+def _rms_judgement(
+    claim: dict[str, Any], rc: dict[str, float | None], peers: dict[str, dict[str, float | None]]
+) -> tuple[str, str]:
+    """The figure a tracking claim is about, and whether it holds, for RCPROP against ``peers``."""
+    kind = claim["kind"]
+    axes = claim.get("axes", ["x", "y"])
+
+    def best(a: str) -> float:
+        values = [p[a] for p in peers.values() if p.get(a) is not None]
+        return min(values) if values else math.nan
+
+    def mine(a: str) -> float:
+        v = rc.get(a)
+        return math.nan if v is None else v
+
+    if kind == "rms_close":
+        diffs = {a: mine(a) - best(a) for a in axes}
+        text = "RCPROP minus the best benchmark " + ", ".join(
+            f"{_AXIS_SYM[a]} {diffs[a]:+.4f} {_AXIS_UNIT[a]}" for a in axes
+        )
+        tol = float(claim.get("tolerance", 0.01))
+        if not all(d <= tol for d in diffs.values()):
+            return text, f"does not hold (read as: at most {tol:g} higher)"
+        if any(d > 0 for d in diffs.values()):
+            return text, f"holds (read as: at most {tol:g} higher)"
+        return text, "holds: RCPROP is not higher at all"
+    if kind == "rms_better":
+        text = (
+            "RCPROP "
+            + ", ".join(
+                f"{_AXIS_SYM[a]} {fmt_rms(mine(a))} against {fmt_rms(best(a))} {_AXIS_UNIT[a]}"
+                for a in axes
+            )
+            + " (best benchmark)"
+        )
+        return text, "holds" if all(mine(a) < best(a) for a in axes) else "does not hold"
+    reductions: list[float] = []
+    texts = []
+    for name, p in peers.items():
+        red = []
+        for a in axes:
+            theirs = p.get(a)
+            r = 1 - mine(a) / theirs if theirs else math.nan
+            reductions.append(r)
+            red.append(f"{a} {-r * 100:+.0f}%")
+        texts.append(f"against {display_name(name)} {', '.join(red)}")
+    text = "RCPROP's errors relative to the benchmark's " + "; ".join(texts)
+    finite = [r for r in reductions if math.isfinite(r)]
+    if kind == "rms_reduction":
+        target = float(claim.get("paper", 0.5))
+        if finite and min(finite) >= 0.8 * target:
+            return text, f"holds (read as: every reduction at least {0.8 * target:.0%})"
+        if finite and min(finite) > 0:
+            return text, "RCPROP lower, by less than the paper's"
+        return text, "does not hold"
+    tol = float(claim.get("tolerance", 0.25))
+    ok = bool(finite) and all(abs(r) <= tol for r in finite)
+    return text, f"{'holds' if ok else 'does not hold'} (comparable read as: within {tol:.0%})"
+
+
+def _verdict_speed(run: Run, claim: dict[str, Any], scenario: str, settings: str) -> str:
+    solver = claim["solver"]
     if run.row(scenario, settings, "rcprop") is None:
-        return f"{paper_text}; {where}: not measured (RCPROP did not run)"
+        return "not measured (rcprop did not run)"
     if run.row(scenario, settings, solver) is None:
-        return f"{paper_text}; {where}: not measured ({solver} did not run)"
-    v = run.ratio(scenario, settings, solver, metric)
+        return f"not measured ({solver} did not run)"
+    v = run.ratio(scenario, settings, solver, claim["metric"])
     if v is None:
-        return f"{paper_text}; {where}: not measured (no times)"
+        return "not measured (no times)"
     if math.floor(v) >= claim["paper"]:
         verdict = "holds"
     elif v > 1:
         verdict = "RCPROP faster, by less than the paper's factor"
     else:
         verdict = "does not hold: RCPROP is not faster"
-    return f"{paper_text}; {where} {label}: measured {truncated(v)} ({fmt_ratio(v)}): {verdict}"
+    return f"{truncated(v)} ({fmt_ratio(v)}): {verdict}"
 
 
 # --------------------------------------------------------------------------------------------------
@@ -695,11 +752,11 @@ def side_by_side(run: Run, key: str, table: dict[str, Any], scenario: str) -> li
             lambda s: paper_ratio_exact("ratio_mean", s),
             lambda s, r: fmt_ratio(run.ratio(scenario, settings, s, "ratio_mean")),
         ),
-        ("Mx (m)", lambda s: paper_value("rms_x", s, fmt_rms), lambda s, r: fmt_rms(r["rms_x"])),
-        ("My (m)", lambda s: paper_value("rms_y", s, fmt_rms), lambda s, r: fmt_rms(r["rms_y"])),
+        ("Mx (m)", lambda s: paper_value("rms_x", s, fmt_paper), lambda s, r: fmt_rms(r["rms_x"])),
+        ("My (m)", lambda s: paper_value("rms_y", s, fmt_paper), lambda s, r: fmt_rms(r["rms_y"])),
         (
             "Mθ (rad)",
-            lambda s: paper_value("rms_theta", s, fmt_rms),
+            lambda s: paper_value("rms_theta", s, fmt_paper),
             lambda s, r: fmt_rms(r["rms_theta"]),
         ),
     ]
@@ -718,7 +775,7 @@ def side_by_side(run: Run, key: str, table: dict[str, Any], scenario: str) -> li
         ("Converged steps", lambda s, r: f"{_int(r['converged_steps'])} of {_int(r['steps'])}"),
         ("Budget-exhausted steps", lambda s, r: f"{_int(r['budget_exhausted_steps'])}"),
         ("Failed steps", lambda s, r: f"{_int(r['failures'])} of {_int(r['steps'])}"),
-        ("Largest limit breach", lambda s, r: fmt_sig(r["max_violation"], 2)),
+        ("Largest limit breach (unit of the limit)", lambda s, r: fmt_sig(r["max_violation"], 2)),
         ("Build time (s)", lambda s, r: fmt_sig(r["build_time_s"])),
     ]
     body = []
@@ -772,67 +829,60 @@ OPEN_POINTS: list[tuple[str, tuple[str, ...], str | None, str | None]] = [
 ]
 
 
+def flatten(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested dicts as dotted keys (``solvers.rcprop.I_max``); an empty dict stays one entry."""
+    out: dict[str, Any] = {}
+    for k, v in params.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = "none" if isinstance(v, dict) else v
+    return out
+
+
 def section_settings(run: Run) -> list[str]:
     """Every scenario parameter, non-default solver option, open choice and the timing rules."""
     lines = ["## 4. Settings", ""]
     lines += ["### Scenarios", ""]
     for scenario in run.scenarios:
-        settings = run.settings_of(scenario)
-        dicts = {s: run.params(scenario, s) for s in settings}
-        keys: list[str] = []
-        for d in dicts.values():
-            keys += [k for k in d if k not in keys]
-        if not keys:
-            lines += [f"Scenario {scenario}: parameters {NOT_RECORDED}.", ""]
-            continue
-        common, varying = [], []
-        for k in keys:
-            values = {fmt_value(d.get(k, NOT_RECORDED)) for d in dicts.values()}
-            (common if len(values) == 1 else varying).append(k)
-        first = next(iter(dicts.values()))
-        lines += md_table(
-            f"Scenario {scenario}: parameters"
-            + (" shared by every settings." if len(settings) > 1 else "."),
-            ["parameter", "value"],
-            [[k, fmt_value(first.get(k, NOT_RECORDED))] for k in common],
-        )
-        override_keys: list[str] = []
-        for s in settings:
-            override_keys += [k for k in parse_settings(s) if k not in varying + override_keys]
-        cols = varying + override_keys
-        if len(settings) > 1 and cols:
-            body = []
-            for s in settings:
-                over = parse_settings(s)
-                body.append(
-                    [s]
-                    + [
-                        over.get(k, fmt_value(dicts[s].get(k)) if k in dicts[s] else "default")
-                        for k in cols
-                    ]
-                )
-            lines += md_table(
-                f"Scenario {scenario}: parameters that vary between settings.",
-                ["settings", *cols],
-                body,
-            )
+        lines += _scenario_settings(run, scenario)
     lines += ["### Solver options that differ from their defaults", ""]
     solvers = run.run.get("solvers") if isinstance(run.run.get("solvers"), dict) else {}
+    all_settings = {s for scen in run.scenarios for s in run.settings_of(scen)}
     body = []
     notes = []
     for name in run.solvers:
         info = solvers.get(name) or {}
         nd = info.get("non_default")
-        if nd is None:
-            body.append([name, NOT_RECORDED, ""])
-        elif not nd:
-            body.append([name, "(none: every option at its default)", ""])
-        else:
-            body += [[name, k, fmt_value(v)] for k, v in nd.items()]
+        rows: list[list[str]] = []
+        if isinstance(nd, dict):
+            per_settings = bool(nd) and all(
+                isinstance(v, dict) and k in all_settings for k, v in nd.items()
+            )
+            groups = nd.items() if per_settings else [("every settings", nd)]
+            for settings, opts in groups:
+                rows += [[name, settings, k, fmt_value(v)] for k, v in flatten(opts).items()]
+        native = info.get("native")
+        if isinstance(native, dict):
+            rows += [
+                [name, "every settings", f"native {k}", fmt_value(v)]
+                for k, v in flatten(native).items()
+            ]
+        if nd is None and not rows:
+            rows = [[name, "", NOT_RECORDED, ""]]
+        elif not rows:
+            rows = [[name, "every settings", "(none: every option at its default)", ""]]
+        body += rows
         if info.get("notes"):
             notes.append(f"{name}: {info['notes']}")
+        defaults = info.get("defaults")
+        if isinstance(defaults, dict) and defaults:
+            notes.append(f"{name} defaults: {fmt_value(flatten(defaults))}")
     lines += md_table(
-        "Solver options that differ from their defaults.", ["solver", "option", "value"], body
+        "Solver options that differ from their defaults (native: passed to the backend as is).",
+        ["solver", "settings", "option", "value"],
+        body,
     )
     if notes:
         lines += [f"- {n}" for n in notes] + [""]
@@ -844,15 +894,62 @@ def section_settings(run: Run) -> list[str]:
             continue
         body.append([label, _fallback_value(run, param, option)])
     lines += md_table(
-        "Choices the paper left open, with this run's values.", ["choice", "value"], body
+        "Choices the paper left open, with this run's values (reasons in section 6).",
+        ["choice", "value"],
+        body,
     )
     lines += ["### Timing", ""]
     timing = run.run.get("timing") if isinstance(run.run.get("timing"), dict) else {}
     if timing:
         lines += [f"- {k}: {fmt_value(v)}" for k, v in timing.items()]
     else:
-        lines.append(f"Timer boundary and timing hygiene: {NOT_RECORDED}.")
+        lines.append(f"- Timer boundary and timing hygiene: {NOT_RECORDED}.")
+    blas = run.run.get("timing_blas")
+    if blas:
+        lines.append(f"- BLAS/OpenMP pools seen during the sweep: {fmt_value(blas)}")
     return lines + [""]
+
+
+def _scenario_settings(run: Run, scenario: str) -> list[str]:
+    settings = run.settings_of(scenario)
+    dicts = {s: flatten(run.params(scenario, s)) for s in settings}
+    keys: list[str] = []
+    for d in dicts.values():
+        keys += [k for k in d if k not in keys]
+    if not keys:
+        return [f"Scenario {scenario}: parameters {NOT_RECORDED}.", ""]
+    common, varying = [], []
+    for k in keys:
+        values = {fmt_value(d.get(k, NOT_RECORDED)) for d in dicts.values()}
+        (common if len(values) == 1 else varying).append(k)
+    first = next(iter(dicts.values()))
+    lines = md_table(
+        f"Scenario {scenario}: parameters"
+        + (" shared by every settings." if len(settings) > 1 else f" (settings {settings[0]})."),
+        ["parameter", "value"],
+        [[k, fmt_value(first.get(k, NOT_RECORDED))] for k in common],
+    )
+    override_keys: list[str] = []
+    for s in settings:
+        override_keys += [k for k in parse_settings(s) if k not in varying + override_keys]
+    cols = varying + [k for k in override_keys if k not in keys]
+    if len(settings) > 1 and cols:
+        body = []
+        for s in settings:
+            over = parse_settings(s)
+            body.append(
+                [s]
+                + [
+                    fmt_value(dicts[s][k]) if k in dicts[s] else over.get(k, "default")
+                    for k in cols
+                ]
+            )
+        lines += md_table(
+            f"Scenario {scenario}: parameters that vary between settings.",
+            ["settings", *cols],
+            body,
+        )
+    return lines
 
 
 def _choice_value(v: Any) -> Any:
@@ -881,9 +978,9 @@ def _fallback_value(run: Run, param: str | None, option: str | None) -> str:
             return "; ".join(values)
     if option is not None:
         solver, opt = option.split(".", 1)
-        opts = ((run.run.get("solvers") or {}).get(solver) or {}).get("options") or {}
-        if opt in opts:
-            return fmt_value(opts[opt])
+        value = run.solver_option(solver, opt, None)
+        if value is not None:
+            return fmt_value(value)
     return NOT_RECORDED
 
 
@@ -952,7 +1049,10 @@ def _limits(params: dict[str, Any]) -> tuple[dict[str, float], dict[str, float]]
     constrained = params.get("constraints")
     if not constrained or str(constrained).lower() in {"none", "false", "off", "no"}:
         return {}, {}
-    get = lambda k: _float(params.get(k))
+
+    def get(k: str) -> float | None:
+        return _float(params.get(k))
+
     states = {c: get(k) for c, k in (("vx", "vmax"), ("vy", "vmax"), ("omega", "wmax"))}
     inputs = {c: get(k) for c, k in (("ax", "atmax"), ("ay", "atmax"), ("atheta", "anmax"))}
     return (
@@ -1118,9 +1218,9 @@ def swept_parameters(run: Run, scenario: str) -> dict[str, dict[str, Any]]:
                 values[s] = p[k]
             elif "." in k:
                 solver, opt = k.split(".", 1)
-                opts = ((run.run.get("solvers") or {}).get(solver) or {}).get("options") or {}
-                if opt in opts:
-                    values[s] = opts[opt]
+                value = run.solver_option(solver, opt, s)
+                if value is not None:
+                    values[s] = value
         if len({fmt_value(v) for v in values.values()}) >= 2:
             swept[k] = values
     return swept
