@@ -66,6 +66,11 @@ class SolveResult:
     kkt: float = float("nan")
     extras: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        # whatever a backend says, a non-finite input is not a usable answer
+        if self.status.usable and not np.all(np.isfinite(self.u)):
+            self.status = Status.NONFINITE
+
     @property
     def success(self) -> bool:
         return self.status.usable and bool(np.all(np.isfinite(self.u)))

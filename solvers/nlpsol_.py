@@ -87,8 +87,6 @@ class NlpsolBackend:
         self._stats = stats
         u = np.asarray(sol["x"]).ravel()[: self._n_u]
         status = self.STATUS_MAP.get(stats["return_status"], Status.FAILED)
-        if status.usable and not np.all(np.isfinite(u)):
-            status = Status.NONFINITE
         return SolveResult(u, float(sol["f"]), status, int(stats.get("iter_count", 0)),
                            solver_time_s=float(stats.get("t_wall_total", np.nan)),
                            extras={"native_status": stats["return_status"]})

@@ -1,0 +1,112 @@
+"""Closed loops against SPEC's reference figures, cross-backend agreement, failed steps."""
+
+from typing import ClassVar
+
+import numpy as np
+import pytest
+
+from benchmarks.closed_loop import Reference, run_closed_loop
+from scenarios import load
+from solvers.base import SOLVERS, SolveResult, Status, register
+from solvers.problem import OCP
+
+
+def rms(d, c):
+    return float(np.sqrt(np.mean((d[c] - d[c + "_ref"]) ** 2)))
+
+
+@pytest.fixture(scope="module")
+def loops():
+    out = {}
+    for name in ("eight", "eight_constrained"):
+        sc = load(name).with_overrides({"suboptimality": False}, "test")
+        ocp = OCP(sc.problem())
+        for solver in ("rcprop", "ipopt", "active_set"):
+            out[name, solver] = run_closed_loop(sc, solver, "default", ocp, None).steps
+    return out
+
+
+# SPEC section 7: T = 0.05, RMS over every sample incl. the initial state. Tolerance 5e-4 m: the
+# figures are given to 4 decimals and differ between CasADi/IPOPT builds only far below that.
+@pytest.mark.parametrize("solver", ["ipopt", "active_set"])
+@pytest.mark.parametrize("scenario,mx,my", [("eight", 0.0348, 0.0249),
+                                            ("eight_constrained", 0.0379, 0.0661)])
+def test_rms_reproduces_spec(loops, scenario, solver, mx, my):
+    d = loops[scenario, solver]
+    assert len(d) == 480 and d["success"].all()
+    assert rms(d, "x") == pytest.approx(mx, abs=5e-4)
+    assert rms(d, "y") == pytest.approx(my, abs=5e-4)
+
+
+def test_rcprop_tracks_near_the_paper(loops):
+    # the paper's Table 1 RCPROP: Mx 0.0356, My 0.0314; Table 2: 0.0361, 0.0609; SPEC's prototype
+    # measured Mx 0.039 constrained at mu = 100. RCPROP must stay within 20% of the converged solvers.
+    for sc in ("eight", "eight_constrained"):
+        d, ref = loops[sc, "rcprop"], loops[sc, "ipopt"]
+        assert d["success"].all() and (d["status"] == "budget_exhausted").all()
+        for c in ("x", "y"):
+            assert rms(d, c) == pytest.approx(rms(ref, c), rel=0.2)
+
+
+def test_converged_solvers_give_the_same_closed_loop(loops):
+    for sc in ("eight", "eight_constrained"):
+        a, b = loops[sc, "ipopt"], loops[sc, "active_set"]
+        cols = ["x", "y", "theta", "vx", "vy", "omega"]
+        np.testing.assert_allclose(a[cols].to_numpy(), b[cols].to_numpy(), atol=1e-4)
+
+
+def test_constrained_loop_nearly_respects_the_limits(loops):
+    # exterior penalties allow small breaches; SPEC's prototype: about 0.002 m/s^2 at mu = 100
+    assert loops["eight_constrained", "ipopt"]["violation"].max() < 5e-3
+    assert loops["eight", "ipopt"]["violation"].max() > 1.0  # unconstrained: far beyond
+
+
+def test_suboptimality_against_the_reference():
+    sc = load("eight").with_overrides({"duration": 1.0}, "test")
+    ocp = OCP(sc.problem())
+    ref = Reference(ocp)
+    ip = run_closed_loop(sc, "ipopt", "default", ocp, ref).steps
+    rc = run_closed_loop(sc, "rcprop", "default", ocp, ref).steps
+    assert np.abs(ip["suboptimality"]).max() < 1e-7
+    assert (rc["suboptimality"] > -1e-9).all() and rc["suboptimality"].max() > 1e-6
+    assert np.isfinite(rc["reference_cost"]).all()
+
+
+class Flaky:
+    """A test solver: NaN at step 2, an exception at step 4, zeros otherwise."""
+
+    name: ClassVar[str] = "flaky"
+    DEFAULTS: ClassVar[dict] = {}
+    NOTES: ClassVar[str] = "test double"
+
+    def __init__(self, ocp, options):
+        self.n, self.k, self.options = ocp.spec.n_u, 0, {}
+
+    native_options: ClassVar[dict] = {}
+
+    def solve(self, state, ref_window, warm):
+        self.k += 1
+        if self.k == 3:
+            return SolveResult(np.full(self.n, np.nan), np.nan, Status.CONVERGED, 1)
+        if self.k == 5:
+            raise RuntimeError("boom")
+        return SolveResult(np.zeros(self.n), 0.0, Status.CONVERGED, 1)
+
+    def trace(self):
+        return []
+
+
+@pytest.fixture
+def flaky():
+    register(Flaky)
+    yield "flaky"
+    SOLVERS.pop("flaky")
+
+
+def test_failed_steps_are_recorded_and_the_loop_goes_on(flaky):
+    sc = load("eight").with_overrides({"duration": 0.5, "suboptimality": False}, "test")
+    d = run_closed_loop(sc, flaky, "default", OCP(sc.problem()), None).steps
+    assert len(d) == 10
+    assert list(d["success"]) == [True, True, False, True, False] + [True] * 5
+    assert d.loc[2, "status"] == "nonfinite" and d.loc[4, "status"] == "error"
+    assert (d["solve_time_s"] > 0).all()  # a failed step's time counts, never as zero

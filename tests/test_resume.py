@@ -1,0 +1,48 @@
+"""A killed sweep keeps every finished run; --resume finishes the rest, redoing and duplicating none."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+
+from benchmarks.cli import main
+
+SWEEP = ["run", "eight", "eight_constrained", "--solver", "rcprop", "--solver", "ipopt",
+         "--solver", "active_set", "--set", "duration=8", "--quiet"]
+DETERMINISTIC = ["scenario", "settings", "solver", "step", "x", "y", "theta", "vx", "vy", "omega",
+                 "ax", "ay", "atheta", "iterations", "status"]
+
+
+def test_kill_and_resume(tmp_path):
+    out = tmp_path / "swept"
+    proc = subprocess.Popen([sys.executable, "-m", "benchmarks", *SWEEP, "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = {p.name for p in (out / "runs").glob("*.json")}
+    assert 1 <= len(done_before) < 6, "the kill came too late to test anything"
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()
+              if p.name.split(".")[0] + ".json" in done_before}
+
+    assert main([*SWEEP, "--out", str(out), "--resume"]) == 0
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["complete"] and len(meta["invocations"]) == 2
+    for name, mtime in mtimes.items():  # finished runs were not redone
+        assert (out / "runs" / name).stat().st_mtime_ns == mtime
+    steps = pd.read_csv(out / "steps.csv")
+    counts = steps.groupby(["scenario", "solver"]).size()
+    assert len(counts) == 6 and (counts == 160).all()  # every run once, no duplicate rows
+    assert len(pd.read_csv(out / "summary.csv")) == 6
+
+    fresh = tmp_path / "fresh"
+    assert main([*SWEEP, "--out", str(fresh)]) == 0
+    a = steps[DETERMINISTIC].sort_values(["scenario", "solver", "step"]).reset_index(drop=True)
+    b = pd.read_csv(fresh / "steps.csv")[DETERMINISTIC].sort_values(
+        ["scenario", "solver", "step"]).reset_index(drop=True)
+    pd.testing.assert_frame_equal(a, b)
