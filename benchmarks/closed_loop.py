@@ -81,6 +81,7 @@ def run_closed_loop(
     reference: Reference | None,
     *,
     on_step: Any = None,
+    traced: bool = False,
 ) -> RunOutput:
     """Run ``solver_name`` on scenario ``sc`` in closed loop.
 
@@ -92,6 +93,9 @@ def run_closed_loop(
             that get the same problem).
         reference: the tight reference, or None to skip suboptimality.
         on_step: called with no argument after every step (a progress bar's update).
+        traced: a ``--trace`` pass: after each (still timed, then discarded) solve, time every
+            iteration of the same solve again (``solver.iteration_times``) into ``time_s``. The
+            loop follows the same trajectory as an untraced one, since no result depends on it.
     """
     options = sc.solver_options(solver_name)
     t0 = time.perf_counter()
@@ -134,12 +138,20 @@ def run_closed_loop(
             ref_cost = reference.cost(q, window, res.u) if reference is not None else float("nan")
             subopt = (cost - ref_cost) / max(ref_cost, SUBOPT_FLOOR) if res.success else float("nan")
             it_rows = solver.trace()
-            kkt = res.kkt if not math.isnan(res.kkt) or not it_rows else it_rows[-1]["measure"]
+            if traced and hasattr(solver, "iteration_times"):
+                times = solver.iteration_times(q, window, warm, res.iterations)
+                if not it_rows:
+                    it_rows = [{"iteration": i} for i in range(len(times))]
+                for r, ts in zip(it_rows, times):
+                    r["time_s"] = ts
+            kkt = res.kkt
+            if math.isnan(kkt) and it_rows:
+                kkt = it_rows[-1].get("measure", np.nan)
             for r in it_rows:
                 trace_rows.append(key + [j, r["iteration"], r.get("cost", np.nan),
                                          r.get("measure", np.nan), r.get("delta_min", np.nan),
                                          r.get("delta_max", np.nan), r.get("backtrack", np.nan),
-                                         np.nan])
+                                         r.get("time_s", np.nan)])
             rows.append(key + [j, j * T, *q, *window[0], *u_apply,
                                (stop - start) * 1e-9, res.solver_time_s, res.iterations, cost,
                                ref_cost, subopt, grad_inf, kkt, violation(q, u_apply, sc),
@@ -160,4 +172,16 @@ def run_closed_loop(
                      solver.native_options)
 
 
-__all__ = ["Reference", "RunOutput", "Status", "run_closed_loop", "violation"]
+
+
+def merge_trace(timed: pd.DataFrame, traced: pd.DataFrame) -> pd.DataFrame:
+    """The timed run's iteration rows with ``time_s`` from a traced pass over the same loop.
+
+    Rows the timed run lacks (a backend without a native trace) come from the traced pass.
+    """
+    key = ["step", "iteration"]
+    t = traced[key + ["time_s"]]
+    if timed.empty:
+        return traced[ITERATION_COLUMNS]
+    out = timed.drop(columns="time_s").merge(t, on=key, how="left")
+    return out[ITERATION_COLUMNS]

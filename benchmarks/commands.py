@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.closed_loop import Reference, run_closed_loop
+from benchmarks.closed_loop import Reference, merge_trace, run_closed_loop
 from benchmarks.machine import blas_info, git_commit, machine, packages
 from benchmarks.results import ResultsDir
 from benchmarks.schema import SCHEMA_VERSION
@@ -86,6 +86,9 @@ def add_command(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", help="results folder (default: a new one under results/)")
     p.add_argument("--resume", action="store_true",
                    help="with --out: finish an interrupted sweep, keeping every finished run")
+    p.add_argument("--trace", action="store_true",
+                   help="also time every solver iteration, in a separate untimed-for-the-tables "
+                        "pass (fills iterations.csv time_s)")
     p.add_argument("--no-suboptimality", action="store_true",
                    help="skip the tight IPOPT reference (faster long sweeps)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -218,6 +221,11 @@ def _run_all(todo: list[RunSpec], rd: ResultsDir, meta: dict[str, Any],
             out = run_closed_loop(r.scenario, r.solver, r.settings, ocp, reference,
                                   on_step=bar.update)
             natives[r.solver] = out.native_options
+            if args.trace:
+                bar.set_description(f"{r.scenario.name} {r.settings} {r.solver} (trace)")
+                traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None,
+                                         traced=True)
+                out.iterations = merge_trace(out.iterations, traced.iterations)
             rd.write_run({"scenario": r.key[0], "settings": r.key[1], "solver": r.key[2],
                           "index": index0 + i, "build_time_s": out.build_time_s,
                           "problem_build_s": problem_build_s, "run_status": out.run_status,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+import time
 from collections.abc import Mapping
 from contextlib import contextmanager
 from typing import Any, ClassVar
@@ -67,6 +68,7 @@ class NlpsolBackend:
         self._n_u = ocp.spec.n_u
         self._zeros = np.zeros(self._n_u)
         self._stats: dict[str, Any] = {}
+        self._traced: Any = None
 
     def native(self, nlp: dict) -> dict[str, Any]:
         """The options handed to ``ca.nlpsol`` (all of them differ from CasADi's defaults)."""
@@ -91,6 +93,25 @@ class NlpsolBackend:
                            solver_time_s=float(stats.get("t_wall_total", np.nan)),
                            extras={"native_status": stats["return_status"]})
 
+    def iteration_times(self, state: np.ndarray, ref_window: np.ndarray,
+                        warm: np.ndarray | None, iterations: int) -> list[float]:
+        """Seconds from the start of a solve to each iteration, from a solver built with an
+        ``iteration_callback`` (a ``--trace`` pass only: the callback costs time itself)."""
+        if self._traced is None:
+            self._stamps: list[int] = []
+            self._callback = _Stamp(self._stamps, self._solver)
+            nlp = self.ocp.nlp_multiple() if self._multiple else self.ocp.nlp_single()
+            opts = {**self._native, "iteration_callback": self._callback}
+            with quiet_stdout():
+                self._traced = ca.nlpsol(self.name + "_traced", self.PLUGIN,
+                                         {k: nlp[k] for k in ("x", "p", "f", "g")}, opts)
+        p = self.ocp.param(state, ref_window)
+        w0 = self._zeros if warm is None else warm
+        self._stamps.clear()
+        t0 = time.perf_counter_ns()
+        self._traced(x0=self.ocp.lift(w0, p) if self._multiple else w0, p=p, **self._bounds)
+        return [(t - t0) * 1e-9 for t in self._stamps]
+
     def trace(self) -> list[dict[str, float]]:
         it = self._stats.get("iterations")
         if not it or "obj" not in it:
@@ -99,3 +120,33 @@ class NlpsolBackend:
         return [{"iteration": i, "cost": float(f),
                  "measure": float(max(pr[i], du[i])) if i < len(pr) and i < len(du) else np.nan}
                 for i, f in enumerate(it["obj"])]
+
+
+class _Stamp(ca.Callback):
+    """An nlpsol ``iteration_callback`` that only records when each iteration ended."""
+
+    def __init__(self, stamps: list[int], solver: ca.Function) -> None:
+        ca.Callback.__init__(self)
+        self._stamps = stamps
+        self._n_in = {n: solver.size_out(n) for n in solver.name_out()}
+        self._names = list(solver.name_out())
+        self.construct("stamp", {})
+
+    def get_n_in(self) -> int:
+        return len(self._names)
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return self._names[i]
+
+    def get_name_out(self, i: int) -> str:
+        return "ret"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(*self._n_in[self._names[i]])
+
+    def eval(self, arg: list) -> list:
+        self._stamps.append(time.perf_counter_ns())
+        return [0]

@@ -217,6 +217,29 @@ class Rcprop:
         self._iters = it
         return SolveResult(w, J, _STATUS[code], it, kkt=gmax, extras={"backtracks": bt})
 
+    def iteration_times(self, state: np.ndarray, ref_window: np.ndarray,
+                        warm: np.ndarray | None, iterations: int) -> list[float]:
+        """Seconds from the start of a solve to the end of each iteration ``0..iterations``.
+
+        For a ``--trace`` pass only: the compiled loop has no clock, so iteration ``i`` is timed as
+        the same solve stopped after ``i`` iterations (best of three).
+        """
+        import time
+
+        w0 = self._zeros if warm is None else warm
+        opt = self._opt.copy()
+        scratch = np.empty_like(self._trace)
+        out = []
+        for i in range(iterations + 1):
+            opt[O_IMAX] = i
+            best = np.inf
+            for _ in range(3):
+                t0 = time.perf_counter_ns()
+                rprop_solve(w0, state, ref_window, self._prm, opt, scratch)
+                best = min(best, time.perf_counter_ns() - t0)
+            out.append(best * 1e-9)
+        return out
+
     def trace(self) -> list[dict[str, float]]:
         t = self._trace
         return [{"iteration": i, "cost": t[i, 0], "measure": t[i, 1], "delta_min": t[i, 2],

@@ -133,3 +133,16 @@ def test_a_short_run_writes_every_table(tmp_path):
     for key in schema.RUN_JSON_KEYS:
         assert key in meta, key
     assert meta["scenarios"]["eight"]["duration=0.5"]["duration"] == 0.5
+
+
+def test_trace_pass_fills_iteration_times_without_changing_the_loop(tmp_path):
+    base = ["run", "eight", "--set", "duration=0.3", "--quiet", "--no-suboptimality"]
+    assert main([*base, "--out", str(tmp_path / "a")]) == 0
+    assert main([*base, "--trace", "--out", str(tmp_path / "b")]) == 0
+    a, b = (pd.read_csv(tmp_path / d / "iterations.csv") for d in "ab")
+    assert a["time_s"].isna().all()  # the timed run never carries timestamps
+    assert b["time_s"].notna().all() and (b["time_s"] > 0).all()
+    assert set(b["solver"]) == {"rcprop", "ipopt", "active_set"}
+    cols = ["x", "y", "ax", "ay", "iterations"]
+    sa, sb = (pd.read_csv(tmp_path / d / "steps.csv") for d in "ab")
+    pd.testing.assert_frame_equal(sa[cols], sb[cols])
