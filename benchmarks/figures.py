@@ -61,9 +61,14 @@ def display_name(solver: str) -> str:
     return DISPLAY_NAMES.get(solver, solver)
 
 
+#: Wider lines underneath: where solvers' curves coincide (IPOPT and the active-set SQP solve the
+#: same problem to the same optimum) each one still shows around the next.
+_WIDTHS = {"rcprop": 2.4, "ipopt": 1.7}
+
+
 def _line_kw(solver: str) -> dict[str, Any]:
     s = solver_style(solver)
-    return {"color": s["color"], "linestyle": s["linestyle"], "linewidth": 1.4}
+    return {"color": s["color"], "linestyle": s["linestyle"], "linewidth": _WIDTHS.get(solver, 1.2)}
 
 
 def _new(nrows: int, ncols: int, size: tuple[float, float], **kw: Any) -> tuple[Any, Any]:
@@ -325,7 +330,7 @@ def suboptimality_along_run(steps: pd.DataFrame, order: Sequence[str], path: Pat
 def convergence_traces(
     iterations: pd.DataFrame, order: Sequence[str], chosen: Sequence[tuple[int, str]], path: Path
 ) -> None:
-    """Per chosen step (columns): relative cost above the step's best (top), optimality measure (bottom).
+    """Per chosen step (columns): relative cost above the step's best (top), optimality (bottom).
 
     ``chosen`` lists ``(step, label)`` pairs. The measure is each solver's own (max|g| for the
     gradient methods, max(inf_pr, inf_du) for IPOPT and SQP), so levels compare only loosely.

@@ -249,7 +249,7 @@ def _image(pdf: FPDF, path: Path, alt: str) -> None:
         w_px, h_px = im.size
     width = pdf.epw
     height = width * h_px / w_px
-    max_height = pdf.eph * 0.8
+    max_height = pdf.eph * 0.42  # two figures to a page, each with its caption
     if height > max_height:
         width, height = width * max_height / height, max_height
     if pdf.will_page_break(height + 2):

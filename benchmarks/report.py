@@ -160,10 +160,10 @@ def fmt_rms(value: Any) -> str:
     return f"{v:.4f}" if abs(v) >= 1e-3 or v == 0 else fmt_sig(v, 2)
 
 
-def fmt_paper(value: Any) -> str:
-    """A figure of the paper, printed with the digits the paper printed."""
+def fmt_paper_rms(value: Any) -> str:
+    """An RMS error of the paper, with the four decimals the paper prints."""
     v = _float(value)
-    return DASH if v is None else f"{v:g}"
+    return DASH if v is None else f"{v:.4f}"
 
 
 def fmt_ratio(value: Any) -> str:
@@ -518,11 +518,12 @@ def section_verdict(run: Run) -> list[str]:
         "## 2. Verdict",
         "",
         (
-            "One line per claim of the paper: its words in quotes, the paper's figure, then this run's. "
-            "Ratios are a benchmark's time per step over RCPROP's in the same scenario and settings of "
-            "this run. The paper prints its ratios as truncated whole numbers of its own times "
-            "(0.0121 / 0.0014 = 8.6 is printed 8), so each measured ratio is truncated the same way "
-            "for the comparison, like with like, and also given to one decimal."
+            "One line per claim of the paper: its words in quotes, the paper's figure, then "
+            "this run's. Ratios are a benchmark's time per step over RCPROP's in the same "
+            "scenario and settings of this run. The paper prints its ratios as truncated whole "
+            "numbers of its own times (0.0121 / 0.0014 = 8.6 is printed 8), so each measured "
+            "ratio is truncated the same way for the comparison, like with like, and also given "
+            "to one decimal."
         ),
         "",
     ]
@@ -634,9 +635,9 @@ def _rms_judgement(
             theirs = p.get(a)
             r = 1 - mine(a) / theirs if theirs else math.nan
             reductions.append(r)
-            red.append(f"{a} {-r * 100:+.0f}%")
-        texts.append(f"against {display_name(name)} {', '.join(red)}")
-    text = "RCPROP's errors relative to the benchmark's " + "; ".join(texts)
+            red.append(f"{a} {-r * 100:+.1f}%")
+        texts.append(f"against {display_name(name)}: {', '.join(red)}")
+    text = "RCPROP's RMS " + "; ".join(texts)
     finite = [r for r in reductions if math.isfinite(r)]
     if kind == "rms_reduction":
         target = float(claim.get("paper", 0.5))
@@ -679,8 +680,9 @@ def section_tables(run: Run) -> list[str]:
         "",
         (
             "The paper's absolute times are MATLAB on its authors' computer; this run's are the "
-            "harness's on the machine above: only the ratios compare. Times are milliseconds per NMPC "
-            'step (the paper\'s "time per iteration"); RMS errors follow eq. 22 (Mx, My in m, Mθ in '
+            "harness's on the machine above: only the ratios compare. Times are milliseconds "
+            'per NMPC step (the paper\'s "time per iteration"); RMS errors follow eq. 22 (Mx, My '
+            "in m, Mθ in "
             'rad). "here" columns are this run\'s; rows below the RMS errors are measured only.'
         ),
         "",
@@ -752,11 +754,19 @@ def side_by_side(run: Run, key: str, table: dict[str, Any], scenario: str) -> li
             lambda s: paper_ratio_exact("ratio_mean", s),
             lambda s, r: fmt_ratio(run.ratio(scenario, settings, s, "ratio_mean")),
         ),
-        ("Mx (m)", lambda s: paper_value("rms_x", s, fmt_paper), lambda s, r: fmt_rms(r["rms_x"])),
-        ("My (m)", lambda s: paper_value("rms_y", s, fmt_paper), lambda s, r: fmt_rms(r["rms_y"])),
+        (
+            "Mx (m)",
+            lambda s: paper_value("rms_x", s, fmt_paper_rms),
+            lambda s, r: fmt_rms(r["rms_x"]),
+        ),
+        (
+            "My (m)",
+            lambda s: paper_value("rms_y", s, fmt_paper_rms),
+            lambda s, r: fmt_rms(r["rms_y"]),
+        ),
         (
             "Mθ (rad)",
-            lambda s: paper_value("rms_theta", s, fmt_paper),
+            lambda s: paper_value("rms_theta", s, fmt_paper_rms),
             lambda s, r: fmt_rms(r["rms_theta"]),
         ),
     ]
@@ -845,8 +855,7 @@ def section_settings(run: Run) -> list[str]:
     """Every scenario parameter, non-default solver option, open choice and the timing rules."""
     lines = ["## 4. Settings", ""]
     lines += ["### Scenarios", ""]
-    for scenario in run.scenarios:
-        lines += _scenario_settings(run, scenario)
+    lines += _scenario_settings(run)
     lines += ["### Solver options that differ from their defaults", ""]
     solvers = run.run.get("solvers") if isinstance(run.run.get("solvers"), dict) else {}
     all_settings = {s for scen in run.scenarios for s in run.settings_of(scen)}
@@ -910,40 +919,61 @@ def section_settings(run: Run) -> list[str]:
     return lines + [""]
 
 
-def _scenario_settings(run: Run, scenario: str) -> list[str]:
-    settings = run.settings_of(scenario)
-    dicts = {s: flatten(run.params(scenario, s)) for s in settings}
-    keys: list[str] = []
-    for d in dicts.values():
-        keys += [k for k in d if k not in keys]
-    if not keys:
-        return [f"Scenario {scenario}: parameters {NOT_RECORDED}.", ""]
-    common, varying = [], []
-    for k in keys:
-        values = {fmt_value(d.get(k, NOT_RECORDED)) for d in dicts.values()}
-        (common if len(values) == 1 else varying).append(k)
-    first = next(iter(dicts.values()))
-    lines = md_table(
-        f"Scenario {scenario}: parameters"
-        + (" shared by every settings." if len(settings) > 1 else f" (settings {settings[0]})."),
-        ["parameter", "value"],
-        [[k, fmt_value(first.get(k, NOT_RECORDED))] for k in common],
-    )
-    override_keys: list[str] = []
-    for s in settings:
-        override_keys += [k for k in parse_settings(s) if k not in varying + override_keys]
-    cols = varying + [k for k in override_keys if k not in keys]
-    if len(settings) > 1 and cols:
+#: Parameters printed as text above the scenario table rather than in a cell of it.
+_PROSE_KEYS = ("title", "description")
+
+
+def _scenario_settings(run: Run) -> list[str]:
+    """One table of every parameter (rows) of every scenario (columns), then what varies."""
+    lines: list[str] = []
+    shared: dict[str, dict[str, Any]] = {}
+    varying: dict[str, list[str]] = {}
+    for scenario in run.scenarios:
+        settings = run.settings_of(scenario)
+        dicts = {s: flatten(run.params(scenario, s)) for s in settings}
+        keys: list[str] = []
+        for d in dicts.values():
+            keys += [k for k in d if k not in keys]
+        common: dict[str, Any] = {}
+        varying[scenario] = []
+        for k in keys:
+            values = {fmt_value(d.get(k, NOT_RECORDED)) for d in dicts.values()}
+            if len(values) == 1:
+                common[k] = next(iter(values))
+            else:
+                common[k] = "varies (below)"
+                varying[scenario].append(k)
+        shared[scenario] = common
+    described = [
+        f"{s}: {shared[s].get('title', NOT_RECORDED)}"
+        + (f" ({shared[s]['description']})" if "description" in shared[s] else "")
+        for s in run.scenarios
+    ]
+    lines += [f"- {d}" for d in described] + [""]
+    keys = []
+    for common in shared.values():
+        keys += [k for k in common if k not in keys and k not in _PROSE_KEYS]
+    if keys:
+        lines += md_table(
+            "Scenario parameters (every settings of a scenario, unless marked as varying).",
+            ["parameter", *run.scenarios],
+            [[k] + [shared[s].get(k, DASH) for s in run.scenarios] for k in keys],
+        )
+    for scenario in run.scenarios:
+        settings = run.settings_of(scenario)
+        override_keys: list[str] = []
+        for s in settings:
+            override_keys += [k for k in parse_settings(s) if k not in override_keys]
+        cols = varying[scenario] + [
+            k for k in override_keys if k not in varying[scenario] and k not in shared[scenario]
+        ]
+        if len(settings) < 2 or not cols:
+            continue
         body = []
         for s in settings:
+            d = flatten(run.params(scenario, s))
             over = parse_settings(s)
-            body.append(
-                [s]
-                + [
-                    fmt_value(dicts[s][k]) if k in dicts[s] else over.get(k, "default")
-                    for k in cols
-                ]
-            )
+            body.append([s] + [fmt_value(d[k]) if k in d else over.get(k, "default") for k in cols])
         lines += md_table(
             f"Scenario {scenario}: parameters that vary between settings.",
             ["settings", *cols],
@@ -1129,7 +1159,8 @@ def _scenario_figures(run: Run, scenario: str, settings: str, figs: Figures, fg:
         figs.add(
             f"{base}-time-distribution",
             (
-                f"Distribution of the time per step per solver on a log axis, {where}, failed steps "
+                f"Distribution of the time per step per solver on a log axis, {where}, "
+                "failed steps "
                 "included; beyond the paper."
             ),
         ),
@@ -1153,7 +1184,8 @@ def _scenario_figures(run: Run, scenario: str, settings: str, figs: Figures, fg:
                 f"{base}-suboptimality",
                 (
                     f"Suboptimality against the tight IPOPT reference along the run, {where} "
-                    f"(values at or below {fg.SUBOPT_FLOOR * 100:g}% drawn at that floor); beyond the "
+                    f"(values at or below {fg.SUBOPT_FLOOR * 100:g}% drawn at that floor); "
+                    "beyond the "
                     "paper."
                 ),
             ),
@@ -1170,8 +1202,9 @@ def _scenario_figures(run: Run, scenario: str, settings: str, figs: Figures, fg:
                 figs.add(
                     f"{base}-convergence",
                     (
-                        f"Convergence within representative steps of {where}: cost above the step's best "
-                        "and each solver's own optimality measure against iteration; beyond the paper."
+                        f"Convergence within representative steps of {where}: cost above the "
+                        "step's best and each solver's own optimality measure against iteration; "
+                        "beyond the paper."
                     ),
                 ),
             )

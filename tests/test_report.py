@@ -62,7 +62,7 @@ def test_markdown_has_every_section_and_table_in_order(reported: Path) -> None:
     assert positions == sorted(positions)
     for title in (
         "**Table 1: unconstrained eight-shaped trajectory (simulation), beside scenario eight",
-        "**Scenario eight: parameters",
+        "**Scenario parameters",
         "**Solver options that differ from their defaults",
         "**Choices the paper left open",
     ):
@@ -106,7 +106,10 @@ def test_same_folder_same_report_but_the_date(reported: Path) -> None:
     first = (reported / report.REPORT_MD).read_text()
     assert main(["report", str(reported)]) == 0
     second = (reported / report.REPORT_MD).read_text()
-    strip = lambda t: [ln for ln in t.splitlines() if not ln.startswith("- Report generated:")]
+
+    def strip(t: str) -> list[str]:
+        return [ln for ln in t.splitlines() if not ln.startswith("- Report generated:")]
+
     assert strip(first) == strip(second)
 
 
