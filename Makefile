@@ -27,5 +27,27 @@ bench: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+## bench-micro: pytest-benchmark suites of single solves, builds, cost evaluations, runner overhead
+bench-micro: $(STAMP)
+	$(PY) -m pytest benchmarks/micro -p no:cacheprovider --benchmark-only \
+		--benchmark-columns=min,median,max,rounds,iterations --benchmark-sort=name -q
+
+## bench-check: a short repeated measurement, then the regression check against the baseline
+CHECK_OUT ?= results/bench-check
+BASELINE  ?= benchmarks/baseline.json
+bench-check: $(STAMP)
+	rm -rf $(CHECK_OUT)
+	$(NMPC) measure --out $(CHECK_OUT) --quiet
+	$(NMPC) check $(CHECK_OUT) --baseline $(BASELINE)
+
+## bench-baseline: rewrite the baseline from BASELINE_RUNS measurements of this tree
+BASELINE_RUNS ?= 10
+BASELINE_DIR  ?= results/bench-baseline
+bench-baseline: $(STAMP)
+	rm -rf $(BASELINE_DIR)
+	for i in $$(seq -w 1 $(BASELINE_RUNS)); do \
+		$(NMPC) measure --out $(BASELINE_DIR)/run-$$i --quiet || exit 1; done
+	$(NMPC) baseline $(BASELINE_DIR)/run-* --out $(BASELINE)
+
 clean:
 	rm -rf $(VENV) .pytest_cache .benchmarks

@@ -1,0 +1,207 @@
+"""``nmpcbench check``: doctored results fail naming each figure; noise inside the bands passes."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmarks import check
+from benchmarks.cli import main
+from benchmarks.measure import MEASURE_JSON, measure, rotated
+from benchmarks.results import ResultsDir
+
+SETTINGS = "duration=1"
+
+
+@pytest.fixture(scope="module")
+def measurement(tmp_path_factory) -> Path:
+    """A real, tiny measurement: one scenario, 20 steps, two timing repeats."""
+    out = tmp_path_factory.mktemp("check") / "m"
+    return measure(["eight"], out, repeats=2, duration=1.0)
+
+
+@pytest.fixture(scope="module")
+def baseline_file(measurement: Path, tmp_path_factory) -> Path:
+    f = tmp_path_factory.mktemp("baseline") / "baseline.json"
+    f.write_text(json.dumps(check.make_baseline([check.collect(measurement)])), encoding="utf-8")
+    return f
+
+
+def doctored(measurement: Path, tmp_path: Path, folders: str, solver: str, edit) -> Path:
+    """A copy of ``measurement`` whose ``solver`` steps in ``folders`` ("timing" or "deterministic")
+    went through ``edit(steps) -> steps``, the tables rebuilt from the edited runs."""
+    copy = tmp_path / "doctored"
+    shutil.copytree(measurement, copy)
+    meta = json.loads((copy / MEASURE_JSON).read_text())
+    names = meta["timing"] if folders == "timing" else [meta["deterministic"]]
+    for name in names:
+        rd = ResultsDir(copy / name)
+        for m in rd.run_metas():
+            if m["solver"] == solver:
+                f = rd.runs / f"{m['id']}.steps.csv"
+                f.write_text(edit(pd.read_csv(f)).to_csv(index=False))
+        rd.rebuild()
+    return copy
+
+
+def run_check(results: Path, baseline: Path, capsys) -> tuple[int, list[str]]:
+    code = main(["check", str(results), "--baseline", str(baseline)])
+    return code, [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("REGRESSED")]
+
+
+def flagged(lines: list[str]) -> set[tuple[str, str]]:
+    """(solver, figure) of every REGRESSED line."""
+    out = set()
+    for ln in lines:
+        scenario, settings, solver, figure = ln.split(":")[0].split()[1:]
+        assert (scenario, settings) == ("eight", SETTINGS)
+        out.add((solver, figure))
+    return out
+
+
+def test_unchanged_passes(measurement: Path, baseline_file: Path, capsys) -> None:
+    code, lines = run_check(measurement, baseline_file, capsys)
+    assert code == 0 and lines == []
+
+
+def test_rcprop_three_times_slower_fails(measurement, baseline_file, tmp_path, capsys) -> None:
+    def slower(s):
+        s["solve_time_s"] *= 3.0
+        return s
+
+    code, lines = run_check(doctored(measurement, tmp_path, "timing", "rcprop", slower),
+                            baseline_file, capsys)
+    assert code == 1
+    assert flagged(lines) == {(s, f) for s in ("ipopt", "active_set")
+                              for f in ("ratio_median", "ratio_p95")}
+    line = next(ln for ln in lines if " ipopt ratio_median:" in ln)
+    assert "baseline" in line and "new" in line and "allowed" in line
+
+
+def test_rcprop_looking_faster_fails(measurement, baseline_file, tmp_path, capsys) -> None:
+    def faster(s):
+        s["solve_time_s"] /= 3.0
+        return s
+
+    code, lines = run_check(doctored(measurement, tmp_path, "timing", "rcprop", faster),
+                            baseline_file, capsys)
+    assert code == 1 and ("ipopt", "ratio_median") in flagged(lines)
+
+
+def test_ipopt_iterations_doubled_fails(measurement, baseline_file, tmp_path, capsys) -> None:
+    def doubled(s):
+        s["iterations"] *= 2
+        return s
+
+    code, lines = run_check(doctored(measurement, tmp_path, "deterministic", "ipopt", doubled),
+                            baseline_file, capsys)
+    assert code == 1 and flagged(lines) == {("ipopt", "iterations_mean")}
+
+
+def test_rms_drift_fails(measurement, baseline_file, tmp_path, capsys) -> None:
+    def drifted(s):
+        s["x"] += 0.005
+        return s
+
+    code, lines = run_check(doctored(measurement, tmp_path, "deterministic", "rcprop", drifted),
+                            baseline_file, capsys)
+    assert code == 1 and flagged(lines) == {("rcprop", "rms_x")}
+
+
+def test_failing_solver_fails(measurement, baseline_file, tmp_path, capsys) -> None:
+    def failing(s):
+        s.loc[5:7, ["success", "converged"]] = False
+        s.loc[5:7, "status"] = "failed"
+        return s
+
+    code, lines = run_check(doctored(measurement, tmp_path, "deterministic", "active_set", failing),
+                            baseline_file, capsys)
+    assert code == 1
+    assert {("active_set", "failures"), ("active_set", "converged_steps")} <= flagged(lines)
+
+
+def test_missing_figure_fails(measurement, baseline_file, tmp_path, capsys) -> None:
+    data = json.loads(baseline_file.read_text())
+    extra = dict(data["figures"][0], scenario="eight_constrained")
+    data["figures"].append(extra)
+    f = tmp_path / "b.json"
+    f.write_text(json.dumps(data))
+    code, lines = run_check(measurement, f, capsys)
+    assert code == 1 and len(lines) == 1 and "new missing" in lines[0]
+
+
+def _inside(entry: dict, fraction: float) -> float:
+    """The baseline value moved ``fraction`` of the way to the upper or lower edge of its band."""
+    band = check.Band.from_dict(entry["band"])
+    value = check._num(entry["value"])
+    if math.isnan(value):
+        return value
+    if band.factor:
+        return value * band.factor ** fraction
+    return value + fraction * (band.atol + band.rtol * abs(value))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_noise_inside_the_bands_passes(baseline_file: Path, seed: int) -> None:
+    data = json.loads(baseline_file.read_text())
+    rng = np.random.default_rng(seed)
+    noisy = {}
+    for e in data["figures"]:
+        key = (e["scenario"], e["settings"], e["solver"], e["figure"])
+        noisy[key] = _inside(e, float(rng.uniform(-0.95, 0.95)))
+    assert check.compare(data, noisy) == []
+
+
+@pytest.mark.parametrize("sign", [-1.0, 1.0])
+def test_just_outside_each_band_fails(baseline_file: Path, sign: float) -> None:
+    data = json.loads(baseline_file.read_text())
+    for e in data["figures"]:
+        key = (e["scenario"], e["settings"], e["solver"], e["figure"])
+        band = check.Band.from_dict(e["band"])
+        value = check._num(e["value"])
+        if math.isnan(value):
+            continue
+        edge = _inside(e, sign * 1.05)
+        if not band.factor and band.atol == band.rtol == 0:
+            edge = value + sign * max(1e-9, abs(value) * 1e-9)
+        assert [b.key for b in check.compare({"figures": [e]}, {key: edge})] == [key]
+
+
+def test_baseline_records_machine_and_versions(baseline_file: Path) -> None:
+    data = json.loads(baseline_file.read_text())
+    assert {"machine", "packages", "git_commit", "created", "figures"} <= set(data)
+    assert data["packages"]["casadi"] != "not installed"
+    kinds = {e["figure"]: e["kind"] for e in data["figures"]}
+    assert kinds["ratio_median"] == kinds["ratio_p95"] == "timing"
+    assert kinds["iterations_mean"] == kinds["rms_x"] == "deterministic"
+    for e in data["figures"]:
+        assert {"value", "band", "spread"} <= set(e)
+        if e["kind"] == "timing":
+            assert e["band"]["factor"] >= check.MIN_FACTOR
+
+
+def test_timing_band_widens_with_measured_spread() -> None:
+    key = ("eight", SETTINGS, "ipopt", "ratio_median")
+    runs = [check.Measured({key: v}) for v in (40.0, 40.0, 60.0)]
+    entry = check.make_baseline(runs)["figures"][0]
+    assert entry["value"] == 40.0
+    assert entry["band"]["factor"] == pytest.approx(1.5 ** check.SAFETY)
+    assert entry["spread"]["max_deviation_factor"] == pytest.approx(1.5)
+
+
+def test_solver_order_rotates(measurement: Path) -> None:
+    meta = json.loads((measurement / MEASURE_JSON).read_text())
+    orders = [meta["orders"][t] for t in meta["timing"]]
+    assert orders[0] != orders[1] and sorted(orders[0]) == sorted(orders[1])
+    assert rotated(["a", "b", "c"], 1) == ["b", "c", "a"]
+
+
+def test_not_a_results_folder(tmp_path: Path, baseline_file: Path, capsys) -> None:
+    assert main(["check", str(tmp_path), "--baseline", str(baseline_file)]) == 2
+    assert "neither a measurement" in capsys.readouterr().err
