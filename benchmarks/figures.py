@@ -20,6 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import MaxNLocator
 
 #: The paper's three methods keep these colours and styles in every figure.
 FIXED_STYLES: dict[str, dict[str, Any]] = {
@@ -393,6 +394,8 @@ def sweep(
     axes[0, 2].set_ylabel("My (m)")
     for ax in axes[0]:
         ax.set_xlabel(param)
+        if numeric and all(isinstance(v, int) for v in values.values()):
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         if not numeric:
             ax.set_xticks(range(len(categories)), categories, rotation=30)
     if handles:

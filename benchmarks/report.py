@@ -1256,7 +1256,38 @@ def swept_parameters(run: Run, scenario: str) -> dict[str, dict[str, Any]]:
                     values[s] = value
         if len({fmt_value(v) for v in values.values()}) >= 2:
             swept[k] = values
-    return swept
+    return _merge_covarying(swept)
+
+
+def _merge_covarying(swept: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Keys swept in step (``Np:Nc=6:3,20:10``) become one, named ``Np (with Nc)``."""
+    merged: dict[str, dict[str, Any]] = {}
+    partners: dict[str, list[str]] = {}
+    for k, values in swept.items():
+
+        def groups(v: dict[str, Any]) -> set[frozenset[str]]:
+            by: dict[str, set[str]] = {}
+            for settings, value in v.items():
+                by.setdefault(fmt_value(value), set()).add(settings)
+            return {frozenset(g) for g in by.values()}
+
+        lead = next(
+            (
+                m
+                for m in merged
+                if merged[m].keys() == values.keys() and groups(merged[m]) == groups(values)
+            ),
+            None,
+        )
+        if lead is None:
+            merged[k] = values
+            partners[k] = []
+        else:
+            partners[lead].append(k)
+    return {
+        (k if not partners[k] else f"{k} (with {', '.join(partners[k])})"): v
+        for k, v in merged.items()
+    }
 
 
 def _sweep_figures(run: Run, scenario: str, figs: Figures, fg: Any) -> None:
@@ -1268,7 +1299,7 @@ def _sweep_figures(run: Run, scenario: str, figs: Figures, fg: Any) -> None:
             param,
             values,
             figs.add(
-                _safe(f"{scenario}-sweep-{param}"),
+                _safe(f"{scenario}-sweep-{param.split(' ')[0]}"),
                 (
                     f"Median time per step and RMS position errors against {param}, scenario "
                     f"{scenario}, per solver; beyond the paper."
@@ -1290,40 +1321,44 @@ def section_limitations(run: Run) -> list[str]:
     robot = [s for s in run.scenarios if set(run.paper_tables_of(s)) & {"3", "4"} and run.ran(s)]
     items = []
     if robot:
-        effects = []
+        effects = {}
         for s in robot:
-            p = run.params(s, run.main_settings(s))
+            p = flatten(run.params(s, run.main_settings(s)))
             extra = {k: v for k, v in p.items() if any(w in k.lower() for w in _PLANT_KEYS)}
-            effects.append(
-                f"{s}: " + (fmt_value(extra) if extra else "the nominal model, no noise or slip")
-            )
+            effects[s] = fmt_value(extra) if extra else "the nominal model (no noise, slip or lag)"
+        if len(set(effects.values())) == 1:
+            plant = f"{next(iter(effects.values()))} in {', '.join(robot)}"
+        else:
+            plant = "; ".join(f"{k}: {v}" for k, v in effects.items())
         items.append(
             "Tables 3 and 4 come from the physical Robotino robot: floor irregularities, wheel "
             "slip, motor PID loops, sensor noise, bias and latency, and a 70 ms real-time loop "
             "whose control lag grew with solver time. The paper's robot took speed commands "
-            "through added integrators, and IP and AS had their own weights. This run's robot "
-            "scenarios use as plant " + "; ".join(effects) + ", so their RMS errors measure the "
-            "controllers on an idealised robot: a simulation can only approach the experiment, "
-            "and a solver's speed cannot buy tracking accuracy here as it could on the robot."
+            "through added integrators, and IP and AS had their own weights. This run's plant is "
+            f"{plant}, so its RMS errors measure the controllers on an idealised robot: a "
+            "simulation can only approach the experiment, and a faster solver cannot buy "
+            "tracking accuracy here as a shorter control lag could on the robot."
         )
     else:
         items.append(
             "No robot scenario (Tables 3-4) ran; in any case a simulation cannot reproduce the "
             "robot's floor, slip, sensor noise and latency."
         )
+    items += _noise_items(run)
+    lines += [f"- {i}" for i in items] + [""]
     choices = run.run.get("choices") if isinstance(run.run.get("choices"), dict) else {}
     if choices:
-        for name, v in choices.items():
-            why = v.get("why") if isinstance(v, dict) else None
-            items.append(
-                f"Paper ambiguous on {name}: chosen {fmt_value(_choice_value(v))}"
-                + (f" ({why})" if why else "")
-                + "."
-            )
+        lines += md_table(
+            "Where the paper is ambiguous or silent: what this run chose, and why.",
+            ["point", "chosen", "why"],
+            [
+                [name, fmt_value(_choice_value(v)), v.get("why", "") if isinstance(v, dict) else ""]
+                for name, v in choices.items()
+            ],
+        )
     else:
-        items.append(f"The choices made where the paper is ambiguous: {NOT_RECORDED}.")
-    items += _noise_items(run)
-    return lines + [f"- {i}" for i in items] + [""]
+        lines += [f"Where the paper is ambiguous, the choices made: {NOT_RECORDED}.", ""]
+    return lines
 
 
 def _noise_items(run: Run) -> list[str]:
