@@ -2,9 +2,10 @@
 
 Per step: the reference window is cut from the precomputed trajectory, the warm start is the
 previous solution shifted by one stage (zeros at step 0), and then **only** ``solver.solve(...)`` runs
-between two ``perf_counter_ns`` calls, with the garbage collector off. Everything else (the shared
-problem's cost and gradient at the returned input, the tight IPOPT reference, the per-iteration trace,
-the plant step) happens outside that region.
+between two ``perf_counter_ns`` calls, with the garbage collector off. The per-iteration trace and
+the plant step happen outside that region; the quality figures (the shared problem's cost and
+gradient at the returned input, the tight IPOPT reference) only after the loop, so that nothing
+heavy runs between two timed steps.
 
 A step whose solve raises or returns an unusable input is recorded as a failure (its time counts, its
 status says why) and the plant gets the first input of the warm start, i.e. the previous plan
@@ -23,7 +24,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.schema import ITERATION_COLUMNS, STEP_COLUMNS
+from benchmarks.schema import ITERATION_COLUMNS, STATE_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
 from solvers.base import SolveResult, Status, make_solver
 from solvers.model import plant_step
@@ -109,6 +110,7 @@ def run_closed_loop(
     warm: np.ndarray | None = None
     rows: list[list[Any]] = []
     trace_rows: list[list[Any]] = []
+    returned: list[np.ndarray] = []
     run_status = "done"
     gc_was_enabled = gc.isenabled()
     key = [sc.name, settings, solver_name]
@@ -129,14 +131,7 @@ def run_closed_loop(
             # ---- outside the timed region ----
             plan = res.u if res.success else (warm if warm is not None else np.zeros(ocp.spec.n_u))
             u_apply = plan[:3]
-            p = ocp.param(q, window)
-            cost = grad_inf = float("nan")
-            if np.all(np.isfinite(res.u)):
-                cost, grad = ocp.cost_grad(res.u, p)
-                cost = float(cost)
-                grad_inf = float("nan") if hard else float(np.max(np.abs(np.asarray(grad))))
-            ref_cost = reference.cost(q, window, res.u) if reference is not None else float("nan")
-            subopt = (cost - ref_cost) / max(ref_cost, SUBOPT_FLOOR) if res.success else float("nan")
+            returned.append(res.u)
             it_rows = solver.trace()
             if traced and hasattr(solver, "iteration_times"):
                 times = solver.iteration_times(q, window, warm, res.iterations)
@@ -153,8 +148,8 @@ def run_closed_loop(
                                          r.get("delta_max", np.nan), r.get("backtrack", np.nan),
                                          r.get("time_s", np.nan)])
             rows.append(key + [j, j * T, *q, *window[0], *u_apply,
-                               (stop - start) * 1e-9, res.solver_time_s, res.iterations, cost,
-                               ref_cost, subopt, grad_inf, kkt, violation(q, u_apply, sc),
+                               (stop - start) * 1e-9, res.solver_time_s, res.iterations, np.nan,
+                               np.nan, np.nan, np.nan, kkt, violation(q, u_apply, sc),
                                res.success, res.converged, res.status.value])
             warm = ocp.shift(plan)
             q = plant_step(q, u_apply, T)
@@ -167,11 +162,42 @@ def run_closed_loop(
         if gc_was_enabled:
             gc.enable()
     steps = pd.DataFrame(rows, columns=STEP_COLUMNS)
+    _assess(steps, returned, refs, ocp, reference, hard)
     iters = pd.DataFrame(trace_rows, columns=ITERATION_COLUMNS)
     return RunOutput(steps, iters, build_time_s, run_status, dict(solver.options),
                      solver.native_options)
 
 
+
+
+def _assess(steps: pd.DataFrame, returned: list[np.ndarray], refs: np.ndarray, ocp: OCP,
+            reference: Reference | None, hard: bool) -> None:
+    """Cost, gradient and suboptimality of every step's returned input, after the loop.
+
+    Done once the timed loop is over, so that neither the reference solves nor the shared problem's
+    evaluations run between two timed steps (they would evict the solver's data from the caches
+    and bill it to the next step).
+    """
+    Np = ocp.spec.Np
+    states = steps[list(STATE_COLUMNS)].to_numpy(float)
+    cost = np.full(len(steps), np.nan)
+    grad_inf = np.full(len(steps), np.nan)
+    ref_cost = np.full(len(steps), np.nan)
+    for j, u in enumerate(returned):
+        window = refs[j : j + Np + 1]
+        if np.all(np.isfinite(u)):
+            J, g = ocp.cost_grad(u, ocp.param(states[j], window))
+            cost[j] = float(J)
+            if not hard:
+                grad_inf[j] = float(np.max(np.abs(np.asarray(g))))
+        if reference is not None:
+            ref_cost[j] = reference.cost(states[j], window, u)
+    ok = steps["success"].to_numpy(bool)
+    steps["cost"] = cost
+    steps["grad_inf"] = grad_inf
+    steps["reference_cost"] = ref_cost
+    steps["suboptimality"] = np.where(ok, (cost - ref_cost) / np.maximum(ref_cost, SUBOPT_FLOOR),
+                                      np.nan)
 
 
 def merge_trace(timed: pd.DataFrame, traced: pd.DataFrame) -> pd.DataFrame:
