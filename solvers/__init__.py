@@ -1,7 +1,6 @@
-"""The optimal-control problem (built once with CasADi) and the solver backends behind one contract."""
+"""The optimal-control problem (built once with CasADi) and the solver backends behind one contract.
 
-from solvers.base import SOLVERS, SolveResult, Status, available_solvers, make_solver
-from solvers.problem import OCP, Limits, ProblemSpec
-
-__all__ = ["OCP", "SOLVERS", "Limits", "ProblemSpec", "SolveResult", "Status", "available_solvers",
-           "make_solver"]
+Import what you need from the submodules (``solvers.problem``, ``solvers.base``, ...): this package
+itself loads nothing, so that a reader of results (the report) can use ``solvers.errors`` without
+importing CasADi or numba.
+"""
