@@ -28,9 +28,11 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 ## bench-micro: pytest-benchmark suites of single solves, builds, cost evaluations, runner overhead
+BENCH_MICRO_JSON ?= results/bench-micro.json
 bench-micro: $(STAMP)
 	$(PY) -m pytest benchmarks/micro -p no:cacheprovider --benchmark-only \
-		--benchmark-columns=min,median,max,rounds,iterations --benchmark-sort=name -q
+		--benchmark-columns=min,median,max,rounds,iterations --benchmark-sort=name -q \
+		--benchmark-json=$(BENCH_MICRO_JSON)
 
 ## bench-check: a short repeated measurement, then the regression check against the baseline
 CHECK_OUT ?= results/bench-check

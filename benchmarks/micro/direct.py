@@ -1,0 +1,285 @@
+"""Direct loops: what each solver costs with no harness around it, in the same process.
+
+The harness times ``solver.solve(state, window, warm)`` (:mod:`benchmarks.closed_loop`). Whatever
+that call adds to the bare solver is overhead charged to the solver. Here the same closed loop (same
+scenario, warm start, plant) is run three more ways, each timing only the bare call:
+
+- IPOPT and active set: the CasADi ``nlpsol`` object, built from the shared problem with the
+  backend's own native options, called as ``f(x0=..., p=..., lbx=..., ...)``;
+- RCPROP: the numba kernel :func:`solvers.rcprop_.rprop_solve` with the backend's packed vectors;
+- RCPROP's floor: ``I_max + 1`` (21) bare compiled cost-and-gradient evaluations
+  (:func:`solvers.adjoint.cost_grad`) called from one compiled loop at the step's state and warm start.
+
+``python -m benchmarks.micro.direct`` prints each solver's median step through the harness over the
+direct loop's (aim: within 1.2x for IPOPT and active set) and RCPROP's over the 21 evaluations' (aim:
+within 2x); harness and direct loops alternate, repeat by repeat, and the ratio is the median of the
+per-repeat ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import partial
+from typing import Any, ClassVar
+
+import casadi as ca
+import numpy as np
+from numba import njit
+
+from benchmarks.closed_loop import run_closed_loop
+from scenarios import Scenario, load
+from solvers.adjoint import cost_grad, pack
+from solvers.base import SOLVERS, SolveResult, Status, make_solver, register
+from solvers.model import plant_step
+from solvers.nlpsol_ import quiet_stdout
+from solvers.problem import OCP
+from solvers.rcprop_ import (
+    O_D0,
+    O_DELTA,
+    O_DMAX,
+    O_DMIN,
+    O_ETA_M,
+    O_ETA_P,
+    O_IMAX,
+    O_ROBUST,
+    TRACE_COLS,
+    rprop_solve,
+)
+
+AIM_NLPSOL = 1.2  # harness / direct loop, IPOPT and active set
+AIM_RCPROP = 2.0  # RCPROP through the harness / 21 bare cost-and-gradient evaluations
+NLPSOL_SOLVERS = ("ipopt", "active_set")
+
+
+@njit(cache=True)
+def cost_grad_n(w, q0, ref, prm, grad, n):
+    """``n`` evaluations of :func:`~solvers.adjoint.cost_grad` in one compiled loop (sum of costs)."""
+    total = 0.0
+    for _ in range(n):
+        total += cost_grad(w, q0, ref, prm, grad)
+    return total
+
+
+class NullSolver:
+    """Returns the warm start unchanged: what the closed-loop runner costs around a solve."""
+
+    name: ClassVar[str] = "null"
+    DEFAULTS: ClassVar[Mapping[str, Any]] = {}
+    NOTES: ClassVar[str] = "does nothing; measures the runner's own cost per step"
+
+    def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+        self.options = dict(options)
+        self._zeros = np.zeros(ocp.spec.n_u)
+
+    @property
+    def native_options(self) -> dict[str, Any]:
+        return {}
+
+    def solve(self, state: np.ndarray, ref_window: np.ndarray,
+              warm: np.ndarray | None) -> SolveResult:
+        return SolveResult(self._zeros if warm is None else warm, 0.0, Status.CONVERGED, 0)
+
+    def trace(self) -> list[dict[str, float]]:
+        return []
+
+
+@contextmanager
+def null_solver_registered() -> Iterator[str]:
+    """The null solver in the registry for the ``with`` block only (``nmpcbench list`` never shows
+    it); yields its name."""
+    register(NullSolver)
+    try:
+        yield NullSolver.name
+    finally:
+        SOLVERS.pop(NullSolver.name, None)
+
+
+@dataclass
+class Loop:
+    """Per-step wall times (s) of one closed loop, and whether every solve succeeded."""
+
+    times: np.ndarray
+    ok: bool
+
+    @property
+    def median(self) -> float:
+        return float(np.median(self.times))
+
+
+def _closed_loop(sc: Scenario, ocp: OCP, step) -> Loop:
+    """The harness's closed loop with ``step(q, window, warm) -> (u, ok, seconds)`` as the solve."""
+    n, Np = sc.n_steps, sc.Np
+    refs = sc.reference_trajectory(n + Np + 1)
+    q = np.array(sc.q0, dtype=float)
+    warm = np.zeros(ocp.spec.n_u)
+    times = np.empty(n)
+    ok = True
+    for j in range(n):
+        u, good, times[j] = step(q, refs[j : j + Np + 1], warm)
+        ok &= good
+        warm = ocp.shift(u)
+        q = plant_step(q, u[:3], sc.T)
+    return Loop(times, ok)
+
+
+def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str):
+    """A bare ``nlpsol`` call with the backend's options, single shooting as the backend's default."""
+    backend = make_solver(solver, ocp, sc.solver_options(solver))
+    if backend.options.get("shooting", "single") != "single":
+        raise ValueError("the direct loop covers single shooting only")
+    nlp = ocp.nlp_single()
+    with quiet_stdout():
+        f = ca.nlpsol(f"direct_{solver}", backend.PLUGIN, {k: nlp[k] for k in ("x", "p", "f", "g")},
+                      backend.native(nlp))
+    bounds = {k: nlp[k] for k in ("lbx", "ubx", "lbg", "ubg")}
+    p = np.empty(ocp.spec.n_p)
+
+    def step(q, window, warm):
+        p[:6] = q
+        p[6:] = window.ravel()
+        t0 = time.perf_counter_ns()
+        sol = f(x0=warm, p=p, **bounds)
+        t1 = time.perf_counter_ns()
+        return np.asarray(sol["x"]).ravel(), bool(f.stats()["success"]), (t1 - t0) * 1e-9
+
+    return step
+
+
+def rcprop_vectors(sc: Scenario, ocp: OCP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The packed problem, option and trace arrays the RCPROP kernel takes.
+
+    Raises:
+        RuntimeError: the kernel called with them does not return what the backend returns (the
+            backend's packing changed and this module was not updated).
+    """
+    backend = make_solver("rcprop", ocp, sc.solver_options("rcprop"))
+    o = backend.options
+    opt = np.zeros(8)
+    for idx, key in ((O_ETA_P, "eta_plus"), (O_ETA_M, "eta_minus"), (O_DMIN, "Delta_min"),
+                     (O_DMAX, "Delta_max"), (O_DELTA, "delta"), (O_IMAX, "I_max"),
+                     (O_D0, "Delta_0")):
+        opt[idx] = o[key]
+    opt[O_ROBUST] = 1.0
+    prm, trace = pack(ocp.spec), np.zeros((o["I_max"] + 1, TRACE_COLS))
+    q, ref = np.array(sc.q0, float), sc.reference_trajectory(sc.Np + 1)
+    w0 = np.zeros(ocp.spec.n_u)
+    if not np.array_equal(backend.solve(q, ref, None).u, rprop_solve(w0, q, ref, prm, opt, trace)[0]):
+        raise RuntimeError("the direct RCPROP kernel call no longer matches the rcprop backend")
+    return prm, opt, trace
+
+
+def rcprop_stepper(sc: Scenario, ocp: OCP):
+    """A bare call of the compiled RCPROP kernel."""
+    prm, opt, trace = rcprop_vectors(sc, ocp)
+
+    def step(q, window, warm):
+        t0 = time.perf_counter_ns()
+        w = rprop_solve(warm, q, window, prm, opt, trace)[0]
+        t1 = time.perf_counter_ns()
+        return w, bool(np.all(np.isfinite(w))), (t1 - t0) * 1e-9
+
+    return step
+
+
+def cost_grad_stepper(sc: Scenario, ocp: OCP):
+    """``I_max + 1`` bare cost-and-gradient evaluations at the step's state and warm start; the loop
+    itself follows RCPROP's solution so that the states are the same as RCPROP's."""
+    prm, opt, trace = rcprop_vectors(sc, ocp)
+    n_eval = int(opt[O_IMAX]) + 1
+    grad = np.empty(ocp.spec.n_u)
+
+    def step(q, window, warm):
+        t0 = time.perf_counter_ns()
+        cost_grad_n(warm, q, window, prm, grad, n_eval)
+        t1 = time.perf_counter_ns()
+        w = rprop_solve(warm, q, window, prm, opt, trace)[0]
+        return w, True, (t1 - t0) * 1e-9
+
+    return step
+
+
+def harness_loop(sc: Scenario, ocp: OCP, solver: str) -> Loop:
+    """The same closed loop through :func:`benchmarks.closed_loop.run_closed_loop` (no reference)."""
+    out = run_closed_loop(sc, solver, "direct", ocp, None)
+    return Loop(out.steps["solve_time_s"].to_numpy(float), bool(out.steps["success"].all()))
+
+
+def direct_loop(sc: Scenario, ocp: OCP, solver: str) -> Loop:
+    """The bare loop of ``solver``: ``nlpsol`` for IPOPT/active set, the kernel for RCPROP."""
+    stepper = rcprop_stepper(sc, ocp) if solver == "rcprop" else nlpsol_stepper(sc, ocp, solver)
+    return _closed_loop(sc, ocp, stepper)
+
+
+def cost_grad_loop(sc: Scenario, ocp: OCP) -> Loop:
+    """21 bare cost-and-gradient evaluations per step along RCPROP's closed loop."""
+    return _closed_loop(sc, ocp, cost_grad_stepper(sc, ocp))
+
+
+@dataclass
+class Comparison:
+    scenario: str
+    solver: str
+    versus: str  # "direct" or "21 cost_grad"
+    harness_s: float  # median over repeats of the harness's median step
+    other_s: float
+    ratio: float  # median over repeats of (harness median / other median)
+    aim: float
+    ok: bool  # every solve of every loop succeeded
+
+
+def compare(scenarios: list[str], repeats: int = 5, duration: float = 6.0) -> list[Comparison]:
+    """Harness against direct loops, alternating repeat by repeat, in this process."""
+    out = []
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        for name in scenarios:
+            sc = load(name).with_overrides({"duration": duration}, name)
+            ocp = OCP(sc.problem())
+            pairs = [(s, "direct", partial(direct_loop, sc, ocp, s), AIM_NLPSOL)
+                     for s in NLPSOL_SOLVERS]
+            pairs.append(("rcprop", "direct", partial(direct_loop, sc, ocp, "rcprop"), AIM_RCPROP))
+            pairs.append(("rcprop", "21 cost_grad", partial(cost_grad_loop, sc, ocp), AIM_RCPROP))
+            for solver, versus, other, aim in pairs:
+                h, o, ratios, ok = [], [], [], True
+                harness_loop(sc, ocp, solver)  # warm-up: builds, first calls
+                other()
+                for _ in range(repeats):
+                    a, b = harness_loop(sc, ocp, solver), other()
+                    h.append(a.median)
+                    o.append(b.median)
+                    ratios.append(a.median / b.median)
+                    ok &= a.ok and b.ok
+                out.append(Comparison(name, solver, versus, float(np.median(h)),
+                                      float(np.median(o)), float(np.median(ratios)), aim, ok))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.micro.direct",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("scenarios", nargs="*", default=["eight", "eight_constrained"])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--duration", type=float, default=6.0, help="seconds of each loop")
+    args = parser.parse_args(argv)
+    from tabulate import tabulate
+
+    from benchmarks.machine import machine
+
+    rows = [[c.scenario, c.solver, c.versus, c.harness_s * 1e6, c.other_s * 1e6, c.ratio,
+             f"<= {c.aim:g}", ("yes" if c.ratio <= c.aim else "NO") + ("" if c.ok else " (failed solves)")]
+            for c in compare(args.scenarios, args.repeats, args.duration)]
+    m = machine()
+    print(f"# direct loops, {m['cpu']}, {m['cores']} cores; {args.repeats} repeats of "
+          f"{args.duration:g} s loops; medians of per-step times")
+    print(tabulate(rows, headers=["scenario", "solver", "versus", "harness_us", "other_us",
+                                  "ratio", "aim", "within"], floatfmt=".3g"))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
