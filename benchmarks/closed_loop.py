@@ -50,8 +50,8 @@ class Reference:
                 r = self.solver.solve(state, window, start)
             except RuntimeError:
                 continue
-            if r.success:
-                best = min(best, float(self.ocp.cost(r.u, self.ocp.param(state, window))))
+            if r.success:  # IPOPT's objective is the shared cost itself
+                best = min(best, r.cost)
         return best if math.isfinite(best) else float("nan")
 
 

@@ -176,6 +176,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     todo = [r for r in runs if r.key not in done]
     if args.resume:
+        rd.rebuild()  # the tables again from runs/ alone: a kill may have torn the last append
         print(f"resuming {rd.path}: {len(runs) - len(todo)} of {len(runs)} runs already done",
               file=sys.stderr)
     from threadpoolctl import threadpool_limits
@@ -187,7 +188,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     meta["invocations"][-1]["finished"] = meta["finished"]
     meta["complete"] = rd.done_keys() >= {r.key for r in runs}
     rd.write_meta(meta)
-    summary = rd.rebuild()
+    summary = rd.write_summary()
     if not args.quiet:
         _print_summary(summary)
     print(f"results: {rd.path}")
@@ -234,7 +235,6 @@ def _run_all(todo: list[RunSpec], rd: ResultsDir, meta: dict[str, Any],
             meta["done"].append(dict(zip(("scenario", "settings", "solver"), r.key)))
             meta["solvers"] = _solvers_meta(runs, natives)
             rd.write_meta(meta)
-            rd.rebuild()
     finally:
         bar.close()
 

@@ -64,8 +64,11 @@ def _json_default(o: Any) -> Any:
     return str(o)
 
 
+FLOAT_FORMAT = "%.9g"  # enough digits to round-trip timings (ns) and states
+
+
 def write_csv(path: Path, df: pd.DataFrame) -> None:
-    _atomic_write(path, lambda p: df.to_csv(p, index=False, float_format="%.9g"))
+    _atomic_write(path, lambda p: df.to_csv(p, index=False, float_format=FLOAT_FORMAT))
 
 
 class ResultsDir:
@@ -109,30 +112,44 @@ class ResultsDir:
         return sorted(metas, key=lambda m: m.get("index", 0))
 
     def write_run(self, meta: dict[str, Any], steps: pd.DataFrame, iters: pd.DataFrame) -> None:
-        """Write one finished run; the json mark goes last, so a half-written run does not count."""
+        """Write one finished run and bring the folder's three tables up to date.
+
+        The run's own files come first, its json mark (holding its summary row) last, so a
+        half-written run does not count; then its rows are appended to steps.csv and
+        iterations.csv, and summary.csv is rewritten from the marks.
+        """
         self.runs.mkdir(parents=True, exist_ok=True)
         rid = run_id((meta["scenario"], meta["settings"], meta["solver"]))
         write_csv(self.runs / f"{rid}.steps.csv", steps)
         write_csv(self.runs / f"{rid}.iterations.csv", iters)
-        write_json(self.runs / f"{rid}.json", {**meta, "id": rid})
+        write_json(self.runs / f"{rid}.json", {**meta, "id": rid,
+                                              "summary": summarize_run(steps, meta)})
+        for name, df in ((STEPS_CSV, steps), (ITERATIONS_CSV, iters)):
+            f = self.path / name
+            df.to_csv(f, mode="a", header=not f.exists(), index=False, float_format=FLOAT_FORMAT)
+        self.write_summary()
+
+    def write_summary(self) -> pd.DataFrame:
+        summary = add_ratios([m["summary"] for m in self.run_metas() if "summary" in m])
+        write_csv(self.path / SUMMARY_CSV, summary)
+        return summary
 
     def load_tables(self) -> tuple[pd.DataFrame, pd.DataFrame, list[dict[str, Any]]]:
         """Steps and iterations of every finished run, in run order, and the runs' marks."""
         metas = self.run_metas()
-        steps = [pd.read_csv(self.runs / f"{m['id']}.steps.csv", keep_default_na=True)
-                 for m in metas]
+        steps = [pd.read_csv(self.runs / f"{m['id']}.steps.csv") for m in metas]
         iters = [pd.read_csv(self.runs / f"{m['id']}.iterations.csv") for m in metas]
         s = pd.concat(steps, ignore_index=True) if steps else pd.DataFrame(columns=STEP_COLUMNS)
         nonempty = [i for i in iters if len(i)]
         it = (pd.concat(nonempty, ignore_index=True) if nonempty
               else pd.DataFrame(columns=ITERATION_COLUMNS))
-        for df in (s,):
-            for c in ("scenario", "settings", "solver"):
-                df[c] = df[c].astype(str)
+        for c in KEY_COLUMNS:
+            s[c] = s[c].astype(str)
         return s, it, metas
 
     def rebuild(self) -> pd.DataFrame:
-        """Rewrite steps.csv, iterations.csv and summary.csv from ``runs/``; returns the summary."""
+        """Rewrite steps.csv, iterations.csv and summary.csv from ``runs/`` alone (after a kill, an
+        append may be torn: ``--resume`` starts here); returns the summary."""
         steps, iters, metas = self.load_tables()
         write_csv(self.path / STEPS_CSV, steps)
         write_csv(self.path / ITERATIONS_CSV, iters)
@@ -145,42 +162,43 @@ def _rms(a: pd.Series, b: pd.Series) -> float:
     return float(np.sqrt(np.mean((a.to_numpy(float) - b.to_numpy(float)) ** 2)))
 
 
-def summarize(steps: pd.DataFrame, metas: list[dict[str, Any]]) -> pd.DataFrame:
-    """One row per (scenario, settings, solver); ratios against RCPROP of the same scenario/settings.
+def summarize_run(d: pd.DataFrame, meta: dict[str, Any]) -> dict[str, Any]:
+    """The summary row of one run's steps (ratios are added across runs by :func:`add_ratios`).
 
     Failed steps count in every time statistic and in ``failures``; ``subopt_*`` are over the
     successful steps.
     """
-    info = {(m["scenario"], m["settings"], m["solver"]): m for m in metas}
-    rows = []
-    for key, d in steps.groupby(KEY_COLUMNS, sort=False):
-        t = d["solve_time_s"].to_numpy(float)
-        ok = d["success"].astype(bool).to_numpy()
-        sub = d.loc[ok, "suboptimality"].to_numpy(float)
-        sub = sub[np.isfinite(sub)]
-        m = info.get(tuple(key), {})
-        rows.append({
-            "scenario": key[0], "settings": key[1], "solver": key[2],
-            "steps": len(d),
-            "failures": int((~ok).sum()),
-            "converged_steps": int(d["converged"].astype(bool).sum()),
-            "budget_exhausted_steps": int((d["status"] == "budget_exhausted").sum()),
-            "time_mean_s": float(t.mean()),
-            "time_median_s": float(np.median(t)),
-            "time_p95_s": float(np.percentile(t, 95)),
-            "time_max_s": float(t.max()),
-            "time_cold_s": float(t[0]),
-            "time_shgeom_s": float(np.exp(np.mean(np.log(t + SHGEOM_SHIFT_S))) - SHGEOM_SHIFT_S),
-            "iterations_mean": float(d["iterations"].mean()),
-            "rms_x": _rms(d["x"], d["x_ref"]),
-            "rms_y": _rms(d["y"], d["y_ref"]),
-            "rms_theta": _rms(d["theta"], d["theta_ref"]),
-            "subopt_median": float(np.median(sub)) if len(sub) else math.nan,
-            "subopt_max": float(np.max(sub)) if len(sub) else math.nan,
-            "max_violation": float(d["violation"].max()),
-            "build_time_s": float(m.get("build_time_s", math.nan)),
-            "run_status": m.get("run_status", "unknown"),
-        })
+    t = d["solve_time_s"].to_numpy(float)
+    ok = d["success"].astype(bool).to_numpy()
+    sub = d.loc[ok, "suboptimality"].to_numpy(float)
+    sub = sub[np.isfinite(sub)]
+    return {
+        "scenario": str(d["scenario"].iloc[0]), "settings": str(d["settings"].iloc[0]),
+        "solver": str(d["solver"].iloc[0]),
+        "steps": len(d),
+        "failures": int((~ok).sum()),
+        "converged_steps": int(d["converged"].astype(bool).sum()),
+        "budget_exhausted_steps": int((d["status"] == "budget_exhausted").sum()),
+        "time_mean_s": float(t.mean()),
+        "time_median_s": float(np.median(t)),
+        "time_p95_s": float(np.percentile(t, 95)),
+        "time_max_s": float(t.max()),
+        "time_cold_s": float(t[0]),
+        "time_shgeom_s": float(np.exp(np.mean(np.log(t + SHGEOM_SHIFT_S))) - SHGEOM_SHIFT_S),
+        "iterations_mean": float(d["iterations"].mean()),
+        "rms_x": _rms(d["x"], d["x_ref"]),
+        "rms_y": _rms(d["y"], d["y_ref"]),
+        "rms_theta": _rms(d["theta"], d["theta_ref"]),
+        "subopt_median": float(np.median(sub)) if len(sub) else math.nan,
+        "subopt_max": float(np.max(sub)) if len(sub) else math.nan,
+        "max_violation": float(d["violation"].max()),
+        "build_time_s": float(meta.get("build_time_s", math.nan)),
+        "run_status": meta.get("run_status", "unknown"),
+    }
+
+
+def add_ratios(rows: list[dict[str, Any]]) -> pd.DataFrame:
+    """The summary table: ``ratio_*`` = time over RCPROP's of the same scenario and settings."""
     out = pd.DataFrame(rows)
     if out.empty:
         return pd.DataFrame(columns=SUMMARY_COLUMNS)
@@ -189,3 +207,10 @@ def summarize(steps: pd.DataFrame, metas: list[dict[str, Any]]) -> pd.DataFrame:
         idx = pd.MultiIndex.from_frame(out[["scenario", "settings"]])
         out[col] = out[f"time_{stat}_s"].to_numpy() / base.reindex(idx).to_numpy()
     return out[SUMMARY_COLUMNS]
+
+
+def summarize(steps: pd.DataFrame, metas: list[dict[str, Any]]) -> pd.DataFrame:
+    """One row per (scenario, settings, solver) of a steps table, with ratios."""
+    info = {(m["scenario"], m["settings"], m["solver"]): m for m in metas}
+    return add_ratios([summarize_run(d, info.get(tuple(k), {}))
+                       for k, d in steps.groupby(KEY_COLUMNS, sort=False)])
