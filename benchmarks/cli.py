@@ -14,8 +14,12 @@ from solvers.errors import NmpcbenchError
 
 #: Modules that contribute a subcommand through ``add_command(subparsers)``; each sets
 #: ``func(args) -> int`` on its parser.
-COMMAND_MODULES = ("benchmarks.commands", "benchmarks.report", "benchmarks.check",
-                   "benchmarks.measure")
+COMMAND_MODULES = (
+    "benchmarks.commands",
+    "benchmarks.report",
+    "benchmarks.check",
+    "benchmarks.measure",
+)
 
 
 class _Parser(argparse.ArgumentParser):

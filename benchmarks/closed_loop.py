@@ -26,7 +26,7 @@ import pandas as pd
 
 from benchmarks.schema import ITERATION_COLUMNS, STATE_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
-from solvers.base import SolveResult, Status, make_solver
+from solvers.base import SolveResult, make_solver
 from solvers.model import plant_step
 from solvers.problem import OCP
 
@@ -121,7 +121,7 @@ def run_closed_loop(
             start = time.perf_counter_ns()
             try:
                 res = solver.solve(q, window, warm)
-            except Exception as e:  # any backend failure is a failed step, never a crash
+            except Exception as e:  # noqa: BLE001 -- any backend failure is a failed step, not a crash
                 stop = time.perf_counter_ns()
                 res = SolveResult.error(ocp.spec.n_u, f"{type(e).__name__}: {e}")
             else:
@@ -143,14 +143,41 @@ def run_closed_loop(
             if math.isnan(kkt) and it_rows:
                 kkt = it_rows[-1].get("measure", np.nan)
             for r in it_rows:
-                trace_rows.append(key + [j, r["iteration"], r.get("cost", np.nan),
-                                         r.get("measure", np.nan), r.get("delta_min", np.nan),
-                                         r.get("delta_max", np.nan), r.get("backtrack", np.nan),
-                                         r.get("time_s", np.nan)])
-            rows.append(key + [j, j * T, *q, *window[0], *u_apply,
-                               (stop - start) * 1e-9, res.solver_time_s, res.iterations, np.nan,
-                               np.nan, np.nan, np.nan, kkt, violation(q, u_apply, sc),
-                               res.success, res.converged, res.status.value])
+                trace_rows.append(
+                    key
+                    + [
+                        j,
+                        r["iteration"],
+                        r.get("cost", np.nan),
+                        r.get("measure", np.nan),
+                        r.get("delta_min", np.nan),
+                        r.get("delta_max", np.nan),
+                        r.get("backtrack", np.nan),
+                        r.get("time_s", np.nan),
+                    ]
+                )
+            rows.append(
+                key
+                + [
+                    j,
+                    j * T,
+                    *q,
+                    *window[0],
+                    *u_apply,
+                    (stop - start) * 1e-9,
+                    res.solver_time_s,
+                    res.iterations,
+                    np.nan,
+                    np.nan,
+                    np.nan,
+                    np.nan,
+                    kkt,
+                    violation(q, u_apply, sc),
+                    res.success,
+                    res.converged,
+                    res.status.value,
+                ]
+            )
             warm = ocp.shift(plan)
             q = plant_step(q, u_apply, T)
             if on_step is not None:
@@ -164,14 +191,19 @@ def run_closed_loop(
     steps = pd.DataFrame(rows, columns=STEP_COLUMNS)
     _assess(steps, returned, refs, ocp, reference, hard)
     iters = pd.DataFrame(trace_rows, columns=ITERATION_COLUMNS)
-    return RunOutput(steps, iters, build_time_s, run_status, dict(solver.options),
-                     solver.native_options)
+    return RunOutput(
+        steps, iters, build_time_s, run_status, dict(solver.options), solver.native_options
+    )
 
 
-
-
-def _assess(steps: pd.DataFrame, returned: list[np.ndarray], refs: np.ndarray, ocp: OCP,
-            reference: Reference | None, hard: bool) -> None:
+def _assess(
+    steps: pd.DataFrame,
+    returned: list[np.ndarray],
+    refs: np.ndarray,
+    ocp: OCP,
+    reference: Reference | None,
+    hard: bool,
+) -> None:
     """Cost, gradient and suboptimality of every step's returned input, after the loop.
 
     Done once the timed loop is over, so that neither the reference solves nor the shared problem's
@@ -196,8 +228,9 @@ def _assess(steps: pd.DataFrame, returned: list[np.ndarray], refs: np.ndarray, o
     steps["cost"] = cost
     steps["grad_inf"] = grad_inf
     steps["reference_cost"] = ref_cost
-    steps["suboptimality"] = np.where(ok, (cost - ref_cost) / np.maximum(ref_cost, SUBOPT_FLOOR),
-                                      np.nan)
+    steps["suboptimality"] = np.where(
+        ok, (cost - ref_cost) / np.maximum(ref_cost, SUBOPT_FLOOR), np.nan
+    )
 
 
 def merge_trace(timed: pd.DataFrame, traced: pd.DataFrame) -> pd.DataFrame:

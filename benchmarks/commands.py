@@ -23,44 +23,72 @@ RESULTS_ROOT = Path("results")
 
 #: The points the paper leaves open, and what this harness does (SPEC "choice" marks).
 CHOICES: dict[str, dict[str, str]] = {
-    "sampling_time": {"value": "T = 0.05 s (simulation), 0.07 s (robot scenarios)",
-                      "why": "not given for the simulations; 0.05 s reproduces Table 1's RMS"},
-    "penalty_weight": {"value": "mu = 100 for all six limits",
-                       "why": "mu_i not given; closest to Table 2 for RCPROP at I_max = 20"},
-    "penalised_stages": {"value": "k = 0..Np-1 (terminal state: terminal cost only)",
-                         "why": "eq. 16 as written; terminal_penalty = true is the variant"},
-    "move_blocking": {"value": "inputs after Nc hold u_{Nc-1} (blocking = hold)",
-                      "why": "the paper does not say; 'zero' is the alternative"},
-    "rcprop_Delta_0": {"value": "Delta_0 = 0.1 for every input, restarted every step",
-                       "why": "the paper does not give the initial step size"},
-    "rcprop_first_step": {"value": "u - sign(g) Delta_0 from the warm start, no acceptance test",
-                          "why": "there is no previous point to compare with"},
-    "rcprop_convergence": {"value": "max |g| <= delta",
-                           "why": "Algorithm 1 prints max(dH/du) <= delta"},
-    "rcprop_budget": {"value": "I_max reached returns the lowest-cost accepted point; a normal "
-                               "outcome (budget_exhausted), not a failure",
-                      "why": "never return an unevaluated step"},
-    "warm_start": {"value": "previous solution shifted by one stage, last input repeated; "
-                            "zeros at step 0; primal only, the same for every solver",
-                   "why": "the paper warm starts from prior inputs"},
-    "failed_step": {"value": "a failed step applies the warm start's first input and counts as a "
-                             "failure; its time counts in the statistics",
-                    "why": "a failed solve is never a fast one"},
-    "rms_samples": {"value": "every state the controller acted on, the initial state included",
-                    "why": "eq. 22 does not say which samples"},
-    "heading_reference": {"value": "theta_d = atan2(yd', xd') unwrapped; omega_d its derivative",
-                          "why": "eq. 23 prints tan(yd'/xd') + k pi"},
-    "robot_weights": {"value": "every solver gets the paper's RCPROP weights; "
-                               "eight_robot_paper_weights gives each method its own",
-                      "why": "a fair comparison solves one problem"},
-    "active_set_hessian": {"value": "Gauss-Newton (custom hess_lag = lam_f J_r' J_r)",
-                           "why": "exact-Hessian sqpmethod diverged or threw from Np = 20-50"},
+    "sampling_time": {
+        "value": "T = 0.05 s (simulation), 0.07 s (robot scenarios)",
+        "why": "not given for the simulations; 0.05 s reproduces Table 1's RMS",
+    },
+    "penalty_weight": {
+        "value": "mu = 100 for all six limits",
+        "why": "mu_i not given; closest to Table 2 for RCPROP at I_max = 20",
+    },
+    "penalised_stages": {
+        "value": "k = 0..Np-1 (terminal state: terminal cost only)",
+        "why": "eq. 16 as written; terminal_penalty = true is the variant",
+    },
+    "move_blocking": {
+        "value": "inputs after Nc hold u_{Nc-1} (blocking = hold)",
+        "why": "the paper does not say; 'zero' is the alternative",
+    },
+    "rcprop_Delta_0": {
+        "value": "Delta_0 = 0.1 for every input, restarted every step",
+        "why": "the paper does not give the initial step size",
+    },
+    "rcprop_first_step": {
+        "value": "u - sign(g) Delta_0 from the warm start, no acceptance test",
+        "why": "there is no previous point to compare with",
+    },
+    "rcprop_convergence": {
+        "value": "max |g| <= delta",
+        "why": "Algorithm 1 prints max(dH/du) <= delta",
+    },
+    "rcprop_budget": {
+        "value": "I_max reached returns the lowest-cost accepted point; a normal "
+        "outcome (budget_exhausted), not a failure",
+        "why": "never return an unevaluated step",
+    },
+    "warm_start": {
+        "value": "previous solution shifted by one stage, last input repeated; "
+        "zeros at step 0; primal only, the same for every solver",
+        "why": "the paper warm starts from prior inputs",
+    },
+    "failed_step": {
+        "value": "a failed step applies the warm start's first input and counts as a "
+        "failure; its time counts in the statistics",
+        "why": "a failed solve is never a fast one",
+    },
+    "rms_samples": {
+        "value": "every state the controller acted on, the initial state included",
+        "why": "eq. 22 does not say which samples",
+    },
+    "heading_reference": {
+        "value": "theta_d = atan2(yd', xd') unwrapped; omega_d its derivative",
+        "why": "eq. 23 prints tan(yd'/xd') + k pi",
+    },
+    "robot_weights": {
+        "value": "every solver gets the paper's RCPROP weights; "
+        "eight_robot_paper_weights gives each method its own",
+        "why": "a fair comparison solves one problem",
+    },
+    "active_set_hessian": {
+        "value": "Gauss-Newton (custom hess_lag = lam_f J_r' J_r)",
+        "why": "exact-Hessian sqpmethod diverged or threw from Np = 20-50",
+    },
     "run_length": {"value": "one period P", "why": "the paper does not give the run length"},
 }
 
 TIMING = {
     "timer": "time.perf_counter_ns() around solver.solve(state, reference window, warm start) "
-             "alone, the same for every solver; ratios use this wall time",
+    "alone, the same for every solver; ratios use this wall time",
     "solver_time": "the solver's own t_wall_total (CasADi record_time) stored beside it",
     "gc": "garbage collection off inside the timed region",
     "blas_threads": "BLAS/OpenMP pools limited to 1 thread (threadpoolctl) for the whole sweep",
@@ -68,7 +96,7 @@ TIMING = {
     "failed_steps": "failed steps count in the time statistics and in failures",
     "build_time": "building/compiling a solver is timed apart (build_time_s), never in a step",
     "suboptimality": "a tight IPOPT reference (tol 1e-10, best of warm and cold start) re-solves "
-                     "each step outside the timed region",
+    "each step outside the timed region",
 }
 
 
@@ -77,20 +105,44 @@ def add_command(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_list)
 
     p = sub.add_parser("run", help="run scenarios in closed loop and write the results tables")
-    p.add_argument("scenarios", nargs="+", metavar="SCENARIO",
-                   help="a scenario name (nmpcbench list) or a path to a .toml file")
-    p.add_argument("--solver", action="append", metavar="NAME",
-                   help=f"a solver to run (repeatable; default: {', '.join(DEFAULT_SOLVERS)})")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2",
-                   help="override or sweep a key: Np=6,20  rcprop.I_max=10,20  Np:Nc=6:3,20:10")
-    p.add_argument("--out", metavar="DIR", help="results folder (default: a new one under results/)")
-    p.add_argument("--resume", action="store_true",
-                   help="with --out: finish an interrupted sweep, keeping every finished run")
-    p.add_argument("--trace", action="store_true",
-                   help="also time every solver iteration, in a separate untimed-for-the-tables "
-                        "pass (fills iterations.csv time_s)")
-    p.add_argument("--no-suboptimality", action="store_true",
-                   help="skip the tight IPOPT reference (faster long sweeps)")
+    p.add_argument(
+        "scenarios",
+        nargs="+",
+        metavar="SCENARIO",
+        help="a scenario name (nmpcbench list) or a path to a .toml file",
+    )
+    p.add_argument(
+        "--solver",
+        action="append",
+        metavar="NAME",
+        help=f"a solver to run (repeatable; default: {', '.join(DEFAULT_SOLVERS)})",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2",
+        help="override or sweep a key: Np=6,20  rcprop.I_max=10,20  Np:Nc=6:3,20:10",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", help="results folder (default: a new one under results/)"
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --out: finish an interrupted sweep, keeping every finished run",
+    )
+    p.add_argument(
+        "--trace",
+        action="store_true",
+        help="also time every solver iteration, in a separate untimed-for-the-tables "
+        "pass (fills iterations.csv time_s)",
+    )
+    p.add_argument(
+        "--no-suboptimality",
+        action="store_true",
+        help="skip the tight IPOPT reference (faster long sweeps)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.set_defaults(func=cmd_run)
 
@@ -117,7 +169,9 @@ def _out_dir(args: argparse.Namespace) -> ResultsDir:
     if args.out:
         out = Path(args.out)
         if out.exists() and any(out.iterdir()):
-            raise ConfigError(f"--out {out} exists and is not empty: use --resume, or another --out")
+            raise ConfigError(
+                f"--out {out} exists and is not empty: use --resume, or another --out"
+            )
         return ResultsDir(out)
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = RESULTS_ROOT / stamp
@@ -135,8 +189,16 @@ def _solvers_meta(runs: list[RunSpec], natives: dict[str, dict[str, Any]]) -> di
     out: dict[str, Any] = {}
     for r in runs:
         cls = solver_class(r.solver)
-        entry = out.setdefault(r.solver, {"defaults": dict(cls.DEFAULTS), "notes": cls.NOTES,
-                                          "options": {}, "non_default": {}, "native": {}})
+        entry = out.setdefault(
+            r.solver,
+            {
+                "defaults": dict(cls.DEFAULTS),
+                "notes": cls.NOTES,
+                "options": {},
+                "non_default": {},
+                "native": {},
+            },
+        )
         entry["options"][r.settings] = r.options
         nd = non_default(r.solver, r.options)
         if nd:
@@ -153,32 +215,48 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.resume:
         meta = rd.read_meta()
         if meta.get("schema_version") != SCHEMA_VERSION:
-            raise ResultsError(f"{rd.path}: schema version {meta.get('schema_version')} is not "
-                               f"{SCHEMA_VERSION}; start a new folder")
+            raise ResultsError(
+                f"{rd.path}: schema version {meta.get('schema_version')} is not "
+                f"{SCHEMA_VERSION}; start a new folder"
+            )
     else:
-        meta = {"schema_version": SCHEMA_VERSION, "command": args.argv, "invocations": [],
-                "started": started}
+        meta = {
+            "schema_version": SCHEMA_VERSION,
+            "command": args.argv,
+            "invocations": [],
+            "started": started,
+        }
     done = rd.done_keys()
     planned = [dict(zip(("scenario", "settings", "solver"), r.key)) for r in runs]
     scen_meta: dict[str, dict[str, Any]] = meta.get("scenarios", {})
     for r in runs:
         scen_meta.setdefault(r.scenario.name, {})[r.settings] = r.scenario.as_dict()
     natives: dict[str, dict[str, Any]] = {}
-    meta.update({
-        "planned": planned, "scenarios": scen_meta, "choices": CHOICES, "timing": TIMING,
-        "machine": machine(), "packages": packages(), "git_commit": git_commit(),
-        "finished": None, "complete": False,
-        "solvers": _solvers_meta(runs, natives),
-        "done": [p for p in planned if tuple(p.values()) in done],
-    })
+    meta.update(
+        {
+            "planned": planned,
+            "scenarios": scen_meta,
+            "choices": CHOICES,
+            "timing": TIMING,
+            "machine": machine(),
+            "packages": packages(),
+            "git_commit": git_commit(),
+            "finished": None,
+            "complete": False,
+            "solvers": _solvers_meta(runs, natives),
+            "done": [p for p in planned if tuple(p.values()) in done],
+        }
+    )
     meta["invocations"].append({"command": args.argv, "started": started, "finished": None})
     rd.write_meta(meta)
 
     todo = [r for r in runs if r.key not in done]
     if args.resume:
         rd.rebuild()  # the tables again from runs/ alone: a kill may have torn the last append
-        print(f"resuming {rd.path}: {len(runs) - len(todo)} of {len(runs)} runs already done",
-              file=sys.stderr)
+        print(
+            f"resuming {rd.path}: {len(runs) - len(todo)} of {len(runs)} runs already done",
+            file=sys.stderr,
+        )
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
@@ -195,16 +273,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_all(todo: list[RunSpec], rd: ResultsDir, meta: dict[str, Any],
-             natives: dict[str, dict[str, Any]], runs: list[RunSpec],
-             args: argparse.Namespace) -> None:
+def _run_all(
+    todo: list[RunSpec],
+    rd: ResultsDir,
+    meta: dict[str, Any],
+    natives: dict[str, dict[str, Any]],
+    runs: list[RunSpec],
+    args: argparse.Namespace,
+) -> None:
     from tqdm import tqdm
 
     ocps: dict[Any, tuple[OCP, float]] = {}
     refs: dict[Any, Reference] = {}
     total = sum(r.scenario.n_steps for r in todo)
-    bar = tqdm(total=total, unit="step", disable=args.quiet or total == 0, file=sys.stderr,
-               dynamic_ncols=True, mininterval=0.5)
+    bar = tqdm(
+        total=total,
+        unit="step",
+        disable=args.quiet or total == 0,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        mininterval=0.5,
+    )
     index0 = len(rd.run_metas())
     try:
         for i, r in enumerate(todo):
@@ -219,19 +308,29 @@ def _run_all(todo: list[RunSpec], rd: ResultsDir, meta: dict[str, Any],
                 if spec not in refs:
                     refs[spec] = Reference(ocp)
                 reference = refs[spec]
-            out = run_closed_loop(r.scenario, r.solver, r.settings, ocp, reference,
-                                  on_step=bar.update)
+            out = run_closed_loop(
+                r.scenario, r.solver, r.settings, ocp, reference, on_step=bar.update
+            )
             natives[r.solver] = out.native_options
             if args.trace:
                 bar.set_description(f"{r.scenario.name} {r.settings} {r.solver} (trace)")
-                traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None,
-                                         traced=True)
+                traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None, traced=True)
                 out.iterations = merge_trace(out.iterations, traced.iterations)
-            rd.write_run({"scenario": r.key[0], "settings": r.key[1], "solver": r.key[2],
-                          "index": index0 + i, "build_time_s": out.build_time_s,
-                          "problem_build_s": problem_build_s, "run_status": out.run_status,
-                          "options": out.options, "native_options": out.native_options},
-                         out.steps, out.iterations)
+            rd.write_run(
+                {
+                    "scenario": r.key[0],
+                    "settings": r.key[1],
+                    "solver": r.key[2],
+                    "index": index0 + i,
+                    "build_time_s": out.build_time_s,
+                    "problem_build_s": problem_build_s,
+                    "run_status": out.run_status,
+                    "options": out.options,
+                    "native_options": out.native_options,
+                },
+                out.steps,
+                out.iterations,
+            )
             meta["done"].append(dict(zip(("scenario", "settings", "solver"), r.key)))
             meta["solvers"] = _solvers_meta(runs, natives)
             rd.write_meta(meta)
@@ -245,9 +344,22 @@ def _print_summary(summary) -> None:
     if summary.empty:
         print("no runs finished")
         return
-    cols = ["scenario", "settings", "solver", "steps", "failures", "time_median_s", "time_max_s",
-            "ratio_mean", "ratio_max", "iterations_mean", "rms_x", "rms_y", "rms_theta",
-            "subopt_median"]
+    cols = [
+        "scenario",
+        "settings",
+        "solver",
+        "steps",
+        "failures",
+        "time_median_s",
+        "time_max_s",
+        "ratio_mean",
+        "ratio_max",
+        "iterations_mean",
+        "rms_x",
+        "rms_y",
+        "rms_theta",
+        "subopt_median",
+    ]
     t = summary[cols].copy()
     t["time_median_s"] = (t["time_median_s"] * 1e6).round(1)
     t["time_max_s"] = (t["time_max_s"] * 1e6).round(0)

@@ -9,8 +9,19 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-PACKAGES = ("casadi", "numpy", "scipy", "pandas", "numba", "llvmlite", "matplotlib", "tqdm",
-            "fpdf2", "threadpoolctl", "nmpcbench")
+PACKAGES = (
+    "casadi",
+    "numpy",
+    "scipy",
+    "pandas",
+    "numba",
+    "llvmlite",
+    "matplotlib",
+    "tqdm",
+    "fpdf2",
+    "threadpoolctl",
+    "nmpcbench",
+)
 
 
 def cpu_model() -> str:
@@ -57,10 +68,22 @@ def packages() -> dict[str, str]:
 def git_commit() -> str:
     here = Path(__file__).resolve().parent.parent
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
-                             text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        ).stdout.strip()
         return sha + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -70,5 +93,6 @@ def blas_info() -> list[dict[str, Any]]:
     """The BLAS/OpenMP pools numpy uses and their thread counts (threadpoolctl)."""
     from threadpoolctl import threadpool_info
 
-    return [{k: p.get(k) for k in ("internal_api", "num_threads", "version")}
-            for p in threadpool_info()]
+    return [
+        {k: p.get(k) for k in ("internal_api", "num_threads", "version")} for p in threadpool_info()
+    ]

@@ -50,8 +50,12 @@ def _atomic_write(path: Path, write) -> None:
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    _atomic_write(path, lambda p: p.write_text(json.dumps(data, indent=2, default=_json_default)
-                                               + "\n", encoding="utf-8"))
+    _atomic_write(
+        path,
+        lambda p: p.write_text(
+            json.dumps(data, indent=2, default=_json_default) + "\n", encoding="utf-8"
+        ),
+    )
 
 
 def _json_default(o: Any) -> Any:
@@ -122,8 +126,9 @@ class ResultsDir:
         rid = run_id((meta["scenario"], meta["settings"], meta["solver"]))
         write_csv(self.runs / f"{rid}.steps.csv", steps)
         write_csv(self.runs / f"{rid}.iterations.csv", iters)
-        write_json(self.runs / f"{rid}.json", {**meta, "id": rid,
-                                              "summary": summarize_run(steps, meta)})
+        write_json(
+            self.runs / f"{rid}.json", {**meta, "id": rid, "summary": summarize_run(steps, meta)}
+        )
         for name, df in ((STEPS_CSV, steps), (ITERATIONS_CSV, iters)):
             f = self.path / name
             df.to_csv(f, mode="a", header=not f.exists(), index=False, float_format=FLOAT_FORMAT)
@@ -141,8 +146,11 @@ class ResultsDir:
         iters = [pd.read_csv(self.runs / f"{m['id']}.iterations.csv") for m in metas]
         s = pd.concat(steps, ignore_index=True) if steps else pd.DataFrame(columns=STEP_COLUMNS)
         nonempty = [i for i in iters if len(i)]
-        it = (pd.concat(nonempty, ignore_index=True) if nonempty
-              else pd.DataFrame(columns=ITERATION_COLUMNS))
+        it = (
+            pd.concat(nonempty, ignore_index=True)
+            if nonempty
+            else pd.DataFrame(columns=ITERATION_COLUMNS)
+        )
         for c in KEY_COLUMNS:
             s[c] = s[c].astype(str)
         return s, it, metas
@@ -173,7 +181,8 @@ def summarize_run(d: pd.DataFrame, meta: dict[str, Any]) -> dict[str, Any]:
     sub = d.loc[ok, "suboptimality"].to_numpy(float)
     sub = sub[np.isfinite(sub)]
     return {
-        "scenario": str(d["scenario"].iloc[0]), "settings": str(d["settings"].iloc[0]),
+        "scenario": str(d["scenario"].iloc[0]),
+        "settings": str(d["settings"].iloc[0]),
         "solver": str(d["solver"].iloc[0]),
         "steps": len(d),
         "failures": int((~ok).sum()),
@@ -203,7 +212,9 @@ def add_ratios(rows: list[dict[str, Any]]) -> pd.DataFrame:
     if out.empty:
         return pd.DataFrame(columns=SUMMARY_COLUMNS)
     for stat, col in (("mean", "ratio_mean"), ("median", "ratio_median"), ("max", "ratio_max")):
-        base = out[out["solver"] == RATIO_BASE].set_index(["scenario", "settings"])[f"time_{stat}_s"]
+        base = out[out["solver"] == RATIO_BASE].set_index(["scenario", "settings"])[
+            f"time_{stat}_s"
+        ]
         idx = pd.MultiIndex.from_frame(out[["scenario", "settings"]])
         out[col] = out[f"time_{stat}_s"].to_numpy() / base.reindex(idx).to_numpy()
     return out[SUMMARY_COLUMNS]
@@ -212,5 +223,9 @@ def add_ratios(rows: list[dict[str, Any]]) -> pd.DataFrame:
 def summarize(steps: pd.DataFrame, metas: list[dict[str, Any]]) -> pd.DataFrame:
     """One row per (scenario, settings, solver) of a steps table, with ratios."""
     info = {(m["scenario"], m["settings"], m["solver"]): m for m in metas}
-    return add_ratios([summarize_run(d, info.get(tuple(k), {}))
-                       for k, d in steps.groupby(KEY_COLUMNS, sort=False)])
+    return add_ratios(
+        [
+            summarize_run(d, info.get(tuple(k), {}))
+            for k, d in steps.groupby(KEY_COLUMNS, sort=False)
+        ]
+    )

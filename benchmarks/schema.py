@@ -101,18 +101,18 @@ SUMMARY_COLUMNS = KEY_COLUMNS + [
 #: Top-level keys of run.json.
 RUN_JSON_KEYS = [
     "schema_version",
-    "command",          # the command line as typed (list of str)
-    "invocations",      # one entry per run/resume: {"command", "started", "finished"}
+    "command",  # the command line as typed (list of str)
+    "invocations",  # one entry per run/resume: {"command", "started", "finished"}
     "started",
-    "finished",         # null while the sweep is unfinished
-    "complete",         # true once every planned run is on disk
-    "planned",          # [{"scenario", "settings", "solver"}] in sweep order
-    "done",             # the subset that finished (same dicts)
-    "scenarios",        # {scenario: {settings: full resolved parameter dict}}
-    "solvers",          # {solver: {"options": {...all...}, "non_default": {...}, "notes": str}}
-    "choices",          # the paper's open points and their values (sampling time, mu, Delta_0, ...)
-    "timing",           # timer boundary and hygiene (BLAS threads, gc, cold step)
-    "machine",          # cpu, cores, memory_gib, os, python
-    "packages",         # {name: version}
+    "finished",  # null while the sweep is unfinished
+    "complete",  # true once every planned run is on disk
+    "planned",  # [{"scenario", "settings", "solver"}] in sweep order
+    "done",  # the subset that finished (same dicts)
+    "scenarios",  # {scenario: {settings: full resolved parameter dict}}
+    "solvers",  # {solver: {"options": {...all...}, "non_default": {...}, "notes": str}}
+    "choices",  # the paper's open points and their values (sampling time, mu, Delta_0, ...)
+    "timing",  # timer boundary and hygiene (BLAS threads, gc, cold step)
+    "machine",  # cpu, cores, memory_gib, os, python
+    "packages",  # {name: version}
     "git_commit",
 ]

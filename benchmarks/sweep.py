@@ -140,8 +140,8 @@ def plan(scenarios: list[str], solvers: list[str] | None, sets: list[str]) -> li
                 cls = solver_class(solver)
                 if sc.constraints == "hard" and not getattr(cls, "HARD_CONSTRAINTS", True):
                     raise ConfigError(
-                        f"{where}: solver {solver} has no hard constraints (constraints = \"hard\"); "
-                        "use \"penalty\" or leave it out with --solver"
+                        f'{where}: solver {solver} has no hard constraints (constraints = "hard"); '
+                        'use "penalty" or leave it out with --solver'
                     )
                 try:
                     opts = resolve_options(solver, sc.solver_options(solver))

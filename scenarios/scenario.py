@@ -84,7 +84,7 @@ class Scenario:
     @property
     def n_steps(self) -> int:
         """Closed-loop steps: the controller acts at ``t = 0, T, .., duration - T``."""
-        return max(1, int(round(self.run_duration / self.T)))
+        return max(1, round(self.run_duration / self.T))
 
     @property
     def limits(self) -> Limits:
@@ -94,10 +94,16 @@ class Scenario:
         """The problem ``solver`` gets: the scenario's, with its own weights if ``[weights.solver]``."""
         w = self.weights.get(solver or "", {})
         return ProblemSpec(
-            T=self.T, Np=self.Np, Nc=self.Nc,
-            Q=tuple(w.get("Q", self.Q)), Q0=tuple(w.get("Q0", self.Q0)), R=tuple(w.get("R", self.R)),
+            T=self.T,
+            Np=self.Np,
+            Nc=self.Nc,
+            Q=tuple(w.get("Q", self.Q)),
+            Q0=tuple(w.get("Q0", self.Q0)),
+            R=tuple(w.get("R", self.R)),
             constraints=self.constraints,  # type: ignore[arg-type]
-            mu=self.mu, limits=self.limits, blocking=self.blocking,  # type: ignore[arg-type]
+            mu=self.mu,
+            limits=self.limits,
+            blocking=self.blocking,  # type: ignore[arg-type]
             terminal_penalty=self.terminal_penalty,
         )
 
@@ -211,8 +217,9 @@ def _check_field(where: str, key: str, value: Any, default: Any) -> Any:
                 raise ConfigError(f"{where}: weights.{solver}: {e}") from None
             if not isinstance(w, dict) or set(w) - set(_WEIGHT_KEYS):
                 raise ConfigError(f"{where}: weights.{solver} may hold only Q, Q0, R")
-            out[solver] = {k: _vector(where, f"weights.{solver}.{k}", v, _VECTORS[k])
-                           for k, v in w.items()}
+            out[solver] = {
+                k: _vector(where, f"weights.{solver}.{k}", v, _VECTORS[k]) for k, v in w.items()
+            }
         return out
     if isinstance(default, bool):
         if not isinstance(value, bool):
@@ -236,7 +243,9 @@ def _check_field(where: str, key: str, value: Any, default: Any) -> Any:
 
 
 def _vector(where: str, key: str, value: Any, n: int) -> tuple[float, ...]:
-    if not (isinstance(value, (list, tuple)) and len(value) == n and all(_is_num(v) for v in value)):
+    if not (
+        isinstance(value, (list, tuple)) and len(value) == n and all(_is_num(v) for v in value)
+    ):
         raise ConfigError(f"{where}: {key} must be a list of {n} numbers, got {value!r}")
     return tuple(float(v) for v in value)
 

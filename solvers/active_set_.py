@@ -49,8 +49,10 @@ class ActiveSet(NlpsolBackend):
     @classmethod
     def check_options(cls, o: Mapping[str, Any]) -> None:
         super().check_options(o)
-        require(o["hessian"] in ("exact", "gauss_newton"),
-                f"active_set.hessian must be exact or gauss_newton, got {o['hessian']!r}")
+        require(
+            o["hessian"] in ("exact", "gauss_newton"),
+            f"active_set.hessian must be exact or gauss_newton, got {o['hessian']!r}",
+        )
         require(o["tol_pr"] > 0 and o["tol_du"] > 0, "active_set.tol_pr and tol_du must be > 0")
 
     def native(self, nlp: dict) -> dict[str, Any]:

@@ -33,9 +33,19 @@ def pack(spec: ProblemSpec) -> np.ndarray:
     if spec.constraints == "hard":
         raise ValueError("the hand-written gradient has no hard constraints")
     lim = spec.limits
-    head = [spec.T, spec.mu, lim.vmax, lim.wmax, lim.atmax, lim.anmax, spec.Np, spec.Nc,
-            1.0 if spec.blocking == "hold" else 0.0, 1.0 if spec.terminal_penalty else 0.0,
-            1.0 if spec.penalised else 0.0]
+    head = [
+        spec.T,
+        spec.mu,
+        lim.vmax,
+        lim.wmax,
+        lim.atmax,
+        lim.anmax,
+        spec.Np,
+        spec.Nc,
+        1.0 if spec.blocking == "hold" else 0.0,
+        1.0 if spec.terminal_penalty else 0.0,
+        1.0 if spec.penalised else 0.0,
+    ]
     return np.array(head + list(spec.Q) + list(spec.Q0) + list(spec.R), dtype=np.float64)
 
 

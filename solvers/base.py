@@ -29,7 +29,9 @@ class Status(str, enum.Enum):
 
     CONVERGED = "converged"  # the solver's own tolerance was met
     ACCEPTABLE = "acceptable"  # a looser tolerance of the solver's own was met (IPOPT)
-    BUDGET_EXHAUSTED = "budget_exhausted"  # iteration limit reached: a normal outcome, not a failure
+    BUDGET_EXHAUSTED = (
+        "budget_exhausted"  # iteration limit reached: a normal outcome, not a failure
+    )
     STALLED = "stalled"  # no further progress possible (step sizes at their floor, tiny steps)
     INFEASIBLE = "infeasible"  # the solver declared the problem infeasible
     FAILED = "failed"  # any other failure the solver reported
@@ -39,7 +41,12 @@ class Status(str, enum.Enum):
     @property
     def usable(self) -> bool:
         """Whether a finite input with this status may be applied to the plant."""
-        return self in (Status.CONVERGED, Status.ACCEPTABLE, Status.BUDGET_EXHAUSTED, Status.STALLED)
+        return self in (
+            Status.CONVERGED,
+            Status.ACCEPTABLE,
+            Status.BUDGET_EXHAUSTED,
+            Status.STALLED,
+        )
 
 
 @dataclass
@@ -128,9 +135,7 @@ def solver_class(name: str) -> type:
     try:
         return SOLVERS[name]
     except KeyError:
-        raise ConfigError(
-            f"unknown solver {name!r}; known: {', '.join(SOLVERS)}"
-        ) from None
+        raise ConfigError(f"unknown solver {name!r}; known: {', '.join(SOLVERS)}") from None
 
 
 def _load_backends() -> None:
@@ -198,4 +203,3 @@ def non_default(name: str, options: Mapping[str, Any]) -> dict[str, Any]:
     """The options of backend ``name`` that differ from its ``DEFAULTS``."""
     cls = solver_class(name)
     return {k: v for k, v in options.items() if cls.DEFAULTS.get(k, object()) != v}
-

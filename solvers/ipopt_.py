@@ -48,8 +48,10 @@ class Ipopt(NlpsolBackend):
     def check_options(cls, o: Mapping[str, Any]) -> None:
         super().check_options(o)
         require(o["tol"] > 0, f"ipopt.tol must be > 0, got {o['tol']}")
-        require(o["hessian"] in ("exact", "gauss_newton", "limited-memory"),
-                f"ipopt.hessian must be exact, gauss_newton or limited-memory, got {o['hessian']!r}")
+        require(
+            o["hessian"] in ("exact", "gauss_newton", "limited-memory"),
+            f"ipopt.hessian must be exact, gauss_newton or limited-memory, got {o['hessian']!r}",
+        )
 
     def native(self, nlp: dict) -> dict[str, Any]:
         o = self.options

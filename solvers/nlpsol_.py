@@ -48,8 +48,10 @@ class NlpsolBackend:
     @classmethod
     def check_options(cls, o: Mapping[str, Any]) -> None:
         p = cls.name
-        require(o["shooting"] in ("single", "multiple"),
-                f"{p}.shooting must be 'single' or 'multiple', got {o['shooting']!r}")
+        require(
+            o["shooting"] in ("single", "multiple"),
+            f"{p}.shooting must be 'single' or 'multiple', got {o['shooting']!r}",
+        )
         require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
@@ -76,11 +78,14 @@ class NlpsolBackend:
 
     @property
     def native_options(self) -> dict[str, Any]:
-        return {k: (v if not isinstance(v, ca.Function) else f"<Function {v.name()}>")
-                for k, v in self._native.items()}
+        return {
+            k: (v if not isinstance(v, ca.Function) else f"<Function {v.name()}>")
+            for k, v in self._native.items()
+        }
 
-    def solve(self, state: np.ndarray, ref_window: np.ndarray,
-              warm: np.ndarray | None) -> SolveResult:
+    def solve(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
+    ) -> SolveResult:
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
         x0 = self.ocp.lift(w0, p) if self._multiple else w0
@@ -89,12 +94,18 @@ class NlpsolBackend:
         self._stats = stats
         u = np.asarray(sol["x"]).ravel()[: self._n_u]
         status = self.STATUS_MAP.get(stats["return_status"], Status.FAILED)
-        return SolveResult(u, float(sol["f"]), status, int(stats.get("iter_count", 0)),
-                           solver_time_s=float(stats.get("t_wall_total", np.nan)),
-                           extras={"native_status": stats["return_status"]})
+        return SolveResult(
+            u,
+            float(sol["f"]),
+            status,
+            int(stats.get("iter_count", 0)),
+            solver_time_s=float(stats.get("t_wall_total", np.nan)),
+            extras={"native_status": stats["return_status"]},
+        )
 
-    def iteration_times(self, state: np.ndarray, ref_window: np.ndarray,
-                        warm: np.ndarray | None, iterations: int) -> list[float]:
+    def iteration_times(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
+    ) -> list[float]:
         """Seconds from the start of a solve to each iteration, from a solver built with an
         ``iteration_callback`` (a ``--trace`` pass only: the callback costs time itself)."""
         if self._traced is None:
@@ -103,8 +114,12 @@ class NlpsolBackend:
             nlp = self.ocp.nlp_multiple() if self._multiple else self.ocp.nlp_single()
             opts = {**self._native, "iteration_callback": self._callback}
             with quiet_stdout():
-                self._traced = ca.nlpsol(self.name + "_traced", self.PLUGIN,
-                                         {k: nlp[k] for k in ("x", "p", "f", "g")}, opts)
+                self._traced = ca.nlpsol(
+                    self.name + "_traced",
+                    self.PLUGIN,
+                    {k: nlp[k] for k in ("x", "p", "f", "g")},
+                    opts,
+                )
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
         self._stamps.clear()
@@ -117,9 +132,14 @@ class NlpsolBackend:
         if not it or "obj" not in it:
             return []
         pr, du = it.get("inf_pr", []), it.get("inf_du", [])
-        return [{"iteration": i, "cost": float(f),
-                 "measure": float(max(pr[i], du[i])) if i < len(pr) and i < len(du) else np.nan}
-                for i, f in enumerate(it["obj"])]
+        return [
+            {
+                "iteration": i,
+                "cost": float(f),
+                "measure": float(max(pr[i], du[i])) if i < len(pr) and i < len(du) else np.nan,
+            }
+            for i, f in enumerate(it["obj"])
+        ]
 
 
 class _Stamp(ca.Callback):

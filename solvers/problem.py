@@ -116,7 +116,11 @@ class OCP:
         self.J = 0.5 * ca.sumsqr(self.residuals)
         self.cost = ca.Function("J", [self.w, self.p], [self.J], ["w", "p"], ["J"])
         self.cost_grad = ca.Function(
-            "J_grad", [self.w, self.p], [self.J, ca.gradient(self.J, self.w)], ["w", "p"], ["J", "g"]
+            "J_grad",
+            [self.w, self.p],
+            [self.J, ca.gradient(self.J, self.w)],
+            ["w", "p"],
+            ["J", "g"],
         )
         self.g = g
         self.lbw, self.ubw = self._input_bounds(spec.Nc)
@@ -130,7 +134,9 @@ class OCP:
 
     def param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
         """Pack the measured state and the ``(Np+1, 6)`` reference window into ``p``."""
-        return np.concatenate([np.asarray(state, float).ravel(), np.asarray(ref_window, float).ravel()])
+        return np.concatenate(
+            [np.asarray(state, float).ravel(), np.asarray(ref_window, float).ravel()]
+        )
 
     # -- inputs --------------------------------------------------------------------------------
     def stage_inputs(self, w: ca.SX) -> list:
@@ -138,8 +144,10 @@ class OCP:
         s = self.spec
         free = [w[NU * j : NU * (j + 1)] for j in range(s.Nc)]
         zero = ca.SX.zeros(NU)
-        return [free[min(k, s.Nc - 1)] if (k < s.Nc or s.blocking == "hold") else zero
-                for k in range(s.Np)]
+        return [
+            free[min(k, s.Nc - 1)] if (k < s.Nc or s.blocking == "hold") else zero
+            for k in range(s.Np)
+        ]
 
     def expand(self, w: np.ndarray) -> np.ndarray:
         """Stage inputs ``(Np, 3)`` of a numeric decision vector."""
@@ -193,9 +201,17 @@ class OCP:
     # -- transcriptions ------------------------------------------------------------------------
     def nlp_single(self) -> dict:
         """Single shooting (the paper's form): decision ``w`` = free inputs."""
-        return {"x": self.w, "p": self.p, "f": self.J, "g": self.g,
-                "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg,
-                "r": self.residuals}
+        return {
+            "x": self.w,
+            "p": self.p,
+            "f": self.J,
+            "g": self.g,
+            "lbx": self.lbw,
+            "ubx": self.ubw,
+            "lbg": self.lbg,
+            "ubg": self.ubg,
+            "r": self.residuals,
+        }
 
     def nlp_multiple(self) -> dict:
         """Multiple shooting: decision ``[w; q_1; ..; q_Np]`` with the dynamics as equalities.
@@ -208,15 +224,24 @@ class OCP:
         inputs = self.stage_inputs(self.w)
         states = [q0] + [X[:, k] for k in range(s.Np)]
         r, g_hard = self._terms(states, inputs, ref)
-        dyn = [X[:, k] - ca.vertcat(*euler_step(states[k], inputs[k], s.T, lib=ca))
-               for k in range(s.Np)]
+        dyn = [
+            X[:, k] - ca.vertcat(*euler_step(states[k], inputs[k], s.T, lib=ca))
+            for k in range(s.Np)
+        ]
         g = ca.vertcat(*dyn, g_hard)
         n_dyn = NX * s.Np
         inf = np.full(NX * s.Np, np.inf)
-        return {"x": ca.vertcat(self.w, ca.vec(X)), "p": self.p, "f": 0.5 * ca.sumsqr(r), "g": g,
-                "lbx": np.concatenate([self.lbw, -inf]), "ubx": np.concatenate([self.ubw, inf]),
-                "lbg": np.concatenate([np.zeros(n_dyn), self.lbg]),
-                "ubg": np.concatenate([np.zeros(n_dyn), self.ubg]), "r": r}
+        return {
+            "x": ca.vertcat(self.w, ca.vec(X)),
+            "p": self.p,
+            "f": 0.5 * ca.sumsqr(r),
+            "g": g,
+            "lbx": np.concatenate([self.lbw, -inf]),
+            "ubx": np.concatenate([self.ubw, inf]),
+            "lbg": np.concatenate([np.zeros(n_dyn), self.lbg]),
+            "ubg": np.concatenate([np.zeros(n_dyn), self.ubg]),
+            "r": r,
+        }
 
     def lift(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
         """A multiple-shooting start from free inputs: the states they predict from ``p``'s state."""
@@ -243,5 +268,10 @@ class OCP:
         lam_g = ca.SX.sym("lam_g", nlp["g"].numel())
         Jr = ca.jacobian(r, x)
         H = lam_f * ca.mtimes(Jr.T, Jr)
-        return ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [ca.densify(H)],
-                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+        return ca.Function(
+            "nlp_hess_l",
+            [x, p, lam_f, lam_g],
+            [ca.densify(H)],
+            ["x", "p", "lam_f", "lam_g"],
+            ["hess_gamma_x_x"],
+        )

@@ -178,10 +178,14 @@ class Rcprop:
     def check_options(cls, o: Mapping[str, Any]) -> None:
         p = cls.name
         require(o["eta_plus"] > 1.0, f"{p}.eta_plus must be > 1, got {o['eta_plus']}")
-        require(0.0 < o["eta_minus"] < 1.0, f"{p}.eta_minus must be in (0, 1), got {o['eta_minus']}")
+        require(
+            0.0 < o["eta_minus"] < 1.0, f"{p}.eta_minus must be in (0, 1), got {o['eta_minus']}"
+        )
         require(o["Delta_min"] > 0.0, f"{p}.Delta_min must be > 0, got {o['Delta_min']}")
-        require(o["Delta_max"] >= o["Delta_min"],
-                f"{p}.Delta_max must be >= Delta_min, got {o['Delta_max']}")
+        require(
+            o["Delta_max"] >= o["Delta_min"],
+            f"{p}.Delta_max must be >= Delta_min, got {o['Delta_max']}",
+        )
         require(o["Delta_0"] > 0.0, f"{p}.Delta_0 must be > 0, got {o['Delta_0']}")
         require(o["delta"] >= 0.0, f"{p}.delta must be >= 0, got {o['delta']}")
         require(o["I_max"] >= 1, f"{p}.I_max must be >= 1, got {o['I_max']}")
@@ -189,14 +193,24 @@ class Rcprop:
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
         if ocp.spec.constraints == "hard":
             raise ConfigError(
-                f"{self.name} has no hard constraints: use constraints = \"penalty\" or \"none\""
+                f'{self.name} has no hard constraints: use constraints = "penalty" or "none"'
             )
         self.ocp = ocp
         self.options = dict(options)
         o = self.options
         self._prm = pack(ocp.spec)
-        self._opt = np.array([o["eta_plus"], o["eta_minus"], o["Delta_min"], o["Delta_max"],
-                              o["delta"], o["I_max"], o["Delta_0"], 1.0 if self.ROBUST else 0.0])
+        self._opt = np.array(
+            [
+                o["eta_plus"],
+                o["eta_minus"],
+                o["Delta_min"],
+                o["Delta_max"],
+                o["delta"],
+                o["I_max"],
+                o["Delta_0"],
+                1.0 if self.ROBUST else 0.0,
+            ]
+        )
         self._trace = np.full((o["I_max"] + 1, TRACE_COLS), np.nan)
         self._zeros = np.zeros(ocp.spec.n_u)
         self._iters = 0
@@ -209,16 +223,19 @@ class Rcprop:
     def native_options(self) -> dict[str, Any]:
         return {}
 
-    def solve(self, state: np.ndarray, ref_window: np.ndarray,
-              warm: np.ndarray | None) -> SolveResult:
+    def solve(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
+    ) -> SolveResult:
         w0 = self._zeros if warm is None else warm
-        w, J, gmax, it, bt, code = rprop_solve(w0, state, ref_window, self._prm, self._opt,
-                                               self._trace)
+        w, J, gmax, it, bt, code = rprop_solve(
+            w0, state, ref_window, self._prm, self._opt, self._trace
+        )
         self._iters = it
         return SolveResult(w, J, _STATUS[code], it, kkt=gmax, extras={"backtracks": bt})
 
-    def iteration_times(self, state: np.ndarray, ref_window: np.ndarray,
-                        warm: np.ndarray | None, iterations: int) -> list[float]:
+    def iteration_times(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
+    ) -> list[float]:
         """Seconds from the start of a solve to the end of each iteration ``0..iterations``.
 
         For a ``--trace`` pass only: the compiled loop has no clock, so iteration ``i`` is timed as
@@ -242,8 +259,17 @@ class Rcprop:
 
     def trace(self) -> list[dict[str, float]]:
         t = self._trace
-        return [{"iteration": i, "cost": t[i, 0], "measure": t[i, 1], "delta_min": t[i, 2],
-                 "delta_max": t[i, 3], "backtrack": t[i, 4]} for i in range(self._iters + 1)]
+        return [
+            {
+                "iteration": i,
+                "cost": t[i, 0],
+                "measure": t[i, 1],
+                "delta_min": t[i, 2],
+                "delta_max": t[i, 3],
+                "backtrack": t[i, 4],
+            }
+            for i in range(self._iters + 1)
+        ]
 
 
 @register

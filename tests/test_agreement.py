@@ -14,7 +14,9 @@ def random_states(spec, n, seed):
     for _ in range(n):
         q0 = rng.normal(scale=[0.5, 0.5, 0.3, 0.8, 0.8, 1.0])
         t = np.arange(spec.Np + 1)[:, None] * spec.T
-        ref = np.hstack([np.sin(t + rng.normal(size=3)), rng.normal(scale=0.3, size=(1, 3)) + 0 * t])
+        ref = np.hstack(
+            [np.sin(t + rng.normal(size=3)), rng.normal(scale=0.3, size=(1, 3)) + 0 * t]
+        )
         yield q0, ref
 
 

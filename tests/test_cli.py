@@ -36,8 +36,14 @@ BAD = [
 @pytest.mark.parametrize("argv,message", BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_bad_input_is_one_line_and_exit_2(argv, message, capsys, tmp_path):
     out = tmp_path / "out"
-    code = _main(argv + (["--out", str(out)] if argv[:1] == ["run"] and len(argv) > 1
-                         and "--resume" not in argv else []))
+    code = _main(
+        argv
+        + (
+            ["--out", str(out)]
+            if argv[:1] == ["run"] and len(argv) > 1 and "--resume" not in argv
+            else []
+        )
+    )
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert message in err and len(err.splitlines()) == 1, err
@@ -52,13 +58,16 @@ def _main(argv):
         return e.code
 
 
-@pytest.mark.parametrize("content,message", [
-    ("T = [", "malformed TOML"),
-    ("T = 0.05\nfoo = 1\n", "unknown key 'foo'"),
-    ("[solvers.nosuch]\nx = 1\n", "solvers.nosuch"),
-    ("[solvers.rcprop]\nI_max = 0.5\n", "rcprop.I_max must be int"),
-    ("Np = true\n", "Np must be an integer"),
-])
+@pytest.mark.parametrize(
+    "content,message",
+    [
+        ("T = [", "malformed TOML"),
+        ("T = 0.05\nfoo = 1\n", "unknown key 'foo'"),
+        ("[solvers.nosuch]\nx = 1\n", "solvers.nosuch"),
+        ("[solvers.rcprop]\nI_max = 0.5\n", "rcprop.I_max must be int"),
+        ("Np = true\n", "Np must be an integer"),
+    ],
+)
 def test_malformed_scenario_files(content, message, tmp_path, capsys):
     f = tmp_path / "mine.toml"
     f.write_text(content)
@@ -77,8 +86,13 @@ def test_existing_results_are_never_touched(tmp_path, capsys):
 
 
 def test_no_traceback_from_the_console_script(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "benchmarks", "run", "eight", "--set", "T=0"],
-                       capture_output=True, text=True, cwd=tmp_path)
+    p = subprocess.run(
+        [sys.executable, "-m", "benchmarks", "run", "eight", "--set", "T=0"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        check=False,
+    )
     assert p.returncode == 2
     assert p.stderr.strip() == "nmpcbench: error: eight with T=0: T must be > 0, got 0.0"
 
@@ -86,8 +100,17 @@ def test_no_traceback_from_the_console_script(tmp_path):
 def test_list_names_every_scenario_and_solver(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for name in ("eight", "eight_constrained", "eight_robot", "eight_heading",
-                 "eight_robot_paper_weights", "rcprop", "ipopt", "active_set", "rprop"):
+    for name in (
+        "eight",
+        "eight_constrained",
+        "eight_robot",
+        "eight_heading",
+        "eight_robot_paper_weights",
+        "rcprop",
+        "ipopt",
+        "active_set",
+        "rprop",
+    ):
         assert name in out
 
 
@@ -96,8 +119,10 @@ def test_set_syntax():
     assert parse_set("T=0.05,0.1") == [{"T": 0.05}, {"T": 0.1}]
     assert parse_set("Np:Nc=6:3,20:10") == [{"Np": 6, "Nc": 3}, {"Np": 20, "Nc": 10}]
     assert parse_set("R=[1,2,3],[4,5,6]") == [{"R": [1, 2, 3]}, {"R": [4, 5, 6]}]
-    assert parse_set("constraints=penalty,none") == [{"constraints": "penalty"},
-                                                    {"constraints": "none"}]
+    assert parse_set("constraints=penalty,none") == [
+        {"constraints": "penalty"},
+        {"constraints": "none"},
+    ]
     assert settings_key({"Np": 20, "Nc": 10}) == "Np=20;Nc=10"
     assert settings_key({}) == "default"
 
@@ -105,14 +130,31 @@ def test_set_syntax():
 def test_sets_form_a_cartesian_product():
     runs = plan(["eight"], ["rcprop"], ["Np:Nc=6:3,20:10", "rcprop.I_max=10,20,50"])
     assert [r.settings for r in runs] == [
-        f"Np={a};Nc={b};rcprop.I_max={i}" for a, b in ((6, 3), (20, 10)) for i in (10, 20, 50)]
+        f"Np={a};Nc={b};rcprop.I_max={i}" for a, b in ((6, 3), (20, 10)) for i in (10, 20, 50)
+    ]
     assert runs[-1].scenario.Np == 20 and runs[-1].options["I_max"] == 50
 
 
 def test_a_short_run_writes_every_table(tmp_path):
     out = tmp_path / "r"
-    assert main(["run", "eight", "--solver", "rcprop", "--solver", "ipopt", "--set",
-                 "duration=0.5", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "eight",
+                "--solver",
+                "rcprop",
+                "--solver",
+                "ipopt",
+                "--set",
+                "duration=0.5",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     from benchmarks import schema
 
     steps = pd.read_csv(out / "steps.csv")
@@ -125,7 +167,8 @@ def test_a_short_run_writes_every_table(tmp_path):
     s = summary.set_index("solver")
     assert s.loc["rcprop", "ratio_mean"] == 1.0
     assert s.loc["ipopt", "ratio_mean"] == pytest.approx(
-        s.loc["ipopt", "time_mean_s"] / s.loc["rcprop", "time_mean_s"])
+        s.loc["ipopt", "time_mean_s"] / s.loc["rcprop", "time_mean_s"]
+    )
     import json
 
     meta = json.loads((out / "run.json").read_text())

@@ -29,8 +29,9 @@ def loops():
 # SPEC section 7: T = 0.05, RMS over every sample incl. the initial state. Tolerance 5e-4 m: the
 # figures are given to 4 decimals and differ between CasADi/IPOPT builds only far below that.
 @pytest.mark.parametrize("solver", ["ipopt", "active_set"])
-@pytest.mark.parametrize("scenario,mx,my", [("eight", 0.0348, 0.0249),
-                                            ("eight_constrained", 0.0379, 0.0661)])
+@pytest.mark.parametrize(
+    "scenario,mx,my", [("eight", 0.0348, 0.0249), ("eight_constrained", 0.0379, 0.0661)]
+)
 def test_rms_reproduces_spec(loops, scenario, solver, mx, my):
     d = loops[scenario, solver]
     assert len(d) == 480 and d["success"].all()

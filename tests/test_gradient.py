@@ -8,13 +8,13 @@ from solvers.model import euler_step
 from solvers.problem import OCP, Limits, ProblemSpec
 
 CASES = [
-    dict(constraints="none"),
-    dict(constraints="penalty"),
-    dict(constraints="penalty", terminal_penalty=True),
-    dict(constraints="penalty", blocking="zero"),
-    dict(constraints="none", Np=20, Nc=10),
-    dict(constraints="penalty", Np=9, Nc=1, T=0.1),
-    dict(constraints="penalty", Np=5, Nc=5, mu=1e3, limits=Limits(0.5, 0.5, 0.3, 0.4)),
+    {"constraints": "none"},
+    {"constraints": "penalty"},
+    {"constraints": "penalty", "terminal_penalty": True},
+    {"constraints": "penalty", "blocking": "zero"},
+    {"constraints": "none", "Np": 20, "Nc": 10},
+    {"constraints": "penalty", "Np": 9, "Nc": 1, "T": 0.1},
+    {"constraints": "penalty", "Np": 5, "Nc": 5, "mu": 1e3, "limits": Limits(0.5, 0.5, 0.3, 0.4)},
 ]
 
 
@@ -40,8 +40,10 @@ def direct_cost(spec, w, q0, ref):
     q = [np.asarray(q0, float)]
     for k in range(spec.Np):
         q.append(np.array(euler_step(q[k], U[k], spec.T)))
-    J = sum(0.5 * (q[k] - ref[k]) @ (Q * (q[k] - ref[k])) + 0.5 * U[k] @ (R * U[k])
-            for k in range(spec.Np))
+    J = sum(
+        0.5 * (q[k] - ref[k]) @ (Q * (q[k] - ref[k])) + 0.5 * U[k] @ (R * U[k])
+        for k in range(spec.Np)
+    )
     J += 0.5 * (q[-1] - ref[-1]) @ (Q0 * (q[-1] - ref[-1]))
     if spec.constraints == "penalty":
         lq, lu = spec.limits.state_bounds(), spec.limits.input_bounds()
@@ -90,7 +92,9 @@ def test_gradients_match_central_differences(case):
         for i in range(spec.n_u):
             e = np.zeros(spec.n_u)
             e[i] = h
-            fd[i] = (direct_cost(spec, w + e, q0, ref) - direct_cost(spec, w - e, q0, ref)) / (2 * h)
+            fd[i] = (direct_cost(spec, w + e, q0, ref) - direct_cost(spec, w - e, q0, ref)) / (
+                2 * h
+            )
         scale = max(1.0, np.abs(fd).max())
         np.testing.assert_allclose(g_hw, fd, atol=1e-5 * scale)
         np.testing.assert_allclose(np.asarray(g_ca).ravel(), fd, atol=1e-5 * scale)

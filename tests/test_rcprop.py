@@ -7,8 +7,15 @@ from solvers.adjoint import cost_grad, pack
 from solvers.base import Status, make_solver
 from solvers.problem import OCP, ProblemSpec
 
-OPTS = dict(eta_plus=1.6, eta_minus=0.5, Delta_min=1e-10, Delta_max=15.0, delta=1e-6, I_max=20,
-            Delta_0=0.1)
+OPTS = {
+    "eta_plus": 1.6,
+    "eta_minus": 0.5,
+    "Delta_min": 1e-10,
+    "Delta_max": 15.0,
+    "delta": 1e-6,
+    "I_max": 20,
+    "Delta_0": 0.1,
+}
 
 
 def tiny():
@@ -47,8 +54,11 @@ def algorithm1(f, w0, o):
             u = ua - np.sign(ga) * d
         else:
             s = ga * g
-            d = np.where(s > 0, np.minimum(o["eta_plus"] * d, o["Delta_max"]),
-                         np.where(s < 0, np.maximum(o["eta_minus"] * d, o["Delta_min"]), d))
+            d = np.where(
+                s > 0,
+                np.minimum(o["eta_plus"] * d, o["Delta_max"]),
+                np.where(s < 0, np.maximum(o["eta_minus"] * d, o["Delta_min"]), d),
+            )
             ua, Ja, ga = u.copy(), J, g.copy()
             u = ua - np.sign(ga) * d
         path.append(u.copy())
@@ -122,7 +132,8 @@ def test_exit_stalled_when_every_step_size_is_at_its_floor():
     spec, ref, u_star = tiny()
     # at the optimum with Delta_0 = Delta_min = 0.5, every step overshoots and cannot shrink
     res = make_solver("rcprop", OCP(spec), {"delta": 0.0, "Delta_0": 0.5, "Delta_min": 0.5}).solve(
-        np.zeros(6), ref, u_star + 1e-3)
+        np.zeros(6), ref, u_star + 1e-3
+    )
     assert res.status is Status.STALLED and res.success and not res.converged
     np.testing.assert_allclose(res.u, u_star + 1e-3)
 
@@ -160,9 +171,18 @@ def test_hard_constraints_are_refused_before_anything_runs():
         make_solver("rcprop", OCP(ProblemSpec(constraints="hard")), {})
 
 
-@pytest.mark.parametrize("bad", [{"I_max": 0}, {"eta_plus": 0.9}, {"eta_minus": 1.5},
-                                 {"Delta_0": 0.0}, {"Delta_min": -1.0}, {"I_max": 2.5},
-                                 {"Delta_max": 1e-12}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"I_max": 0},
+        {"eta_plus": 0.9},
+        {"eta_minus": 1.5},
+        {"Delta_0": 0.0},
+        {"Delta_min": -1.0},
+        {"I_max": 2.5},
+        {"Delta_max": 1e-12},
+    ],
+)
 def test_out_of_range_options_are_refused(bad):
     from solvers.errors import ConfigError
 

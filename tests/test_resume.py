@@ -10,16 +10,46 @@ import pandas as pd
 
 from benchmarks.cli import main
 
-SWEEP = ["run", "eight", "eight_constrained", "--solver", "rcprop", "--solver", "ipopt",
-         "--solver", "active_set", "--set", "duration=8", "--quiet"]
-DETERMINISTIC = ["scenario", "settings", "solver", "step", "x", "y", "theta", "vx", "vy", "omega",
-                 "ax", "ay", "atheta", "iterations", "status"]
+SWEEP = [
+    "run",
+    "eight",
+    "eight_constrained",
+    "--solver",
+    "rcprop",
+    "--solver",
+    "ipopt",
+    "--solver",
+    "active_set",
+    "--set",
+    "duration=8",
+    "--quiet",
+]
+DETERMINISTIC = [
+    "scenario",
+    "settings",
+    "solver",
+    "step",
+    "x",
+    "y",
+    "theta",
+    "vx",
+    "vy",
+    "omega",
+    "ax",
+    "ay",
+    "atheta",
+    "iterations",
+    "status",
+]
 
 
 def test_kill_and_resume(tmp_path):
     out = tmp_path / "swept"
-    proc = subprocess.Popen([sys.executable, "-m", "benchmarks", *SWEEP, "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "benchmarks", *SWEEP, "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
         time.sleep(0.01)
@@ -27,8 +57,11 @@ def test_kill_and_resume(tmp_path):
     proc.wait()
     done_before = {p.name for p in (out / "runs").glob("*.json")}
     assert 1 <= len(done_before) < 6, "the kill came too late to test anything"
-    mtimes = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()
-              if p.name.split(".")[0] + ".json" in done_before}
+    mtimes = {
+        p.name: p.stat().st_mtime_ns
+        for p in (out / "runs").iterdir()
+        if p.name.split(".")[0] + ".json" in done_before
+    }
 
     assert main([*SWEEP, "--out", str(out), "--resume"]) == 0
     meta = json.loads((out / "run.json").read_text())
@@ -43,6 +76,9 @@ def test_kill_and_resume(tmp_path):
     fresh = tmp_path / "fresh"
     assert main([*SWEEP, "--out", str(fresh)]) == 0
     a = steps[DETERMINISTIC].sort_values(["scenario", "solver", "step"]).reset_index(drop=True)
-    b = pd.read_csv(fresh / "steps.csv")[DETERMINISTIC].sort_values(
-        ["scenario", "solver", "step"]).reset_index(drop=True)
+    b = (
+        pd.read_csv(fresh / "steps.csv")[DETERMINISTIC]
+        .sort_values(["scenario", "solver", "step"])
+        .reset_index(drop=True)
+    )
     pd.testing.assert_frame_equal(a, b)
