@@ -97,7 +97,9 @@ class Band:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Band:
-        return cls(float(d.get("factor", 0.0)), float(d.get("atol", 0.0)), float(d.get("rtol", 0.0)))
+        return cls(
+            float(d.get("factor", 0.0)), float(d.get("atol", 0.0)), float(d.get("rtol", 0.0))
+        )
 
 
 #: Deterministic figures and their bands. On one machine these figures repeat exactly; the bands
@@ -241,8 +243,9 @@ def collect(path: str | Path) -> Measured:
         meta = _read_json(path / RUN_JSON)
         det, timing = path, [path]
     else:
-        raise ResultsError(f"{path}: neither a measurement ({MEASURE_JSON}) nor a results folder "
-                           f"({RUN_JSON})")
+        raise ResultsError(
+            f"{path}: neither a measurement ({MEASURE_JSON}) nor a results folder ({RUN_JSON})"
+        )
     if not timing:
         raise ResultsError(f"{path}: no timing repeats")
     values = deterministic_figures(_read_summary(det))
@@ -251,8 +254,20 @@ def collect(path: str | Path) -> Measured:
     for folder in timing:
         for key, v in repeat_ratios(_read_summary(folder)).items():
             per_repeat.setdefault(key, []).append(v)
-    info = {k: meta.get(k) for k in ("machine", "packages", "git_commit", "started", "elapsed_s",
-                                      "repeats", "duration_s", "scenarios", "solvers")}
+    info = {
+        k: meta.get(k)
+        for k in (
+            "machine",
+            "packages",
+            "git_commit",
+            "started",
+            "elapsed_s",
+            "repeats",
+            "duration_s",
+            "scenarios",
+            "solvers",
+        )
+    }
     return Measured(values, per_repeat, info)
 
 
@@ -273,8 +288,10 @@ class OutOfBand:
         scenario, settings, solver, figure = self.key
         lo, hi = self.band.bounds(self.value)
         new = "missing" if self.new is None else f"{self.new:.6g}"
-        return (f"{scenario} {settings} {solver} {figure}: baseline {self.value:.6g}, new {new}, "
-                f"allowed {lo:.6g} .. {hi:.6g} ({self.band.describe()})")
+        return (
+            f"{scenario} {settings} {solver} {figure}: baseline {self.value:.6g}, new {new}, "
+            f"allowed {lo:.6g} .. {hi:.6g} ({self.band.describe()})"
+        )
 
 
 def compare(baseline: Mapping[str, Any], values: Mapping[Figure, float]) -> list[OutOfBand]:
@@ -298,8 +315,13 @@ def _clean(v: float) -> float | None:
     return None if not math.isfinite(v) else v
 
 
-def make_baseline(runs: list[Measured], *, min_factor: float = MIN_FACTOR,
-                  safety: float = SAFETY, command: list[str] | None = None) -> dict[str, Any]:
+def make_baseline(
+    runs: list[Measured],
+    *,
+    min_factor: float = MIN_FACTOR,
+    safety: float = SAFETY,
+    command: list[str] | None = None,
+) -> dict[str, Any]:
     """A baseline from several measurements of one unchanged tree.
 
     Each figure's value is its median over ``runs``. A timing figure's band factor is
@@ -316,17 +338,21 @@ def make_baseline(runs: list[Measured], *, min_factor: float = MIN_FACTOR,
         finite = vs[np.isfinite(vs)]
         value = float(np.median(finite)) if len(finite) == len(vs) else math.nan
         kind = kind_of(key[3])
-        spread: dict[str, Any] = {"runs": len(vs), "min": _clean(float(np.min(vs))),
-                                  "max": _clean(float(np.max(vs)))}
+        spread: dict[str, Any] = {
+            "runs": len(vs),
+            "min": _clean(float(np.min(vs))),
+            "max": _clean(float(np.max(vs))),
+        }
         if kind == "timing":
             dev = float(max(np.max(vs) / value, value / np.min(vs))) if len(finite) else math.nan
-            within = [max(rs) / min(rs) for r in runs if (rs := r.repeats.get(key))
-                      and min(rs) > 0]
-            spread.update({"max_deviation_factor": _clean(dev),
-                           "within_run_max_over_min": _clean(float(np.median(within)))
-                           if within else None})
-            band = Band(factor=max(min_factor, dev ** safety) if math.isfinite(dev)
-                        else min_factor)
+            within = [max(rs) / min(rs) for r in runs if (rs := r.repeats.get(key)) and min(rs) > 0]
+            spread.update(
+                {
+                    "max_deviation_factor": _clean(dev),
+                    "within_run_max_over_min": _clean(float(np.median(within))) if within else None,
+                }
+            )
+            band = Band(factor=max(min_factor, dev**safety) if math.isfinite(dev) else min_factor)
         else:
             dev = float(np.max(np.abs(vs - value))) if len(finite) == len(vs) else 0.0
             spread["max_abs_deviation"] = dev
@@ -335,24 +361,36 @@ def make_baseline(runs: list[Measured], *, min_factor: float = MIN_FACTOR,
             if math.isfinite(value) and dev > (hi - lo) / 4:
                 band = Band(atol=band.atol + 2 * dev, rtol=band.rtol)
                 spread["widened"] = True
-        figures.append({"scenario": key[0], "settings": key[1], "solver": key[2],
-                        "figure": key[3], "kind": kind, "value": _clean(value),
-                        "band": band.as_dict(), "spread": spread})
+        figures.append(
+            {
+                "scenario": key[0],
+                "settings": key[1],
+                "solver": key[2],
+                "figure": key[3],
+                "kind": kind,
+                "value": _clean(value),
+                "band": band.as_dict(),
+                "spread": spread,
+            }
+        )
     first = runs[0].meta
     return {
-        "kind": BASELINE_KIND, "version": BASELINE_VERSION,
+        "kind": BASELINE_KIND,
+        "version": BASELINE_VERSION,
         "created": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "command": command, "git_commit": git_commit(), "machine": machine(),
+        "command": command,
+        "git_commit": git_commit(),
+        "machine": machine(),
         "packages": packages(),
-        "measurement": {k: first.get(k) for k in ("scenarios", "solvers", "duration_s",
-                                                  "repeats")} | {"runs": len(runs)},
+        "measurement": {k: first.get(k) for k in ("scenarios", "solvers", "duration_s", "repeats")}
+        | {"runs": len(runs)},
         "measured_commits": sorted({str(r.meta.get("git_commit")) for r in runs}),
         "band_rule": {
             "timing": f"value = median over runs of (median over repeats of solver/{RATIO_BASE}); "
-                      f"band x/ max({min_factor:g}, d^{safety:g}), d = largest factor a run strayed "
-                      "from the value",
+            f"band x/ max({min_factor:g}, d^{safety:g}), d = largest factor a run strayed "
+            "from the value",
             "deterministic": "value = median over runs; fixed tolerances (benchmarks/check.py "
-                             "DETERMINISTIC_BANDS), widened to twice the spread if runs disagree",
+            "DETERMINISTIC_BANDS), widened to twice the spread if runs disagree",
         },
         "figures": figures,
     }
@@ -383,20 +421,37 @@ def machine_notes(baseline: Mapping[str, Any], measured: Measured) -> list[str]:
 
 
 def add_command(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("check", help="compare a measurement with the baseline; exit 1 on regression")
-    p.add_argument("results", metavar="RESULTS",
-                   help="a measurement folder (nmpcbench measure) or a results folder")
-    p.add_argument("--baseline", default=str(BASELINE_PATH), metavar="FILE",
-                   help="the baseline (default: benchmarks/baseline.json)")
+    p = sub.add_parser(
+        "check", help="compare a measurement with the baseline; exit 1 on regression"
+    )
+    p.add_argument(
+        "results",
+        metavar="RESULTS",
+        help="a measurement folder (nmpcbench measure) or a results folder",
+    )
+    p.add_argument(
+        "--baseline",
+        default=str(BASELINE_PATH),
+        metavar="FILE",
+        help="the baseline (default: benchmarks/baseline.json)",
+    )
     p.add_argument("--all", action="store_true", help="also print the figures within their bands")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("baseline", help="write a baseline from measurements of an unchanged tree")
-    p.add_argument("measurements", nargs="+", metavar="MEASUREMENT",
-                   help="measurement folders (nmpcbench measure), ideally ten or more")
+    p.add_argument(
+        "measurements",
+        nargs="+",
+        metavar="MEASUREMENT",
+        help="measurement folders (nmpcbench measure), ideally ten or more",
+    )
     p.add_argument("--out", required=True, metavar="FILE", help="the baseline file to write")
-    p.add_argument("--min-factor", type=float, default=MIN_FACTOR,
-                   help=f"narrowest timing band factor (default {MIN_FACTOR:g})")
+    p.add_argument(
+        "--min-factor",
+        type=float,
+        default=MIN_FACTOR,
+        help=f"narrowest timing band factor (default {MIN_FACTOR:g})",
+    )
     p.set_defaults(func=cmd_baseline)
 
 
@@ -417,8 +472,10 @@ def cmd_check(args: argparse.Namespace) -> int:
         print(f"REGRESSED {b.line()}")
     n = len(baseline["figures"])
     if bad:
-        print(f"check: {len(bad)} of {n} figures out of band (baseline {args.baseline}); "
-              "see docs/timing-check.md")
+        print(
+            f"check: {len(bad)} of {n} figures out of band (baseline {args.baseline}); "
+            "see docs/timing-check.md"
+        )
         return 1
     print(f"check: all {n} figures within their bands (baseline {args.baseline})")
     return 0
@@ -431,8 +488,10 @@ def cmd_baseline(args: argparse.Namespace) -> int:
     print_spread(data["figures"])
     wide = [f for f in data["figures"] if f["kind"] == "timing" and f["band"]["factor"] >= 3]
     for f in wide:
-        print(f"warning: {f['scenario']} {f['solver']} {f['figure']}: band x/ "
-              f"{f['band']['factor']:.3g} is too noisy to catch RCPROP 3x slower")
+        print(
+            f"warning: {f['scenario']} {f['solver']} {f['figure']}: band x/ "
+            f"{f['band']['factor']:.3g} is too noisy to catch RCPROP 3x slower"
+        )
     print(f"baseline: {args.out} ({len(data['figures'])} figures from {len(runs)} measurements)")
     return 0
 
@@ -448,7 +507,33 @@ def print_spread(figures: Iterable[Mapping[str, Any]]) -> None:
             spread = f"x{s['max_deviation_factor']:.3f}" if s["max_deviation_factor"] else "nan"
         else:
             spread = f"{s['max_abs_deviation']:.3g}"
-        rows.append([f["scenario"], f["settings"], f["solver"], f["figure"], f["value"],
-                     s["min"], s["max"], spread, Band.from_dict(f["band"]).describe()])
-    print(tabulate(rows, headers=["scenario", "settings", "solver", "figure", "value", "min",
-                                  "max", "spread", "band"], floatfmt=".6g"))
+        rows.append(
+            [
+                f["scenario"],
+                f["settings"],
+                f["solver"],
+                f["figure"],
+                f["value"],
+                s["min"],
+                s["max"],
+                spread,
+                Band.from_dict(f["band"]).describe(),
+            ]
+        )
+    print(
+        tabulate(
+            rows,
+            headers=[
+                "scenario",
+                "settings",
+                "solver",
+                "figure",
+                "value",
+                "min",
+                "max",
+                "spread",
+                "band",
+            ],
+            floatfmt=".6g",
+        )
+    )

@@ -48,24 +48,50 @@ CHECK_REPEATS = 9
 
 def add_command(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("measure", help="the short repeated measurement compared by 'check'")
-    p.add_argument("scenarios", nargs="*", metavar="SCENARIO",
-                   help=f"scenarios (default: {' '.join(CHECK_SCENARIOS)})")
-    p.add_argument("--out", required=True, metavar="DIR", help="measurement folder (must not exist "
-                   "or be empty)")
-    p.add_argument("--repeats", type=int, default=CHECK_REPEATS,
-                   help=f"timing repeats (default {CHECK_REPEATS})")
-    p.add_argument("--duration", type=float, default=CHECK_DURATION_S,
-                   help=f"seconds of each scenario per repeat (default {CHECK_DURATION_S:g})")
-    p.add_argument("--solver", action="append", metavar="NAME",
-                   help=f"a solver (repeatable; default: {', '.join(DEFAULT_SOLVERS)})")
+    p.add_argument(
+        "scenarios",
+        nargs="*",
+        metavar="SCENARIO",
+        help=f"scenarios (default: {' '.join(CHECK_SCENARIOS)})",
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="measurement folder (must not exist or be empty)",
+    )
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=CHECK_REPEATS,
+        help=f"timing repeats (default {CHECK_REPEATS})",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=CHECK_DURATION_S,
+        help=f"seconds of each scenario per repeat (default {CHECK_DURATION_S:g})",
+    )
+    p.add_argument(
+        "--solver",
+        action="append",
+        metavar="NAME",
+        help=f"a solver (repeatable; default: {', '.join(DEFAULT_SOLVERS)})",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_measure)
 
 
 def cmd_measure(args: argparse.Namespace) -> int:
-    out = measure(args.scenarios or list(CHECK_SCENARIOS), Path(args.out), repeats=args.repeats,
-                  duration=args.duration, solvers=args.solver, quiet=args.quiet,
-                  command=getattr(args, "argv", None))
+    out = measure(
+        args.scenarios or list(CHECK_SCENARIOS),
+        Path(args.out),
+        repeats=args.repeats,
+        duration=args.duration,
+        solvers=args.solver,
+        quiet=args.quiet,
+        command=getattr(args, "argv", None),
+    )
     print(f"measurement: {out}")
     return 0
 
@@ -80,9 +106,16 @@ def _now() -> str:
     return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
 
 
-def measure(scenarios: list[str], out: Path, *, repeats: int = CHECK_REPEATS,
-            duration: float = CHECK_DURATION_S, solvers: list[str] | None = None,
-            quiet: bool = True, command: list[str] | None = None) -> Path:
+def measure(
+    scenarios: list[str],
+    out: Path,
+    *,
+    repeats: int = CHECK_REPEATS,
+    duration: float = CHECK_DURATION_S,
+    solvers: list[str] | None = None,
+    quiet: bool = True,
+    command: list[str] | None = None,
+) -> Path:
     """Run the deterministic pass and ``repeats`` timing repeats into the measurement folder ``out``.
 
     Raises:
@@ -107,53 +140,87 @@ def measure(scenarios: list[str], out: Path, *, repeats: int = CHECK_REPEATS,
 
     with threadpool_limits(limits=1):
         blas = blas_info()
-        for label, k in [(DETERMINISTIC_DIR, 0)] + [(f"{TIMING_PREFIX}{i:02d}", i)
-                                                   for i in range(1, repeats + 1)]:
+        for label, k in [(DETERMINISTIC_DIR, 0)] + [
+            (f"{TIMING_PREFIX}{i:02d}", i) for i in range(1, repeats + 1)
+        ]:
             order = rotated(names, k)
             orders.append(order)
             todo = [by_key[(s, st, n)] for s, st in groups for n in order]
             rd = ResultsDir(out / label)
             _write_folder(rd, todo, ocps, refs if k == 0 else None, blas, command)
             if not quiet:
-                print(f"  {label}: {', '.join(order)} ({time.perf_counter() - t0:.1f} s)",
-                      file=sys.stderr)
-    write_json(out / MEASURE_JSON, {
-        "kind": "nmpcbench-measure", "schema_version": SCHEMA_VERSION,
-        "command": command, "started": started, "finished": _now(),
-        "elapsed_s": round(time.perf_counter() - t0, 3),
-        "scenarios": list(scenarios), "settings": runs[0].settings, "duration_s": duration,
-        "solvers": names, "repeats": repeats,
-        "deterministic": DETERMINISTIC_DIR,
-        "timing": [f"{TIMING_PREFIX}{i:02d}" for i in range(1, repeats + 1)],
-        "orders": {"deterministic": orders[0],
-                   **{f"{TIMING_PREFIX}{i:02d}": o for i, o in enumerate(orders[1:], 1)}},
-        "machine": machine(), "packages": packages(), "git_commit": git_commit(),
-        "timing_blas": blas,
-    })
+                print(
+                    f"  {label}: {', '.join(order)} ({time.perf_counter() - t0:.1f} s)",
+                    file=sys.stderr,
+                )
+    write_json(
+        out / MEASURE_JSON,
+        {
+            "kind": "nmpcbench-measure",
+            "schema_version": SCHEMA_VERSION,
+            "command": command,
+            "started": started,
+            "finished": _now(),
+            "elapsed_s": round(time.perf_counter() - t0, 3),
+            "scenarios": list(scenarios),
+            "settings": runs[0].settings,
+            "duration_s": duration,
+            "solvers": names,
+            "repeats": repeats,
+            "deterministic": DETERMINISTIC_DIR,
+            "timing": [f"{TIMING_PREFIX}{i:02d}" for i in range(1, repeats + 1)],
+            "orders": {
+                "deterministic": orders[0],
+                **{f"{TIMING_PREFIX}{i:02d}": o for i, o in enumerate(orders[1:], 1)},
+            },
+            "machine": machine(),
+            "packages": packages(),
+            "git_commit": git_commit(),
+            "timing_blas": blas,
+        },
+    )
     return out
 
 
-def _write_folder(rd: ResultsDir, todo: list[RunSpec], ocps: dict[Any, OCP],
-                  refs: dict[Any, Reference] | None, blas: list[dict[str, Any]],
-                  command: list[str] | None) -> None:
+def _write_folder(
+    rd: ResultsDir,
+    todo: list[RunSpec],
+    ocps: dict[Any, OCP],
+    refs: dict[Any, Reference] | None,
+    blas: list[dict[str, Any]],
+    command: list[str] | None,
+) -> None:
     """One results folder: every run of ``todo`` in order, written as ``nmpcbench run`` writes it."""
     started = _now()
     planned = [dict(zip(("scenario", "settings", "solver"), r.key)) for r in todo]
     solvers_meta: dict[str, Any] = {}
     for r in todo:
-        entry = solvers_meta.setdefault(r.solver, {"notes": solver_class(r.solver).NOTES,
-                                                   "options": {}, "non_default": {}})
+        entry = solvers_meta.setdefault(
+            r.solver, {"notes": solver_class(r.solver).NOTES, "options": {}, "non_default": {}}
+        )
         entry["options"][r.settings] = r.options
         entry["non_default"][r.settings] = non_default(r.solver, r.options)
     meta = {
-        "schema_version": SCHEMA_VERSION, "command": command,
+        "schema_version": SCHEMA_VERSION,
+        "command": command,
         "invocations": [{"command": command, "started": started, "finished": None}],
-        "started": started, "finished": None, "complete": False, "planned": planned, "done": [],
+        "started": started,
+        "finished": None,
+        "complete": False,
+        "planned": planned,
+        "done": [],
         "scenarios": {r.scenario.name: {r.settings: r.scenario.as_dict()} for r in todo},
-        "solvers": solvers_meta, "choices": CHOICES,
-        "timing": {**TIMING, "suboptimality": TIMING["suboptimality"] if refs is not None
-                   else "off in this folder (a timing repeat of nmpcbench measure)"},
-        "machine": machine(), "packages": packages(), "git_commit": git_commit(),
+        "solvers": solvers_meta,
+        "choices": CHOICES,
+        "timing": {
+            **TIMING,
+            "suboptimality": TIMING["suboptimality"]
+            if refs is not None
+            else "off in this folder (a timing repeat of nmpcbench measure)",
+        },
+        "machine": machine(),
+        "packages": packages(),
+        "git_commit": git_commit(),
         "timing_blas": blas,
     }
     rd.write_meta(meta)
@@ -167,10 +234,20 @@ def _write_folder(rd: ResultsDir, todo: list[RunSpec], ocps: dict[Any, OCP],
                 refs[spec] = Reference(ocps[spec])
             reference = refs[spec]
         res = run_closed_loop(r.scenario, r.solver, r.settings, ocps[spec], reference)
-        rd.write_run({"scenario": r.key[0], "settings": r.key[1], "solver": r.key[2], "index": i,
-                      "build_time_s": res.build_time_s, "run_status": res.run_status,
-                      "options": res.options, "native_options": res.native_options},
-                     res.steps, res.iterations)
+        rd.write_run(
+            {
+                "scenario": r.key[0],
+                "settings": r.key[1],
+                "solver": r.key[2],
+                "index": i,
+                "build_time_s": res.build_time_s,
+                "run_status": res.run_status,
+                "options": res.options,
+                "native_options": res.native_options,
+            },
+            res.steps,
+            res.iterations,
+        )
         meta["done"].append(planned[i])
     meta["finished"] = _now()
     meta["invocations"][-1]["finished"] = meta["finished"]

@@ -75,11 +75,13 @@ def test_rcprop_three_times_slower_fails(measurement, baseline_file, tmp_path, c
         s["solve_time_s"] *= 3.0
         return s
 
-    code, lines = run_check(doctored(measurement, tmp_path, "timing", "rcprop", slower),
-                            baseline_file, capsys)
+    code, lines = run_check(
+        doctored(measurement, tmp_path, "timing", "rcprop", slower), baseline_file, capsys
+    )
     assert code == 1
-    assert flagged(lines) == {(s, f) for s in ("ipopt", "active_set")
-                              for f in ("ratio_median", "ratio_p95")}
+    assert flagged(lines) == {
+        (s, f) for s in ("ipopt", "active_set") for f in ("ratio_median", "ratio_p95")
+    }
     line = next(ln for ln in lines if " ipopt ratio_median:" in ln)
     assert "baseline" in line and "new" in line and "allowed" in line
 
@@ -89,8 +91,9 @@ def test_rcprop_looking_faster_fails(measurement, baseline_file, tmp_path, capsy
         s["solve_time_s"] /= 3.0
         return s
 
-    code, lines = run_check(doctored(measurement, tmp_path, "timing", "rcprop", faster),
-                            baseline_file, capsys)
+    code, lines = run_check(
+        doctored(measurement, tmp_path, "timing", "rcprop", faster), baseline_file, capsys
+    )
     assert code == 1 and ("ipopt", "ratio_median") in flagged(lines)
 
 
@@ -99,8 +102,9 @@ def test_ipopt_iterations_doubled_fails(measurement, baseline_file, tmp_path, ca
         s["iterations"] *= 2
         return s
 
-    code, lines = run_check(doctored(measurement, tmp_path, "deterministic", "ipopt", doubled),
-                            baseline_file, capsys)
+    code, lines = run_check(
+        doctored(measurement, tmp_path, "deterministic", "ipopt", doubled), baseline_file, capsys
+    )
     assert code == 1 and flagged(lines) == {("ipopt", "iterations_mean")}
 
 
@@ -109,8 +113,9 @@ def test_rms_drift_fails(measurement, baseline_file, tmp_path, capsys) -> None:
         s["x"] += 0.005
         return s
 
-    code, lines = run_check(doctored(measurement, tmp_path, "deterministic", "rcprop", drifted),
-                            baseline_file, capsys)
+    code, lines = run_check(
+        doctored(measurement, tmp_path, "deterministic", "rcprop", drifted), baseline_file, capsys
+    )
     assert code == 1 and flagged(lines) == {("rcprop", "rms_x")}
 
 
@@ -120,8 +125,11 @@ def test_failing_solver_fails(measurement, baseline_file, tmp_path, capsys) -> N
         s.loc[5:7, "status"] = "failed"
         return s
 
-    code, lines = run_check(doctored(measurement, tmp_path, "deterministic", "active_set", failing),
-                            baseline_file, capsys)
+    code, lines = run_check(
+        doctored(measurement, tmp_path, "deterministic", "active_set", failing),
+        baseline_file,
+        capsys,
+    )
     assert code == 1
     assert {("active_set", "failures"), ("active_set", "converged_steps")} <= flagged(lines)
 
@@ -143,7 +151,7 @@ def _inside(entry: dict, fraction: float) -> float:
     if math.isnan(value):
         return value
     if band.factor:
-        return value * band.factor ** fraction
+        return value * band.factor**fraction
     return value + fraction * (band.atol + band.rtol * abs(value))
 
 
@@ -191,7 +199,7 @@ def test_timing_band_widens_with_measured_spread() -> None:
     runs = [check.Measured({key: v}) for v in (40.0, 40.0, 60.0)]
     entry = check.make_baseline(runs)["figures"][0]
     assert entry["value"] == 40.0
-    assert entry["band"]["factor"] == pytest.approx(1.5 ** check.SAFETY)
+    assert entry["band"]["factor"] == pytest.approx(1.5**check.SAFETY)
     assert entry["spread"]["max_deviation_factor"] == pytest.approx(1.5)
 
 

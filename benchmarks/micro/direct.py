@@ -79,8 +79,9 @@ class NullSolver:
     def native_options(self) -> dict[str, Any]:
         return {}
 
-    def solve(self, state: np.ndarray, ref_window: np.ndarray,
-              warm: np.ndarray | None) -> SolveResult:
+    def solve(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
+    ) -> SolveResult:
         return SolveResult(self._zeros if warm is None else warm, 0.0, Status.CONVERGED, 0)
 
     def trace(self) -> list[dict[str, float]]:
@@ -133,8 +134,12 @@ def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str):
         raise ValueError("the direct loop covers single shooting only")
     nlp = ocp.nlp_single()
     with quiet_stdout():
-        f = ca.nlpsol(f"direct_{solver}", backend.PLUGIN, {k: nlp[k] for k in ("x", "p", "f", "g")},
-                      backend.native(nlp))
+        f = ca.nlpsol(
+            f"direct_{solver}",
+            backend.PLUGIN,
+            {k: nlp[k] for k in ("x", "p", "f", "g")},
+            backend.native(nlp),
+        )
     bounds = {k: nlp[k] for k in ("lbx", "ubx", "lbg", "ubg")}
     p = np.empty(ocp.spec.n_p)
 
@@ -159,15 +164,23 @@ def rcprop_vectors(sc: Scenario, ocp: OCP) -> tuple[np.ndarray, np.ndarray, np.n
     backend = make_solver("rcprop", ocp, sc.solver_options("rcprop"))
     o = backend.options
     opt = np.zeros(8)
-    for idx, key in ((O_ETA_P, "eta_plus"), (O_ETA_M, "eta_minus"), (O_DMIN, "Delta_min"),
-                     (O_DMAX, "Delta_max"), (O_DELTA, "delta"), (O_IMAX, "I_max"),
-                     (O_D0, "Delta_0")):
+    for idx, key in (
+        (O_ETA_P, "eta_plus"),
+        (O_ETA_M, "eta_minus"),
+        (O_DMIN, "Delta_min"),
+        (O_DMAX, "Delta_max"),
+        (O_DELTA, "delta"),
+        (O_IMAX, "I_max"),
+        (O_D0, "Delta_0"),
+    ):
         opt[idx] = o[key]
     opt[O_ROBUST] = 1.0
     prm, trace = pack(ocp.spec), np.zeros((o["I_max"] + 1, TRACE_COLS))
     q, ref = np.array(sc.q0, float), sc.reference_trajectory(sc.Np + 1)
     w0 = np.zeros(ocp.spec.n_u)
-    if not np.array_equal(backend.solve(q, ref, None).u, rprop_solve(w0, q, ref, prm, opt, trace)[0]):
+    if not np.array_equal(
+        backend.solve(q, ref, None).u, rprop_solve(w0, q, ref, prm, opt, trace)[0]
+    ):
         raise RuntimeError("the direct RCPROP kernel call no longer matches the rcprop backend")
     return prm, opt, trace
 
@@ -240,8 +253,9 @@ def compare(scenarios: list[str], repeats: int = 5, duration: float = 6.0) -> li
         for name in scenarios:
             sc = load(name).with_overrides({"duration": duration}, name)
             ocp = OCP(sc.problem())
-            pairs = [(s, "direct", partial(direct_loop, sc, ocp, s), AIM_NLPSOL)
-                     for s in NLPSOL_SOLVERS]
+            pairs = [
+                (s, "direct", partial(direct_loop, sc, ocp, s), AIM_NLPSOL) for s in NLPSOL_SOLVERS
+            ]
             pairs.append(("rcprop", "direct", partial(direct_loop, sc, ocp, "rcprop"), AIM_RCPROP))
             pairs.append(("rcprop", "21 cost_grad", partial(cost_grad_loop, sc, ocp), AIM_RCPROP))
             for solver, versus, other, aim in pairs:
@@ -254,14 +268,25 @@ def compare(scenarios: list[str], repeats: int = 5, duration: float = 6.0) -> li
                     o.append(b.median)
                     ratios.append(a.median / b.median)
                     ok &= a.ok and b.ok
-                out.append(Comparison(name, solver, versus, float(np.median(h)),
-                                      float(np.median(o)), float(np.median(ratios)), aim, ok))
+                out.append(
+                    Comparison(
+                        name,
+                        solver,
+                        versus,
+                        float(np.median(h)),
+                        float(np.median(o)),
+                        float(np.median(ratios)),
+                        aim,
+                        ok,
+                    )
+                )
     return out
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.micro.direct",
-                                     description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.micro.direct", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("scenarios", nargs="*", default=["eight", "eight_constrained"])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--duration", type=float, default=6.0, help="seconds of each loop")
@@ -270,14 +295,40 @@ def main(argv: list[str] | None = None) -> int:
 
     from benchmarks.machine import machine
 
-    rows = [[c.scenario, c.solver, c.versus, c.harness_s * 1e6, c.other_s * 1e6, c.ratio,
-             f"<= {c.aim:g}", ("yes" if c.ratio <= c.aim else "NO") + ("" if c.ok else " (failed solves)")]
-            for c in compare(args.scenarios, args.repeats, args.duration)]
+    rows = [
+        [
+            c.scenario,
+            c.solver,
+            c.versus,
+            c.harness_s * 1e6,
+            c.other_s * 1e6,
+            c.ratio,
+            f"<= {c.aim:g}",
+            ("yes" if c.ratio <= c.aim else "NO") + ("" if c.ok else " (failed solves)"),
+        ]
+        for c in compare(args.scenarios, args.repeats, args.duration)
+    ]
     m = machine()
-    print(f"# direct loops, {m['cpu']}, {m['cores']} cores; {args.repeats} repeats of "
-          f"{args.duration:g} s loops; medians of per-step times")
-    print(tabulate(rows, headers=["scenario", "solver", "versus", "harness_us", "other_us",
-                                  "ratio", "aim", "within"], floatfmt=".3g"))
+    print(
+        f"# direct loops, {m['cpu']}, {m['cores']} cores; {args.repeats} repeats of "
+        f"{args.duration:g} s loops; medians of per-step times"
+    )
+    print(
+        tabulate(
+            rows,
+            headers=[
+                "scenario",
+                "solver",
+                "versus",
+                "harness_us",
+                "other_us",
+                "ratio",
+                "aim",
+                "within",
+            ],
+            floatfmt=".3g",
+        )
+    )
     return 0
 
 

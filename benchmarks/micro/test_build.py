@@ -25,8 +25,9 @@ def test_build_solver(benchmark, scenario: str, solver: str) -> None:
     sc, ocp = problem(scenario)
     opts = sc.solver_options(solver)
     pt = point(scenario, "steady")
-    built = benchmark.pedantic(make_solver, args=(solver, ocp, opts), rounds=5, iterations=1,
-                               warmup_rounds=1)
+    built = benchmark.pedantic(
+        make_solver, args=(solver, ocp, opts), rounds=5, iterations=1, warmup_rounds=1
+    )
     ok = built.solve(pt.state, pt.window, pt.warm).success
     benchmark.extra_info.update(scenario=scenario, solver=solver, success=ok)
     assert ok

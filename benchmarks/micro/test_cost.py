@@ -15,8 +15,9 @@ def test_cost_grad_casadi(benchmark, scenario: str) -> None:
     p = pt.p
     J, _ = pt.ocp.cost_grad(pt.warm, p)
     benchmark.extra_info.update(scenario=scenario, J=float(J), success=bool(np.isfinite(float(J))))
-    benchmark.pedantic(pt.ocp.cost_grad, args=(pt.warm, p), rounds=30, iterations=200,
-                       warmup_rounds=2)
+    benchmark.pedantic(
+        pt.ocp.cost_grad, args=(pt.warm, p), rounds=30, iterations=200, warmup_rounds=2
+    )
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
@@ -28,5 +29,10 @@ def test_cost_grad_numba(benchmark, scenario: str) -> None:
     J_ca, _ = pt.ocp.cost_grad(pt.warm, pt.p)
     assert np.isclose(J, float(J_ca), rtol=1e-12, atol=0)
     benchmark.extra_info.update(scenario=scenario, J=J, success=True)
-    benchmark.pedantic(cost_grad, args=(pt.warm, pt.state, pt.window, prm, grad), rounds=30,
-                       iterations=2000, warmup_rounds=2)
+    benchmark.pedantic(
+        cost_grad,
+        args=(pt.warm, pt.state, pt.window, prm, grad),
+        rounds=30,
+        iterations=2000,
+        warmup_rounds=2,
+    )

@@ -14,8 +14,12 @@ from benchmarks.micro.points import SCENARIOS
 from scenarios import load
 from solvers.problem import OCP
 
-PAIRS = [("ipopt", "direct"), ("active_set", "direct"), ("rcprop", "direct"),
-         ("rcprop", "cost_grad")]
+PAIRS = [
+    ("ipopt", "direct"),
+    ("active_set", "direct"),
+    ("rcprop", "direct"),
+    ("rcprop", "cost_grad"),
+]
 
 
 @pytest.mark.parametrize(("solver", "versus"), PAIRS)
@@ -23,8 +27,11 @@ PAIRS = [("ipopt", "direct"), ("active_set", "direct"), ("rcprop", "direct"),
 def test_harness_over_direct(benchmark, scenario: str, solver: str, versus: str) -> None:
     sc = load(scenario).with_overrides({"duration": 3.0}, scenario)
     ocp = OCP(sc.problem())
-    other = ((lambda: direct.cost_grad_loop(sc, ocp)) if versus == "cost_grad"
-             else (lambda: direct.direct_loop(sc, ocp, solver)))
+    other = (
+        (lambda: direct.cost_grad_loop(sc, ocp))
+        if versus == "cost_grad"
+        else (lambda: direct.direct_loop(sc, ocp, solver))
+    )
     h_med, o_med, ok = [], [], []
 
     def pair():
@@ -39,7 +46,12 @@ def test_harness_over_direct(benchmark, scenario: str, solver: str, versus: str)
     ratios = np.array(h_med) / np.array(o_med)
     aim = direct.AIM_RCPROP if solver == "rcprop" else direct.AIM_NLPSOL
     benchmark.extra_info.update(
-        scenario=scenario, solver=solver, versus=versus, success=True,
+        scenario=scenario,
+        solver=solver,
+        versus=versus,
+        success=True,
         harness_median_us=round(float(np.median(h_med)) * 1e6, 2),
         other_median_us=round(float(np.median(o_med)) * 1e6, 2),
-        ratio=round(float(np.median(ratios)), 3), aim=aim)
+        ratio=round(float(np.median(ratios)), 3),
+        aim=aim,
+    )

@@ -15,12 +15,20 @@ def test_runner_null_solver(benchmark, scenario: str) -> None:
     sc, ocp = problem(scenario)
     sc = sc.with_overrides({"duration": 3.0}, scenario)
     with null_solver_registered() as name:
-        out = benchmark.pedantic(run_closed_loop, args=(sc, name, "micro", ocp, None), rounds=10,
-                                 iterations=1, warmup_rounds=1)
+        out = benchmark.pedantic(
+            run_closed_loop,
+            args=(sc, name, "micro", ocp, None),
+            rounds=10,
+            iterations=1,
+            warmup_rounds=1,
+        )
     steps = len(out.steps)
     assert steps == sc.n_steps and out.run_status == "done"
     per_step = benchmark.stats.stats.median / steps
-    benchmark.extra_info.update(scenario=scenario, steps=steps, success=True,
-                                per_step_us=round(per_step * 1e6, 2),
-                                timed_region_median_us=round(
-                                    float(out.steps["solve_time_s"].median()) * 1e6, 3))
+    benchmark.extra_info.update(
+        scenario=scenario,
+        steps=steps,
+        success=True,
+        per_step_us=round(per_step * 1e6, 2),
+        timed_region_median_us=round(float(out.steps["solve_time_s"].median()) * 1e6, 3),
+    )

@@ -28,8 +28,13 @@ def test_solve(benchmark, scenario: str, which: str, solver: str) -> None:
         return r
 
     rounds, iterations = PEDANTIC[solver]
-    benchmark.extra_info.update(scenario=scenario, state=which, solver=solver,
-                                iterations=first.iterations, status=first.status.value,
-                                success=first.success)
+    benchmark.extra_info.update(
+        scenario=scenario,
+        state=which,
+        solver=solver,
+        iterations=first.iterations,
+        status=first.status.value,
+        success=first.success,
+    )
     benchmark.pedantic(once, rounds=rounds, iterations=iterations, warmup_rounds=3)
     assert all(outcomes), f"{solver} failed in a timed round at {scenario}/{which}"
