@@ -15,7 +15,8 @@ and with move blocking the gradient of a free input sums those of the stage inpu
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import carray, cfunc, njit
+from numba import types as nb_types
 
 from solvers.problem import ProblemSpec
 
@@ -179,3 +180,27 @@ def cost_grad(w, q0, ref, prm, grad):
                 if h > 0.0:
                     lam[3 + i] += 4.0 * mu * h * v
     return J
+
+
+# -- the same function behind a C function pointer ------------------------------------------------
+# RCPROP's compiled loop calls its cost-and-gradient through a pointer ``double f(w, p, g)`` so that
+# this hand-written version and the CasADi-generated C (solvers.codegen) are interchangeable. Here
+# ``p`` is ``[pack(spec), q0, ref window]``: the packed problem numbers first, then CasADi's ``p``.
+
+_VOIDP3 = nb_types.float64(nb_types.voidptr, nb_types.voidptr, nb_types.voidptr)
+
+
+@cfunc(_VOIDP3, cache=True)
+def cost_grad_ptr(w_ptr, p_ptr, g_ptr):  # pragma: no cover - compiled
+    head = carray(p_ptr, (P_LEN,), dtype=np.float64)
+    Np = int(head[P_NP])
+    n = 3 * int(head[P_NC])
+    p = carray(p_ptr, (P_LEN + 6 * (Np + 2),), dtype=np.float64)
+    w = carray(w_ptr, (n,), dtype=np.float64)
+    g = carray(g_ptr, (n,), dtype=np.float64)
+    return cost_grad(w, p[P_LEN : P_LEN + 6], p[P_LEN + 6 :].reshape((Np + 1, 6)), p[:P_LEN], g)
+
+
+def handwritten_param(prm: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """The ``p`` that :data:`cost_grad_ptr` reads: packed problem numbers, then CasADi's ``p``."""
+    return np.concatenate([prm, p])

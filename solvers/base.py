@@ -14,6 +14,7 @@ Each backend declares its options and their defaults in ``DEFAULTS``; unknown op
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol
@@ -29,9 +30,7 @@ class Status(str, enum.Enum):
 
     CONVERGED = "converged"  # the solver's own tolerance was met
     ACCEPTABLE = "acceptable"  # a looser tolerance of the solver's own was met (IPOPT)
-    BUDGET_EXHAUSTED = (
-        "budget_exhausted"  # iteration limit reached: a normal outcome, not a failure
-    )
+    BUDGET_EXHAUSTED = "budget_exhausted"  # iteration limit: a normal outcome, not a failure
     STALLED = "stalled"  # no further progress possible (step sizes at their floor, tiny steps)
     INFEASIBLE = "infeasible"  # the solver declared the problem infeasible
     FAILED = "failed"  # any other failure the solver reported
@@ -41,12 +40,16 @@ class Status(str, enum.Enum):
     @property
     def usable(self) -> bool:
         """Whether a finite input with this status may be applied to the plant."""
-        return self in (
-            Status.CONVERGED,
-            Status.ACCEPTABLE,
-            Status.BUDGET_EXHAUSTED,
-            Status.STALLED,
-        )
+        return self in _USABLE
+
+
+_USABLE = frozenset({Status.CONVERGED, Status.ACCEPTABLE, Status.BUDGET_EXHAUSTED, Status.STALLED})
+
+
+def all_finite(u: np.ndarray) -> bool:
+    """Whether every entry of ``u`` is finite: a NaN or inf makes the sum non-finite (a few times
+    cheaper than ``np.isfinite(u).all()`` on the short vectors of a solve)."""
+    return math.isfinite(u.sum())
 
 
 @dataclass
@@ -75,12 +78,12 @@ class SolveResult:
 
     def __post_init__(self) -> None:
         # whatever a backend says, a non-finite input is not a usable answer
-        if self.status.usable and not np.all(np.isfinite(self.u)):
+        if self.status.usable and not all_finite(self.u):
             self.status = Status.NONFINITE
 
     @property
     def success(self) -> bool:
-        return self.status.usable and bool(np.all(np.isfinite(self.u)))
+        return self.status.usable and all_finite(self.u)
 
     @property
     def converged(self) -> bool:

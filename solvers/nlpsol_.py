@@ -66,7 +66,9 @@ class NlpsolBackend:
                 self._solver = ca.nlpsol(self.name, self.PLUGIN, problem, self._native)
         except RuntimeError as e:
             raise SolverBuildError(f"{self.name}: CasADi could not build the solver: {e}") from e
-        self._bounds = {k: nlp[k] for k in ("lbx", "ubx", "lbg", "ubg")}
+        # converted once: handing numpy bounds to the solver converts them on every call (about
+        # 30 us a solve here), which a real controller would not pay either
+        self._bounds = {k: ca.DM(nlp[k]) for k in ("lbx", "ubx", "lbg", "ubg")}
         self._n_u = ocp.spec.n_u
         self._zeros = np.zeros(self._n_u)
         self._stats: dict[str, Any] = {}

@@ -1,9 +1,10 @@
 """RCPROP (paper Algorithm 1; Bailey 2015) and plain RPROP (eq. 19-20), compiled end to end.
 
-The whole iteration loop is one numba function calling the compiled costate gradient of
-:mod:`solvers.adjoint`: no Python interpreter runs between iterations, so a timed solve measures the
-algorithm, not CPython. ``tests/test_gradient.py`` proves that gradient equal to the shared CasADi
-problem's.
+The whole iteration loop is one numba function that calls the cost and gradient through a C function
+pointer: no Python interpreter runs between iterations, so a timed solve measures the algorithm, not
+CPython. Two interchangeable gradients (option ``gradient``): the shared CasADi problem's own cost
+and gradient as generated C (:mod:`solvers.codegen`, the default), or the hand-written costate
+recursion of :mod:`solvers.adjoint`, which ``tests/test_gradient.py`` proves equal to it.
 
 Choices where the paper is open (SPEC section 3), each an option:
 
@@ -22,13 +23,16 @@ non-finite cost or gradient -> NONFINITE.
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
-from solvers.adjoint import cost_grad, pack
+from solvers.adjoint import cost_grad_ptr, handwritten_param, pack
 from solvers.base import SolveResult, Status, register, require
 from solvers.errors import ConfigError
 from solvers.problem import OCP
@@ -46,10 +50,37 @@ _STATUS = {
 TRACE_COLS = 5
 
 
+@intrinsic
+def call_fg(typingctx, addr, w, p, g):
+    """Call the C function ``double f(double* w, double* p, double* g)`` at address ``addr``.
+
+    Passing the address as an integer (rather than a ctypes function object, which numba unboxes
+    at about 1.5 us a call) keeps the kernel's call overhead near that of plain arrays, and keeps
+    one cached compilation for every problem and both gradients.
+    """
+    sig = types.float64(addr, w, p, g)
+
+    def codegen(context, builder, signature, args):
+        i8p = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.DoubleType(), [i8p, i8p, i8p])
+        fptr = builder.inttoptr(args[0], fnty.as_pointer())
+        return builder.call(fptr, [builder.inttoptr(a, i8p) for a in args[1:]])
+
+    return sig, codegen
+
+
+def function_address(fn: ctypes._CFuncPtr) -> int:
+    """The address of a ctypes function, for :func:`rprop_solve`."""
+    return ctypes.cast(fn, ctypes.c_void_p).value
+
+
 @njit(cache=True)
-def rprop_solve(w0, q0, ref, prm, opt, trace):
+def rprop_solve(fg, w0, p, opt, trace):
     """Algorithm 1 (``opt[O_ROBUST] = 1``) or plain RPROP eq. 19-20 (``0``) from the warm start ``w0``.
 
+    ``fg`` is the address of a C function ``double fg(w, p, g)``: the cost at ``w``, its gradient
+    written into ``g`` (:mod:`solvers.codegen` or :data:`solvers.adjoint.cost_grad_ptr`; see
+    :func:`function_address`); ``p`` its parameters.
     Returns ``(w, J, max|g| at w, iterations, backtracks, exit code)`` and fills ``trace`` row ``i``
     with the evaluation after iteration ``i`` (row 0: the warm start).
     """
@@ -64,7 +95,7 @@ def rprop_solve(w0, q0, ref, prm, opt, trace):
 
     u = w0.copy()
     g = np.empty(n)
-    J = cost_grad(u, q0, ref, prm, g)
+    J = call_fg(fg, u.ctypes.data, p.ctypes.data, g.ctypes.data)
     gmax = np.max(np.abs(g))
     d = np.full(n, opt[O_D0])
     _trace_row(trace, 0, J, gmax, d, 0.0)
@@ -83,7 +114,7 @@ def rprop_solve(w0, q0, ref, prm, opt, trace):
     for i in range(n):  # first step: no previous point, no acceptance test
         u[i] = ua[i] - np.sign(ga[i]) * d[i]
     for it in range(1, imax + 1):
-        J = cost_grad(u, q0, ref, prm, g)
+        J = call_fg(fg, u.ctypes.data, p.ctypes.data, g.ctypes.data)
         gmax = np.max(np.abs(g))
         if not (np.isfinite(J) and np.isfinite(gmax)):
             _trace_row(trace, it, J, gmax, d, 0.0)
@@ -168,10 +199,15 @@ class Rcprop:
         "delta": 1e-6,
         "I_max": 20,
         "Delta_0": 0.1,
+        # codegen: the shared CasADi problem's cost and gradient as generated C (needs a C
+        # compiler); handwritten: the costate recursion of solvers.adjoint, tested equal to it
+        "gradient": "codegen",
     }
     NOTES: ClassVar[str] = (
-        "numba-compiled loop and hand-written costate gradient (eq. 9-11, 17-18), tested equal to "
-        "the shared CasADi problem's gradient; Delta_0 restarts every closed-loop step"
+        "numba-compiled Algorithm 1 loop calling the cost and gradient through a C function "
+        "pointer: CasADi-generated C of the shared problem (gradient = codegen, default) or the "
+        "hand-written costate recursion, eq. 9-11/17-18 (gradient = handwritten); Delta_0 restarts "
+        "every closed-loop step"
     )
 
     @classmethod
@@ -189,6 +225,10 @@ class Rcprop:
         require(o["Delta_0"] > 0.0, f"{p}.Delta_0 must be > 0, got {o['Delta_0']}")
         require(o["delta"] >= 0.0, f"{p}.delta must be >= 0, got {o['delta']}")
         require(o["I_max"] >= 1, f"{p}.I_max must be >= 1, got {o['I_max']}")
+        require(
+            o["gradient"] in ("codegen", "handwritten"),
+            f"{p}.gradient must be codegen or handwritten, got {o['gradient']!r}",
+        )
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
         if ocp.spec.constraints == "hard":
@@ -198,7 +238,21 @@ class Rcprop:
         self.ocp = ocp
         self.options = dict(options)
         o = self.options
-        self._prm = pack(ocp.spec)
+        if o["gradient"] == "codegen":
+            from solvers.codegen import load_cost_grad
+
+            self._lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with self
+            self._prm = None
+        else:
+            self._lib, fn = None, cost_grad_ptr.ctypes
+            self._prm = pack(ocp.spec)
+        self._fg = function_address(fn)
+        self._p0 = 0 if self._prm is None else self._prm.size
+        self._p = (
+            handwritten_param(self._prm, np.zeros(ocp.spec.n_p))
+            if self._prm is not None
+            else np.zeros(ocp.spec.n_p)
+        )
         self._opt = np.array(
             [
                 o["eta_plus"],
@@ -215,20 +269,33 @@ class Rcprop:
         self._zeros = np.zeros(ocp.spec.n_u)
         self._iters = 0
         # compile (or load from numba's cache) now, so that build time is not charged to step 1
-        q0 = np.zeros(6)
-        ref = np.zeros((ocp.spec.Np + 1, 6))
-        rprop_solve(self._zeros, q0, ref, self._prm, self._opt, self._trace)
+        p = self._param(np.zeros(6), np.zeros((ocp.spec.Np + 1, 6)))
+        rprop_solve(self._fg, self._zeros, p, self._opt, self._trace)
+
+    def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
+        """The gradient's parameter vector, written into one reused buffer (no allocation)."""
+        p, o = self._p, self._p0
+        p[o : o + 6] = state
+        p[o + 6 :] = ref_window.reshape(-1)
+        return p
 
     @property
     def native_options(self) -> dict[str, Any]:
         return {}
+
+    def kernel_inputs(
+        self, state: np.ndarray, ref_window: np.ndarray
+    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """``(fg, p, opt, trace)``: what :meth:`solve` hands :func:`rprop_solve` after the warm start,
+        for benchmarks that call the kernel with no backend around it (``p`` is a copy)."""
+        return self._fg, self._param(state, ref_window).copy(), self._opt, self._trace
 
     def solve(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
     ) -> SolveResult:
         w0 = self._zeros if warm is None else warm
         w, J, gmax, it, bt, code = rprop_solve(
-            w0, state, ref_window, self._prm, self._opt, self._trace
+            self._fg, w0, self._param(state, ref_window), self._opt, self._trace
         )
         self._iters = it
         return SolveResult(w, J, _STATUS[code], it, kkt=gmax, extras={"backtracks": bt})
@@ -245,6 +312,7 @@ class Rcprop:
 
         w0 = self._zeros if warm is None else warm
         opt = self._opt.copy()
+        p = self._param(state, ref_window).copy()
         scratch = np.empty_like(self._trace)
         out = []
         for i in range(iterations + 1):
@@ -252,7 +320,7 @@ class Rcprop:
             best = np.inf
             for _ in range(3):
                 t0 = time.perf_counter_ns()
-                rprop_solve(w0, state, ref_window, self._prm, opt, scratch)
+                rprop_solve(self._fg, w0, p, opt, scratch)
                 best = min(best, time.perf_counter_ns() - t0)
             out.append(best * 1e-9)
         return out

@@ -111,3 +111,15 @@ def test_failed_steps_are_recorded_and_the_loop_goes_on(flaky):
     assert list(d["success"]) == [True, True, False, True, False] + [True] * 5
     assert d.loc[2, "status"] == "nonfinite" and d.loc[4, "status"] == "error"
     assert (d["solve_time_s"] > 0).all()  # a failed step's time counts, never as zero
+
+
+def test_rcprop_gradient_routes_give_the_same_loop():
+    sc = load("eight_constrained").with_overrides({"duration": 6.0, "suboptimality": False}, "t")
+    ocp = OCP(sc.problem())
+    runs = {}
+    for route in ("codegen", "handwritten"):
+        s = sc.with_overrides({"rcprop.gradient": route}, "t")
+        runs[route] = run_closed_loop(s, "rcprop", route, ocp, None).steps
+    cols = ["x", "y", "theta", "vx", "vy", "omega", "ax", "ay", "atheta"]
+    np.testing.assert_allclose(runs["codegen"][cols].to_numpy(),
+                               runs["handwritten"][cols].to_numpy(), atol=1e-9)

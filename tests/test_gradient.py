@@ -122,3 +122,31 @@ def test_residual_form_gives_the_same_cost_as_its_square_sum():
 
     r = ca.Function("r", [ocp.w, ocp.p], [ocp.residuals])(w, ocp.param(q0, ref))
     assert 0.5 * float(ca.sumsqr(r)) == pytest.approx(float(ocp.cost(w, ocp.param(q0, ref))))
+
+
+@pytest.mark.parametrize("case", CASES[:4], ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
+def test_generated_c_and_handwritten_pointers_agree(case):
+    """The two function pointers RCPROP's loop can call compute the shared problem's J and g."""
+    import ctypes
+
+    from solvers.adjoint import cost_grad_ptr, handwritten_param
+    from solvers.codegen import load_cost_grad
+
+    spec = ProblemSpec(**case)
+    ocp = OCP(spec)
+    _lib, fg = load_cost_grad(ocp.cost_grad)
+    hw = cost_grad_ptr.ctypes
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        w, q0, ref = random_point(spec, rng)
+        p = ocp.param(q0, ref)
+        J_ca, g_ca = ocp.cost_grad(w, p)
+        g1, g2 = np.empty(spec.n_u), np.empty(spec.n_u)
+        p2 = handwritten_param(pack(spec), p)
+        J1 = fg(w.ctypes.data, p.ctypes.data, g1.ctypes.data)
+        J2 = hw(w.ctypes.data_as(ctypes.c_void_p), p2.ctypes.data_as(ctypes.c_void_p),
+                g2.ctypes.data_as(ctypes.c_void_p))
+        assert J1 == pytest.approx(float(J_ca), rel=1e-14)
+        assert J2 == pytest.approx(float(J_ca), rel=1e-13)
+        np.testing.assert_allclose(g1, np.asarray(g_ca).ravel(), rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(g2, g1, rtol=1e-11, atol=1e-11 * np.abs(g1).max())

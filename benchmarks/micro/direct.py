@@ -6,9 +6,10 @@ scenario, warm start, plant) is run three more ways, each timing only the bare c
 
 - IPOPT and active set: the CasADi ``nlpsol`` object, built from the shared problem with the
   backend's own native options, called as ``f(x0=..., p=..., lbx=..., ...)``;
-- RCPROP: the numba kernel :func:`solvers.rcprop_.rprop_solve` with the backend's packed vectors;
-- RCPROP's floor: ``I_max + 1`` (21) bare compiled cost-and-gradient evaluations
-  (:func:`solvers.adjoint.cost_grad`) called from one compiled loop at the step's state and warm start.
+- RCPROP: the numba kernel :func:`solvers.rcprop_.rprop_solve` with the backend's own inputs
+  (:meth:`~solvers.rcprop_.Rcprop.kernel_inputs`);
+- RCPROP's floor: ``I_max + 1`` (21) bare cost-and-gradient evaluations through the same function
+  pointer the kernel calls, from one compiled loop at the step's state and warm start.
 
 ``python -m benchmarks.micro.direct`` prints each solver's median step through the harness over the
 direct loop's (aim: within 1.2x for IPOPT and active set) and RCPROP's over the 21 evaluations' (aim:
@@ -32,23 +33,11 @@ from numba import njit
 
 from benchmarks.closed_loop import run_closed_loop
 from scenarios import Scenario, load
-from solvers.adjoint import cost_grad, pack
 from solvers.base import SOLVERS, SolveResult, Status, make_solver, register
 from solvers.model import plant_step
 from solvers.nlpsol_ import quiet_stdout
 from solvers.problem import OCP
-from solvers.rcprop_ import (
-    O_D0,
-    O_DELTA,
-    O_DMAX,
-    O_DMIN,
-    O_ETA_M,
-    O_ETA_P,
-    O_IMAX,
-    O_ROBUST,
-    TRACE_COLS,
-    rprop_solve,
-)
+from solvers.rcprop_ import call_fg, rprop_solve
 
 AIM_NLPSOL = 1.2  # harness / direct loop, IPOPT and active set
 AIM_RCPROP = 2.0  # RCPROP through the harness / 21 bare cost-and-gradient evaluations
@@ -56,11 +45,11 @@ NLPSOL_SOLVERS = ("ipopt", "active_set")
 
 
 @njit(cache=True)
-def cost_grad_n(w, q0, ref, prm, grad, n):
-    """``n`` evaluations of :func:`~solvers.adjoint.cost_grad` in one compiled loop (sum of costs)."""
+def cost_grad_n(fg, w, p, grad, n):
+    """``n`` evaluations of the cost-and-gradient at address ``fg`` in one compiled loop."""
     total = 0.0
     for _ in range(n):
-        total += cost_grad(w, q0, ref, prm, grad)
+        total += call_fg(fg, w.ctypes.data, p.ctypes.data, grad.ctypes.data)
     return total
 
 
@@ -140,7 +129,7 @@ def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str):
             {k: nlp[k] for k in ("x", "p", "f", "g")},
             backend.native(nlp),
         )
-    bounds = {k: nlp[k] for k in ("lbx", "ubx", "lbg", "ubg")}
+    bounds = {k: ca.DM(nlp[k]) for k in ("lbx", "ubx", "lbg", "ubg")}  # as the backend does
     p = np.empty(ocp.spec.n_p)
 
     def step(q, window, warm):
@@ -154,44 +143,26 @@ def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str):
     return step
 
 
-def rcprop_vectors(sc: Scenario, ocp: OCP) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The packed problem, option and trace arrays the RCPROP kernel takes.
-
-    Raises:
-        RuntimeError: the kernel called with them does not return what the backend returns (the
-            backend's packing changed and this module was not updated).
-    """
+def rcprop_kernel(sc: Scenario, ocp: OCP):
+    """The rcprop backend (built as the harness builds it) and a check that calling its kernel
+    directly returns what its ``solve`` returns."""
     backend = make_solver("rcprop", ocp, sc.solver_options("rcprop"))
-    o = backend.options
-    opt = np.zeros(8)
-    for idx, key in (
-        (O_ETA_P, "eta_plus"),
-        (O_ETA_M, "eta_minus"),
-        (O_DMIN, "Delta_min"),
-        (O_DMAX, "Delta_max"),
-        (O_DELTA, "delta"),
-        (O_IMAX, "I_max"),
-        (O_D0, "Delta_0"),
-    ):
-        opt[idx] = o[key]
-    opt[O_ROBUST] = 1.0
-    prm, trace = pack(ocp.spec), np.zeros((o["I_max"] + 1, TRACE_COLS))
     q, ref = np.array(sc.q0, float), sc.reference_trajectory(sc.Np + 1)
+    fg, p, opt, trace = backend.kernel_inputs(q, ref)
     w0 = np.zeros(ocp.spec.n_u)
-    if not np.array_equal(
-        backend.solve(q, ref, None).u, rprop_solve(w0, q, ref, prm, opt, trace)[0]
-    ):
+    if not np.array_equal(backend.solve(q, ref, None).u, rprop_solve(fg, w0, p, opt, trace)[0]):
         raise RuntimeError("the direct RCPROP kernel call no longer matches the rcprop backend")
-    return prm, opt, trace
+    return backend
 
 
 def rcprop_stepper(sc: Scenario, ocp: OCP):
-    """A bare call of the compiled RCPROP kernel."""
-    prm, opt, trace = rcprop_vectors(sc, ocp)
+    """A bare call of the compiled RCPROP kernel (its inputs prepared outside the timer)."""
+    backend = rcprop_kernel(sc, ocp)
 
     def step(q, window, warm):
+        fg, p, opt, trace = backend.kernel_inputs(q, window)
         t0 = time.perf_counter_ns()
-        w = rprop_solve(warm, q, window, prm, opt, trace)[0]
+        w = rprop_solve(fg, warm, p, opt, trace)[0]
         t1 = time.perf_counter_ns()
         return w, bool(np.all(np.isfinite(w))), (t1 - t0) * 1e-9
 
@@ -201,15 +172,16 @@ def rcprop_stepper(sc: Scenario, ocp: OCP):
 def cost_grad_stepper(sc: Scenario, ocp: OCP):
     """``I_max + 1`` bare cost-and-gradient evaluations at the step's state and warm start; the loop
     itself follows RCPROP's solution so that the states are the same as RCPROP's."""
-    prm, opt, trace = rcprop_vectors(sc, ocp)
-    n_eval = int(opt[O_IMAX]) + 1
+    backend = rcprop_kernel(sc, ocp)
+    n_eval = int(backend.options["I_max"]) + 1
     grad = np.empty(ocp.spec.n_u)
 
     def step(q, window, warm):
+        fg, p, opt, trace = backend.kernel_inputs(q, window)
         t0 = time.perf_counter_ns()
-        cost_grad_n(warm, q, window, prm, grad, n_eval)
+        cost_grad_n(fg, warm, p, grad, n_eval)
         t1 = time.perf_counter_ns()
-        w = rprop_solve(warm, q, window, prm, opt, trace)[0]
+        w = rprop_solve(fg, warm, p, opt, trace)[0]
         return w, True, (t1 - t0) * 1e-9
 
     return step
