@@ -17,7 +17,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from solvers.base import Status, register, require
-from solvers.nlpsol_ import NlpsolBackend
+from solvers.nlpsol_ import NlpsolBackend, jit_options
 from solvers.problem import OCP
 
 
@@ -34,6 +34,7 @@ class ActiveSet(NlpsolBackend):
         "tol_du": 1e-6,  # sqpmethod's default
         "shooting": "single",
         "qpsol": "qpoases",
+        "jit": False,  # CasADi's default: functions evaluated by its virtual machine
         "native": {},  # further sqpmethod options, passed verbatim
     }
     NOTES: ClassVar[str] = (
@@ -72,5 +73,6 @@ class ActiveSet(NlpsolBackend):
         for key, default in (("max_iter", 50), ("tol_pr", 1e-6), ("tol_du", 1e-6)):
             if o[key] != default:
                 opts[key] = o[key]
+        opts.update(jit_options(o["jit"]))
         opts.update(o["native"])
         return opts

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from solvers.base import Status, register, require
-from solvers.nlpsol_ import NlpsolBackend
+from solvers.nlpsol_ import NlpsolBackend, jit_options
 from solvers.problem import OCP
 
 
@@ -30,6 +30,7 @@ class Ipopt(NlpsolBackend):
         "hessian": "exact",  # exact | gauss_newton | limited-memory
         "shooting": "single",
         "linear_solver": "mumps",  # IPOPT's default in the CasADi wheels
+        "jit": False,  # CasADi's default: functions evaluated by its virtual machine
         "native": {},  # further ipopt.* options, passed verbatim
     }
     NOTES: ClassVar[str] = "CasADi nlpsol('ipopt'); primal warm start; output silenced"
@@ -71,5 +72,6 @@ class Ipopt(NlpsolBackend):
             opts["hess_lag"] = OCP.gauss_newton_hessian(nlp)
         elif o["hessian"] == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"
+        opts.update(jit_options(o["jit"]))
         opts.update({f"ipopt.{k}": v for k, v in o["native"].items()})
         return opts

@@ -36,6 +36,14 @@ def quiet_stdout():
             os.close(saved)
 
 
+def jit_options(jit: bool) -> dict[str, Any]:
+    """CasADi options that compile the problem's functions to C with the system compiler (as
+    RCPROP's ``gradient = "codegen"`` does) instead of evaluating them in CasADi's virtual machine."""
+    if not jit:
+        return {}
+    return {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+
+
 class NlpsolBackend:
     """Base of the nlpsol backends. Not registered itself."""
 
