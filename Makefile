@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 NMPC   := $(VENV)/bin/nmpcbench
 STAMP  := $(VENV)/.installed
 
-BENCH_SCENARIOS ?= eight eight_constrained eight_robot eight_heading
+BENCH_SCENARIOS ?= eight eight_constrained eight_robot eight_heading eight_robot_paper_weights
 BENCH_OUT ?= results/bench-$(shell date +%Y%m%d-%H%M%S)
 
 .PHONY: bench test report bench-micro bench-check bench-baseline clean venv
@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-## bench: the paper's four experiments, three solvers, then the report of that run
+## bench: the paper's four experiments (and Table 3 with its per-method weights), three solvers, then the report
 bench: $(STAMP)
 	$(NMPC) run $(BENCH_SCENARIOS) --out $(BENCH_OUT)
 	$(NMPC) report $(BENCH_OUT)

@@ -24,35 +24,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from benchmarks.reference import References
 from benchmarks.schema import ITERATION_COLUMNS, STATE_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
 from solvers.base import SolveResult, make_solver
 from solvers.model import plant_step
 from solvers.problem import OCP
 
-REFERENCE_TOL = 1e-10  # the tight IPOPT reference's tolerance
 SUBOPT_FLOOR = 1e-12  # suboptimality = (J - J_ref) / max(J_ref, SUBOPT_FLOOR)
-
-
-class Reference:
-    """Each step's problem solved again by IPOPT at a tight tolerance, best of warm and cold start."""
-
-    def __init__(self, ocp: OCP) -> None:
-        self.solver = make_solver("ipopt", ocp, {"tol": REFERENCE_TOL, "max_iter": 500})
-        self.ocp = ocp
-
-    def cost(self, state: np.ndarray, window: np.ndarray, candidate: np.ndarray | None) -> float:
-        best = math.inf
-        for start in (candidate, None):
-            if start is not None and not np.all(np.isfinite(start)):
-                continue
-            try:
-                r = self.solver.solve(state, window, start)
-            except RuntimeError:
-                continue
-            if r.success:  # IPOPT's objective is the shared cost itself
-                best = min(best, r.cost)
-        return best if math.isfinite(best) else float("nan")
 
 
 @dataclass
@@ -79,7 +58,7 @@ def run_closed_loop(
     solver_name: str,
     settings: str,
     ocp: OCP,
-    reference: Reference | None,
+    reference: References | None,
     *,
     on_step: Any = None,
     traced: bool = False,
@@ -201,7 +180,7 @@ def _assess(
     returned: list[np.ndarray],
     refs: np.ndarray,
     ocp: OCP,
-    reference: Reference | None,
+    reference: References | None,
     hard: bool,
 ) -> None:
     """Cost, gradient and suboptimality of every step's returned input, after the loop.
@@ -214,16 +193,18 @@ def _assess(
     states = steps[list(STATE_COLUMNS)].to_numpy(float)
     cost = np.full(len(steps), np.nan)
     grad_inf = np.full(len(steps), np.nan)
-    ref_cost = np.full(len(steps), np.nan)
+    windows = [refs[j : j + Np + 1] for j in range(len(returned))]
     for j, u in enumerate(returned):
-        window = refs[j : j + Np + 1]
         if np.all(np.isfinite(u)):
-            J, g = ocp.cost_grad(u, ocp.param(states[j], window))
+            J, g = ocp.cost_grad(u, ocp.param(states[j], windows[j]))
             cost[j] = float(J)
             if not hard:
                 grad_inf[j] = float(np.max(np.abs(np.asarray(g))))
-        if reference is not None:
-            ref_cost[j] = reference.cost(states[j], window, u)
+    ref_cost = (
+        reference.costs(states, windows, returned)
+        if reference is not None
+        else np.full(len(steps), np.nan)
+    )
     ok = steps["success"].to_numpy(bool)
     steps["cost"] = cost
     steps["grad_inf"] = grad_inf

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import os
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.closed_loop import Reference, merge_trace, run_closed_loop
+from benchmarks.closed_loop import merge_trace, run_closed_loop
 from benchmarks.machine import blas_info, git_commit, machine, packages
+from benchmarks.reference import Reference, ReferencePool, References
 from benchmarks.results import ResultsDir
 from benchmarks.schema import SCHEMA_VERSION
 from benchmarks.sweep import DEFAULT_SOLVERS, RunSpec, plan
@@ -96,7 +98,7 @@ TIMING = {
     "failed_steps": "failed steps count in the time statistics and in failures",
     "build_time": "building/compiling a solver is timed apart (build_time_s), never in a step",
     "suboptimality": "a tight IPOPT reference (tol 1e-10, best of warm and cold start) re-solves "
-    "each step outside the timed region",
+    "each step after its loop has finished, in worker processes that are idle while a loop is timed",
 }
 
 
@@ -142,6 +144,14 @@ def add_command(sub: argparse._SubParsersAction) -> None:
         "--no-suboptimality",
         action="store_true",
         help="skip the tight IPOPT reference (faster long sweeps)",
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="worker processes for the reference solves, which run between timed loops, never "
+        "during one (default: one per core; 1: in this process)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.set_defaults(func=cmd_run)
@@ -209,6 +219,8 @@ def _solvers_meta(runs: list[RunSpec], natives: dict[str, dict[str, Any]]) -> di
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     runs = plan(args.scenarios, args.solver, args.set)  # every check before anything is written
     rd = _out_dir(args)
     started = _now()
@@ -284,7 +296,9 @@ def _run_all(
     from tqdm import tqdm
 
     ocps: dict[Any, tuple[OCP, float]] = {}
-    refs: dict[Any, Reference] = {}
+    refs: dict[Any, References] = {}
+    wants_reference = not args.no_suboptimality and any(r.scenario.suboptimality for r in todo)
+    pool = ReferencePool(args.jobs) if wants_reference and args.jobs > 1 else None
     total = sum(r.scenario.n_steps for r in todo)
     bar = tqdm(
         total=total,
@@ -306,7 +320,7 @@ def _run_all(
             reference = None
             if r.scenario.suboptimality and not args.no_suboptimality:
                 if spec not in refs:
-                    refs[spec] = Reference(ocp)
+                    refs[spec] = pool.reference(spec) if pool else Reference(ocp)
                 reference = refs[spec]
             out = run_closed_loop(
                 r.scenario, r.solver, r.settings, ocp, reference, on_step=bar.update
@@ -336,6 +350,8 @@ def _run_all(
             rd.write_meta(meta)
     finally:
         bar.close()
+        if pool is not None:
+            pool.close()
 
 
 def _print_summary(summary) -> None:

@@ -24,9 +24,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.closed_loop import Reference, run_closed_loop
+from benchmarks.closed_loop import run_closed_loop
 from benchmarks.commands import CHOICES, TIMING
 from benchmarks.machine import blas_info, git_commit, machine, packages
+from benchmarks.reference import Reference
 from benchmarks.results import ResultsDir, write_json
 from benchmarks.schema import SCHEMA_VERSION
 from benchmarks.sweep import DEFAULT_SOLVERS, RunSpec, plan

@@ -5,7 +5,8 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from benchmarks.closed_loop import Reference, run_closed_loop
+from benchmarks.closed_loop import run_closed_loop
+from benchmarks.reference import Reference
 from scenarios import load
 from solvers.base import SOLVERS, SolveResult, Status, register
 from solvers.problem import OCP
@@ -123,3 +124,18 @@ def test_rcprop_gradient_routes_give_the_same_loop():
     cols = ["x", "y", "theta", "vx", "vy", "omega", "ax", "ay", "atheta"]
     np.testing.assert_allclose(runs["codegen"][cols].to_numpy(),
                                runs["handwritten"][cols].to_numpy(), atol=1e-9)
+
+
+def test_pooled_reference_equals_the_in_process_one():
+    from benchmarks.reference import ReferencePool
+
+    sc = load("eight_constrained").with_overrides({"duration": 1.0}, "t")
+    ocp = OCP(sc.problem())
+    pool = ReferencePool(2)
+    try:
+        a = run_closed_loop(sc, "rcprop", "default", ocp, Reference(ocp)).steps
+        b = run_closed_loop(sc, "rcprop", "default", ocp, pool.reference(ocp.spec)).steps
+    finally:
+        pool.close()
+    np.testing.assert_array_equal(a["reference_cost"].to_numpy(), b["reference_cost"].to_numpy())
+    assert np.isfinite(a["reference_cost"]).all()
