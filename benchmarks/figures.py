@@ -401,3 +401,19 @@ def sweep(
     if handles:
         _legend(fig, handles, labels)
     _save(fig, path)
+
+
+#: The functions that draw one figure into a file (the report may run them in worker processes).
+DRAWERS = frozenset(
+    {
+        "path_plane",
+        "states_time",
+        "inputs_time",
+        "errors_time",
+        "step_time_distribution",
+        "step_time_along_run",
+        "suboptimality_along_run",
+        "convergence_traces",
+        "sweep",
+    }
+)

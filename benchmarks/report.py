@@ -14,9 +14,12 @@ import argparse
 import datetime as dt
 import json
 import math
+import multiprocessing
+import os
 import re
 import shlex
 from collections.abc import Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -1036,9 +1039,44 @@ def _safe(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text)
 
 
+class _Deferred:
+    """Stands in for :mod:`benchmarks.figures` while the section is written: each drawing call is
+    recorded, and :meth:`draw` runs them all at the end, in worker processes when there are several
+    (the figures are independent, and drawing them is the slowest part of a report)."""
+
+    def __init__(self, module: Any) -> None:
+        self._module = module
+        self.calls: list[tuple[str, tuple, dict]] = []
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self._module, name)
+        if name not in self._module.DRAWERS:
+            return attr
+        return lambda *args, **kw: self.calls.append((name, args, kw))
+
+    def draw(self) -> None:
+        jobs = min(os.cpu_count() or 1, len(self.calls))
+        if jobs <= 1 or len(self.calls) < 4:
+            for call in self.calls:
+                _draw(call)
+            return
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            list(pool.map(_draw, self.calls))
+
+
+def _draw(call: tuple[str, tuple, dict]) -> None:
+    from benchmarks import figures
+
+    name, args, kw = call
+    getattr(figures, name)(*args, **kw)
+
+
 def section_figures(run: Run, folder: Path) -> list[str]:
     """Draw every figure and return the figures section that embeds them."""
-    from benchmarks import figures as fg
+    from benchmarks import figures
+
+    fg = _Deferred(figures)
 
     out = folder / FIGURES_DIR
     out.mkdir(exist_ok=True)
@@ -1067,6 +1105,7 @@ def section_figures(run: Run, folder: Path) -> list[str]:
             lines += [f"![Figure {number}]({rel})", "", f"*Figure {number}. {caption}*", ""]
     if number == 0:
         lines += ["No run finished, so there is nothing to draw.", ""]
+    fg.draw()
     return lines
 
 
