@@ -377,7 +377,7 @@ def make_baseline(
     return {
         "kind": BASELINE_KIND,
         "version": BASELINE_VERSION,
-        "created": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "created": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "command": command,
         "git_commit": git_commit(),
         "machine": machine(),

@@ -192,7 +192,7 @@ def _out_dir(args: argparse.Namespace) -> ResultsDir:
 
 
 def _now() -> str:
-    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
 def _solvers_meta(runs: list[RunSpec], natives: dict[str, dict[str, Any]]) -> dict[str, Any]:

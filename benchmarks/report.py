@@ -18,6 +18,7 @@ import multiprocessing
 import os
 import re
 import shlex
+import tomllib
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -26,7 +27,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import tomllib
 
 from benchmarks import schema
 from solvers.errors import ResultsError

@@ -15,18 +15,13 @@ The ``settings`` column of every table is the readable key of one point of the s
 from __future__ import annotations
 
 import itertools
-import sys
+import tomllib
 from dataclasses import dataclass
 from typing import Any
 
 from scenarios import Scenario, load
 from solvers.base import resolve_options, solver_class
 from solvers.errors import ConfigError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 DEFAULT_SOLVERS = ("rcprop", "ipopt", "active_set")
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,11 +23,6 @@ from scenarios.references import REFERENCES
 from solvers.base import resolve_options, solver_class
 from solvers.errors import ConfigError
 from solvers.problem import Limits, ProblemSpec
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 

@@ -122,8 +122,9 @@ def test_rcprop_gradient_routes_give_the_same_loop():
         s = sc.with_overrides({"rcprop.gradient": route}, "t")
         runs[route] = run_closed_loop(s, "rcprop", route, ocp, None).steps
     cols = ["x", "y", "theta", "vx", "vy", "omega", "ax", "ay", "atheta"]
-    np.testing.assert_allclose(runs["codegen"][cols].to_numpy(),
-                               runs["handwritten"][cols].to_numpy(), atol=1e-9)
+    np.testing.assert_allclose(
+        runs["codegen"][cols].to_numpy(), runs["handwritten"][cols].to_numpy(), atol=1e-9
+    )
 
 
 def test_pooled_reference_equals_the_in_process_one():

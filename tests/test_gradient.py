@@ -124,7 +124,9 @@ def test_residual_form_gives_the_same_cost_as_its_square_sum():
     assert 0.5 * float(ca.sumsqr(r)) == pytest.approx(float(ocp.cost(w, ocp.param(q0, ref))))
 
 
-@pytest.mark.parametrize("case", CASES[:4], ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
+@pytest.mark.parametrize(
+    "case", CASES[:4], ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items())
+)
 def test_generated_c_and_handwritten_pointers_agree(case):
     """The two function pointers RCPROP's loop can call compute the shared problem's J and g."""
     import ctypes
@@ -144,8 +146,11 @@ def test_generated_c_and_handwritten_pointers_agree(case):
         g1, g2 = np.empty(spec.n_u), np.empty(spec.n_u)
         p2 = handwritten_param(pack(spec), p)
         J1 = fg(w.ctypes.data, p.ctypes.data, g1.ctypes.data)
-        J2 = hw(w.ctypes.data_as(ctypes.c_void_p), p2.ctypes.data_as(ctypes.c_void_p),
-                g2.ctypes.data_as(ctypes.c_void_p))
+        J2 = hw(
+            w.ctypes.data_as(ctypes.c_void_p),
+            p2.ctypes.data_as(ctypes.c_void_p),
+            g2.ctypes.data_as(ctypes.c_void_p),
+        )
         assert J1 == pytest.approx(float(J_ca), rel=1e-14)
         assert J2 == pytest.approx(float(J_ca), rel=1e-13)
         np.testing.assert_allclose(g1, np.asarray(g_ca).ravel(), rtol=1e-13, atol=1e-13)
