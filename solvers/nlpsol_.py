@@ -102,7 +102,7 @@ class NlpsolBackend:
         sol = self._solver(x0=x0, p=p, **self._bounds)
         stats = self._solver.stats()
         self._stats = stats
-        u = np.asarray(sol["x"]).ravel()[: self._n_u]
+        u = sol["x"].full().ravel()[: self._n_u]
         status = self.STATUS_MAP.get(stats["return_status"], Status.FAILED)
         return SolveResult(
             u,

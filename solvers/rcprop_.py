@@ -96,7 +96,7 @@ def rprop_solve(fg, w0, p, opt, trace):
     u = w0.copy()
     g = np.empty(n)
     J = call_fg(fg, u.ctypes.data, p.ctypes.data, g.ctypes.data)
-    gmax = np.max(np.abs(g))
+    gmax = _absmax(g)
     d = np.full(n, opt[O_D0])
     _trace_row(trace, 0, J, gmax, d, 0.0)
     if not (np.isfinite(J) and np.isfinite(gmax)):
@@ -115,7 +115,7 @@ def rprop_solve(fg, w0, p, opt, trace):
         u[i] = ua[i] - np.sign(ga[i]) * d[i]
     for it in range(1, imax + 1):
         J = call_fg(fg, u.ctypes.data, p.ctypes.data, g.ctypes.data)
-        gmax = np.max(np.abs(g))
+        gmax = _absmax(g)
         if not (np.isfinite(J) and np.isfinite(gmax)):
             _trace_row(trace, it, J, gmax, d, 0.0)
             return ua, Ja, gmax_a, it, backtracks, EXIT_NONFINITE
@@ -125,7 +125,7 @@ def rprop_solve(fg, w0, p, opt, trace):
                 return u.copy(), J, gmax, it, backtracks, EXIT_CONVERGED
             if J > Ja - delta * np.min(d):  # the last step did not pay off
                 _trace_row(trace, it, J, gmax, d, 1.0)
-                if np.all(d <= dmin):
+                if np.max(d) <= dmin:  # every step size at its floor
                     return ua, Ja, gmax_a, it, backtracks, EXIT_STALLED
                 backtracks += 1
                 for i in range(n):  # global backtrack
@@ -172,6 +172,17 @@ def rprop_solve(fg, w0, p, opt, trace):
             backtracks += int(flips > 0.0)
             _trace_row(trace, it, J, gmax, d, flips)
     return ua, Ja, gmax_a, imax, backtracks, EXIT_BUDGET
+
+
+@njit(cache=True, inline="always")
+def _absmax(g):
+    """``max |g|`` without the temporary array of ``np.max(np.abs(g))``."""
+    m = 0.0
+    for x in g:
+        a = abs(x)
+        if a > m or a != a:  # a NaN propagates
+            m = a
+    return m
 
 
 @njit(cache=True)

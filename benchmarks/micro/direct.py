@@ -5,7 +5,10 @@ that call adds to the bare solver is overhead charged to the solver. Here the sa
 scenario, warm start, plant) is run three more ways, each timing only the bare call:
 
 - IPOPT and active set: the CasADi ``nlpsol`` object, built from the shared problem with the
-  backend's own native options, called as ``f(x0=..., p=..., lbx=..., ...)``;
+  backend's own native options, called as ``f(x0=..., p=..., lbx=..., ...)``; timed alone
+  (``direct``) and together with reading the input and the status out of CasADi
+  (``direct+readout``), which every loop must do before it can apply the input and which the
+  backend's ``solve`` does inside the timed call;
 - RCPROP: the numba kernel :func:`solvers.rcprop_.rprop_solve` with the backend's own inputs
   (:meth:`~solvers.rcprop_.Rcprop.kernel_inputs`);
 - RCPROP's floor: ``I_max + 1`` (21) bare cost-and-gradient evaluations through the same function
@@ -116,8 +119,13 @@ def _closed_loop(sc: Scenario, ocp: OCP, step) -> Loop:
     return Loop(times, ok)
 
 
-def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str):
-    """A bare ``nlpsol`` call with the backend's options, single shooting as the backend's default."""
+def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str, readout: bool = False):
+    """A bare ``nlpsol`` call with the backend's options, single shooting as the backend's default.
+
+    With ``readout`` the timer also covers what any loop must do with the answer before it can
+    apply it: read the input out of CasADi and the solver's status (the first Python work after a
+    solve runs on cold caches, about 20-40 us here, whatever it is).
+    """
     backend = make_solver(solver, ocp, sc.solver_options(solver))
     if backend.options.get("shooting", "single") != "single":
         raise ValueError("the direct loop covers single shooting only")
@@ -137,8 +145,12 @@ def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str):
         p[6:] = window.ravel()
         t0 = time.perf_counter_ns()
         sol = f(x0=warm, p=p, **bounds)
+        if readout:
+            x, status = sol["x"].full().ravel(), f.stats()["return_status"]
         t1 = time.perf_counter_ns()
-        return np.asarray(sol["x"]).ravel(), bool(f.stats()["success"]), (t1 - t0) * 1e-9
+        if not readout:
+            x, status = sol["x"].full().ravel(), f.stats()["return_status"]
+        return x, status in backend.STATUS_MAP, (t1 - t0) * 1e-9
 
     return step
 
@@ -193,9 +205,12 @@ def harness_loop(sc: Scenario, ocp: OCP, solver: str) -> Loop:
     return Loop(out.steps["solve_time_s"].to_numpy(float), bool(out.steps["success"].all()))
 
 
-def direct_loop(sc: Scenario, ocp: OCP, solver: str) -> Loop:
+def direct_loop(sc: Scenario, ocp: OCP, solver: str, readout: bool = False) -> Loop:
     """The bare loop of ``solver``: ``nlpsol`` for IPOPT/active set, the kernel for RCPROP."""
-    stepper = rcprop_stepper(sc, ocp) if solver == "rcprop" else nlpsol_stepper(sc, ocp, solver)
+    if solver == "rcprop":
+        stepper = rcprop_stepper(sc, ocp)
+    else:
+        stepper = nlpsol_stepper(sc, ocp, solver, readout)
     return _closed_loop(sc, ocp, stepper)
 
 
@@ -208,7 +223,7 @@ def cost_grad_loop(sc: Scenario, ocp: OCP) -> Loop:
 class Comparison:
     scenario: str
     solver: str
-    versus: str  # "direct" or "21 cost_grad"
+    versus: str  # "direct", "direct+readout" or "21 cost_grad"
     harness_s: float  # median over repeats of the harness's median step
     other_s: float
     ratio: float  # median over repeats of (harness median / other median)
@@ -225,9 +240,12 @@ def compare(scenarios: list[str], repeats: int = 5, duration: float = 6.0) -> li
         for name in scenarios:
             sc = load(name).with_overrides({"duration": duration}, name)
             ocp = OCP(sc.problem())
-            pairs = [
-                (s, "direct", partial(direct_loop, sc, ocp, s), AIM_NLPSOL) for s in NLPSOL_SOLVERS
-            ]
+            pairs = []
+            for s in NLPSOL_SOLVERS:
+                pairs.append((s, "direct", partial(direct_loop, sc, ocp, s), AIM_NLPSOL))
+                pairs.append(
+                    (s, "direct+readout", partial(direct_loop, sc, ocp, s, True), AIM_NLPSOL)
+                )
             pairs.append(("rcprop", "direct", partial(direct_loop, sc, ocp, "rcprop"), AIM_RCPROP))
             pairs.append(("rcprop", "21 cost_grad", partial(cost_grad_loop, sc, ocp), AIM_RCPROP))
             for solver, versus, other, aim in pairs:
