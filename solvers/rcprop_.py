@@ -180,7 +180,7 @@ def _absmax(g):
     m = 0.0
     for x in g:
         a = abs(x)
-        if a > m or a != a:  # a NaN propagates
+        if a > m or np.isnan(a):  # a NaN propagates
             m = a
     return m
 
