@@ -50,6 +50,14 @@ def pack(spec: ProblemSpec) -> np.ndarray:
     return np.array(head + list(spec.Q) + list(spec.Q0) + list(spec.R), dtype=np.float64)
 
 
+@njit(cache=True, inline="always")
+def _free_index(k, Nc, hold):
+    """The free input stage ``k`` uses under move blocking, or -1 for a zero input."""
+    if k < Nc:
+        return k
+    return Nc - 1 if hold else -1
+
+
 @njit(cache=True, fastmath=False)
 def cost_grad(w, q0, ref, prm, grad):
     """Cost ``J(w)`` (eq. 4 or 16) and its gradient, written into ``grad``; returns ``J``.
@@ -77,12 +85,7 @@ def cost_grad(w, q0, ref, prm, grad):
     q = np.empty((Np + 1, 6))
     u = np.zeros((Np, 3))
     for k in range(Np):
-        if k < Nc:
-            j = k
-        elif hold:
-            j = Nc - 1
-        else:
-            j = -1
+        j = _free_index(k, Nc, hold)
         if j >= 0:
             for i in range(3):
                 u[k, i] = w[3 * j + i]
@@ -149,12 +152,7 @@ def cost_grad(w, q0, ref, prm, grad):
                 h = a * a - (lu2 if i == 2 else lu0)
                 if h > 0.0:
                     gu[i] += 4.0 * mu * h * a
-        if k < Nc:
-            j = k
-        elif hold:
-            j = Nc - 1
-        else:
-            j = -1
+        j = _free_index(k, Nc, hold)
         if j >= 0:
             for i in range(3):
                 grad[3 * j + i] += gu[i]
