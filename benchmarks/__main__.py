@@ -2,4 +2,5 @@
 
 from benchmarks.cli import main
 
-raise SystemExit(main())
+if __name__ == "__main__":  # importing this module (a tool, a worker process) runs nothing
+    raise SystemExit(main())

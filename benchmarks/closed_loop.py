@@ -79,7 +79,16 @@ def run_closed_loop(
     """
     options = sc.solver_options(solver_name)
     t0 = time.perf_counter()
-    solver = make_solver(solver_name, ocp, options)
+    try:
+        solver = make_solver(solver_name, ocp, options)
+    except Exception as e:  # noqa: BLE001 -- a backend that cannot be built is a failed run
+        return RunOutput(
+            pd.DataFrame(columns=STEP_COLUMNS),
+            pd.DataFrame(columns=ITERATION_COLUMNS),
+            time.perf_counter() - t0,
+            f"build failed: {type(e).__name__}: {e}".splitlines()[0],
+            dict(options),
+        )
     build_time_s = time.perf_counter() - t0
 
     n, Np, T = sc.n_steps, sc.Np, sc.T

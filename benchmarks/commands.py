@@ -326,7 +326,9 @@ def _run_all(
                 r.scenario, r.solver, r.settings, ocp, reference, on_step=bar.update
             )
             natives[r.solver] = out.native_options
-            if args.trace:
+            if out.run_status != "done":
+                tqdm.write(f"nmpcbench: warning: {r.key}: {out.run_status}", file=sys.stderr)
+            if args.trace and out.run_status == "done":
                 bar.set_description(f"{r.scenario.name} {r.settings} {r.solver} (trace)")
                 traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None, traced=True)
                 out.iterations = merge_trace(out.iterations, traced.iterations)

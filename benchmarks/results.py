@@ -176,6 +176,13 @@ def summarize_run(d: pd.DataFrame, meta: dict[str, Any]) -> dict[str, Any]:
     Failed steps count in every time statistic and in ``failures``; ``subopt_*`` are over the
     successful steps.
     """
+    if d.empty:  # a run that never stepped (its solver could not be built)
+        row: dict[str, Any] = dict.fromkeys(SUMMARY_COLUMNS, math.nan)
+        row.update({k: meta.get(k, "") for k in KEY_COLUMNS})
+        row.update(steps=0, failures=0, converged_steps=0, budget_exhausted_steps=0)
+        row.update(build_time_s=float(meta.get("build_time_s", math.nan)))
+        row["run_status"] = meta.get("run_status", "unknown")
+        return row
     t = d["solve_time_s"].to_numpy(float)
     ok = d["success"].astype(bool).to_numpy()
     sub = d.loc[ok, "suboptimality"].to_numpy(float)
@@ -222,10 +229,9 @@ def add_ratios(rows: list[dict[str, Any]]) -> pd.DataFrame:
 
 def summarize(steps: pd.DataFrame, metas: list[dict[str, Any]]) -> pd.DataFrame:
     """One row per (scenario, settings, solver) of a steps table, with ratios."""
-    info = {(m["scenario"], m["settings"], m["solver"]): m for m in metas}
-    return add_ratios(
-        [
-            summarize_run(d, info.get(tuple(k), {}))
-            for k, d in steps.groupby(KEY_COLUMNS, sort=False)
-        ]
-    )
+    groups = {tuple(k): d for k, d in steps.groupby(KEY_COLUMNS, sort=False)}
+    empty = pd.DataFrame(columns=STEP_COLUMNS)
+    keys = [(m["scenario"], m["settings"], m["solver"]) for m in metas]
+    keys += [k for k in groups if k not in set(keys)]
+    info = dict(zip(keys, metas))
+    return add_ratios([summarize_run(groups.get(k, empty), info.get(k, {})) for k in keys])

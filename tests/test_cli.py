@@ -189,3 +189,32 @@ def test_trace_pass_fills_iteration_times_without_changing_the_loop(tmp_path):
     cols = ["x", "y", "ax", "ay", "iterations"]
     sa, sb = (pd.read_csv(tmp_path / d / "steps.csv") for d in "ab")
     pd.testing.assert_frame_equal(sa[cols], sb[cols])
+
+
+def test_module_entry_point_with_reference_workers(tmp_path):
+    """``python -m benchmarks`` with spawned reference workers (they must not rerun the command)."""
+    out = tmp_path / "m"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "benchmarks",
+            "run",
+            "eight",
+            "--solver",
+            "rcprop",
+            "--set",
+            "duration=0.3",
+            "--jobs",
+            "2",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert p.returncode == 0, p.stderr
+    steps = pd.read_csv(out / "steps.csv")
+    assert len(steps) == 6 and steps["reference_cost"].notna().all()

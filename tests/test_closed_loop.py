@@ -140,3 +140,44 @@ def test_pooled_reference_equals_the_in_process_one():
         pool.close()
     np.testing.assert_array_equal(a["reference_cost"].to_numpy(), b["reference_cost"].to_numpy())
     assert np.isfinite(a["reference_cost"]).all()
+
+
+class Unbuildable(Flaky):
+    name: ClassVar[str] = "unbuildable"
+
+    def __init__(self, ocp, options):
+        raise RuntimeError("no such library")
+
+
+def test_a_solver_that_cannot_be_built_is_a_failed_run_and_the_sweep_goes_on(tmp_path, capsys):
+    import pandas as pd
+
+    from benchmarks.cli import main
+
+    register(Unbuildable)
+    try:
+        out = tmp_path / "r"
+        code = main(
+            [
+                "run",
+                "eight",
+                "--solver",
+                "unbuildable",
+                "--solver",
+                "rcprop",
+                "--set",
+                "duration=0.2",
+                "--no-suboptimality",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+    finally:
+        SOLVERS.pop("unbuildable")
+    assert code == 0
+    assert "unbuildable" in capsys.readouterr().err
+    s = pd.read_csv(out / "summary.csv").set_index("solver")
+    assert s.loc["unbuildable", "steps"] == 0
+    assert s.loc["unbuildable", "run_status"].startswith("build failed: RuntimeError: no such")
+    assert s.loc["rcprop", "steps"] == 4 and s.loc["rcprop", "run_status"] == "done"
