@@ -159,12 +159,7 @@ def states_time(
             if k == 0:
                 handles.append(h)
                 labels.append(display_name(solver))
-        if limits and col in limits:
-            for sign in (1, -1):
-                h = ax.axhline(sign * limits[col], **LIMIT_STYLE)
-            if "limit" not in labels:
-                handles.append(h)
-                labels.append("limit")
+        _draw_limits(ax, limits, col, handles, labels)
         ax.set_ylabel(f"{_STATE_LABELS[col]} ({_STATE_UNITS[col]})")
     for ax in axes[-1]:
         ax.set_xlabel("time t (s)")
@@ -174,6 +169,19 @@ def states_time(
 
 _INPUT_UNITS = {"ax": "m/s²", "ay": "m/s²", "atheta": "rad/s²"}
 _INPUT_LABELS = {"ax": "ax", "ay": "ay", "atheta": "aθ"}
+
+
+def _draw_limits(
+    ax: Any, limits: dict[str, float] | None, col: str, handles: list[Any], labels: list[str]
+) -> None:
+    """The symmetric limits of ``col`` as dashed lines, with one "limit" legend entry."""
+    if not limits or col not in limits:
+        return
+    for sign in (1, -1):
+        h = ax.axhline(sign * limits[col], **LIMIT_STYLE)
+    if "limit" not in labels:
+        handles.append(h)
+        labels.append("limit")
 
 
 def inputs_time(
@@ -191,12 +199,7 @@ def inputs_time(
             if k == 0:
                 handles.append(h)
                 labels.append(display_name(solver))
-        if limits and col in limits:
-            for sign in (1, -1):
-                h = ax.axhline(sign * limits[col], **LIMIT_STYLE)
-            if "limit" not in labels:
-                handles.append(h)
-                labels.append("limit")
+        _draw_limits(ax, limits, col, handles, labels)
         ax.set_ylabel(f"{_INPUT_LABELS[col]} ({_INPUT_UNITS[col]})")
     axes[-1, 0].set_xlabel("time t (s)")
     _legend(fig, handles, labels)
