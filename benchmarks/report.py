@@ -663,6 +663,14 @@ def _verdict_speed(run: Run, claim: dict[str, Any], scenario: str, settings: str
     v = run.ratio(scenario, settings, solver, claim["metric"])
     if v is None:
         return "not measured (no times)"
+    failed = {
+        s: int(_float(run.row(scenario, settings, s).get("failures")) or 0)
+        for s in ("rcprop", solver)
+    }
+    if any(failed.values()):
+        # a failed solve is never counted as a fast one: a ratio over failed steps decides nothing
+        which = ", ".join(f"{display_name(s)} {n}" for s, n in failed.items() if n)
+        return f"{truncated(v)} ({fmt_ratio(v)}): not decided, failed steps ({which})"
     if math.floor(v) >= claim["paper"]:
         verdict = "holds"
     elif v > 1:

@@ -79,6 +79,8 @@ def test_verdict_has_one_line_per_claim(reported: Path) -> None:
     assert '"completing iterations 12 to 17 times faster than NMPCIP", printed 17' in verdict
     assert "Not measured: eight_constrained did not run." in verdict
     assert "truncated" in verdict
+    # the fixture's RCPROP failed a step: its speed ratios decide nothing
+    assert "not decided, failed steps (RCPROP 1)" in verdict
 
 
 def test_pdf_opens_and_holds_the_verdict_lines(reported: Path) -> None:
