@@ -6,6 +6,7 @@ frame, like the state) for the times ``t`` (s) and period ``P`` (s).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -45,3 +46,53 @@ REFERENCES: dict[str, Callable[[np.ndarray, float], np.ndarray]] = {
     "eight": eight,
     "eight_heading": eight_heading,
 }
+
+
+# -- a reference from a data file ---------------------------------------------------------------
+CSV_COLUMNS = ("t", "x", "y", "theta", "vx", "vy", "omega")
+
+
+def is_file_reference(reference: str) -> bool:
+    """Whether a scenario's ``reference`` names a CSV file rather than a built-in trajectory."""
+    return reference.lower().endswith(".csv")
+
+
+@functools.lru_cache(maxsize=16)
+def _read_csv(path: str, mtime_ns: int) -> np.ndarray:
+    import pandas as pd
+
+    from solvers.errors import ConfigError
+
+    try:
+        df = pd.read_csv(path)
+    except (OSError, ValueError, pd.errors.ParserError) as e:
+        raise ConfigError(f"reference file {path}: cannot read: {e}".splitlines()[0]) from None
+    missing = [c for c in CSV_COLUMNS if c not in df.columns]
+    if missing:
+        raise ConfigError(
+            f"reference file {path}: missing column(s) {', '.join(missing)}; "
+            f"needs {', '.join(CSV_COLUMNS)}"
+        )
+    try:
+        data = df[list(CSV_COLUMNS)].to_numpy(dtype=float)
+    except ValueError:
+        raise ConfigError(f"reference file {path}: every value must be a number") from None
+    if len(data) < 2 or not np.all(np.isfinite(data)):
+        raise ConfigError(f"reference file {path}: needs two or more rows of finite numbers")
+    if not np.all(np.diff(data[:, 0]) > 0):
+        raise ConfigError(f"reference file {path}: t must increase strictly")
+    return data
+
+
+def from_csv(path: str, t: np.ndarray) -> np.ndarray:
+    """A tabulated reference (columns :data:`CSV_COLUMNS`, velocities in the robot frame) sampled
+    at ``t`` by linear interpolation; before the first row and after the last it holds that row."""
+    from pathlib import Path
+
+    from solvers.errors import ConfigError
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"reference file {path} does not exist")
+    data = _read_csv(str(p), p.stat().st_mtime_ns)
+    return np.column_stack([np.interp(t, data[:, 0], data[:, i]) for i in range(1, 7)])

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.references import REFERENCES
+from scenarios.references import REFERENCES, from_csv, is_file_reference
 from solvers.base import resolve_options, solver_class
 from solvers.errors import ConfigError
 from solvers.problem import Limits, ProblemSpec
@@ -27,7 +27,6 @@ from solvers.problem import Limits, ProblemSpec
 SCENARIO_DIR = Path(__file__).resolve().parent
 
 _CHOICES = {
-    "reference": tuple(REFERENCES),
     "constraints": ("none", "penalty", "hard"),
     "blocking": ("hold", "zero"),
 }
@@ -108,7 +107,10 @@ class Scenario:
 
     def reference_trajectory(self, n: int) -> np.ndarray:
         """The reference at ``t = 0, T, .., (n-1) T``, shape ``(n, 6)``."""
-        return REFERENCES[self.reference](np.arange(n) * self.T, self.period)
+        t = np.arange(n) * self.T
+        if is_file_reference(self.reference):
+            return from_csv(self.reference, t)
+        return REFERENCES[self.reference](t, self.period)
 
     def as_dict(self) -> dict[str, Any]:
         """Every parameter, JSON-ready (for run.json and the report)."""
@@ -216,6 +218,19 @@ def _check_field(where: str, key: str, value: Any, default: Any) -> Any:
                 k: _vector(where, f"weights.{solver}.{k}", v, _VECTORS[k]) for k, v in w.items()
             }
         return out
+    if key == "reference":
+        if not isinstance(value, str):
+            raise bad("a string")
+        if is_file_reference(value):
+            path = str(Path(value).resolve())  # a file's own relative path was resolved by load()
+            try:
+                from_csv(path, np.zeros(1))  # exists, has the columns, parses: raises otherwise
+            except ConfigError as e:
+                raise ConfigError(f"{where}: {e}") from None
+            return path
+        if value not in REFERENCES:
+            raise bad(" | ".join(REFERENCES) + " | a .csv file")
+        return value
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise bad("true or false")
@@ -280,4 +295,7 @@ def load(name_or_path: str) -> Scenario:
         raise ConfigError(f"{path}: malformed TOML: {e}") from None
     except (OSError, UnicodeDecodeError) as e:
         raise ConfigError(f"{path}: cannot read: {e}") from None
+    ref = data.get("reference")
+    if isinstance(ref, str) and is_file_reference(ref) and not Path(ref).is_absolute():
+        data["reference"] = str(path.parent / ref)  # relative to the scenario file
     return Scenario.from_dict(name, data, str(path))
