@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from benchmarks.reference import References
-from benchmarks.schema import ITERATION_COLUMNS, STATE_COLUMNS, STEP_COLUMNS
+from benchmarks.schema import ITERATION_COLUMNS, MEAS_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
 from solvers.base import SolveResult, make_solver
 from solvers.model import plant_step
@@ -95,6 +95,9 @@ def run_closed_loop(
     refs = sc.reference_trajectory(n + Np + 1)
     hard = sc.constraints == "hard"
     q = np.array(sc.q0, dtype=float)
+    # the same noise sequence for every solver of the scenario: drawn up front from its seed
+    noise = np.random.default_rng(sc.seed).standard_normal((n, 6)) * np.asarray(sc.noise_std)
+    gain = np.asarray(sc.actuator_gain)
     warm: np.ndarray | None = None
     rows: list[list[Any]] = []
     trace_rows: list[list[Any]] = []
@@ -105,10 +108,11 @@ def run_closed_loop(
     try:
         for j in range(n):
             window = refs[j : j + Np + 1]
+            meas = q + noise[j]
             gc.disable()
             start = time.perf_counter_ns()
             try:
-                res = solver.solve(q, window, warm)
+                res = solver.solve(meas, window, warm)
             except Exception as e:  # noqa: BLE001 -- any backend failure is a failed step, not a crash
                 stop = time.perf_counter_ns()
                 res = SolveResult.error(ocp.spec.n_u, f"{type(e).__name__}: {e}")
@@ -122,7 +126,7 @@ def run_closed_loop(
             returned.append(res.u)
             it_rows = solver.trace()
             if traced and hasattr(solver, "iteration_times"):
-                times = solver.iteration_times(q, window, warm, res.iterations)
+                times = solver.iteration_times(meas, window, warm, res.iterations)
                 if not it_rows:
                     it_rows = [{"iteration": i} for i in range(len(times))]
                 for r, ts in zip(it_rows, times):
@@ -152,6 +156,7 @@ def run_closed_loop(
                     *q,
                     *window[0],
                     *u_apply,
+                    *meas,
                     (stop - start) * 1e-9,
                     res.solver_time_s,
                     res.iterations,
@@ -167,7 +172,7 @@ def run_closed_loop(
                 ]
             )
             warm = ocp.shift(plan)
-            q = plant_step(q, u_apply, T)
+            q = plant_step(q, gain * u_apply, T)
             if on_step is not None:
                 on_step()
             if not np.all(np.isfinite(q)):
@@ -199,7 +204,7 @@ def _assess(
     and bill it to the next step).
     """
     Np = ocp.spec.Np
-    states = steps[list(STATE_COLUMNS)].to_numpy(float)
+    states = steps[list(MEAS_COLUMNS)].to_numpy(float)  # the states the solver solved from
     cost = np.full(len(steps), np.nan)
     grad_inf = np.full(len(steps), np.nan)
     windows = [refs[j : j + Np + 1] for j in range(len(returned))]

@@ -24,9 +24,12 @@ KEY_COLUMNS = ["scenario", "settings", "solver"]
 
 STATE_COLUMNS = ["x", "y", "theta", "vx", "vy", "omega"]
 REF_COLUMNS = [c + "_ref" for c in STATE_COLUMNS]
+MEAS_COLUMNS = [c + "_meas" for c in STATE_COLUMNS]
 INPUT_COLUMNS = ["ax", "ay", "atheta"]
 
-#: Per closed-loop step. The state is the one the step solved from; the inputs are those it applied.
+#: Per closed-loop step. ``x .. omega`` are the plant's true state at the step (the RMS errors use
+#: it); ``*_meas`` the state the controller measured and solved from (the same unless the scenario
+#: adds measurement noise); the inputs are those it commanded.
 #: ``solve_time_s``: wall time of the solve call (perf_counter_ns around it, the same for every solver).
 #: ``solver_time_s``: the solver's own reported time where it reports one (else NaN).
 #: ``cost``: the shared problem's cost at the returned input, evaluated by the harness.
@@ -40,6 +43,7 @@ STEP_COLUMNS = (
     + STATE_COLUMNS
     + REF_COLUMNS
     + INPUT_COLUMNS
+    + MEAS_COLUMNS
     + [
         "solve_time_s",
         "solver_time_s",

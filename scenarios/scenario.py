@@ -30,7 +30,7 @@ _CHOICES = {
     "constraints": ("none", "penalty", "hard"),
     "blocking": ("hold", "zero"),
 }
-_VECTORS = {"q0": 6, "Q": 6, "Q0": 6, "R": 3}
+_VECTORS = {"q0": 6, "Q": 6, "Q0": 6, "R": 3, "noise_std": 6, "actuator_gain": 3}
 _WEIGHT_KEYS = ("Q", "Q0", "R")
 
 
@@ -41,7 +41,10 @@ class Scenario:
     Attributes are the scenario file's keys: ``T`` sampling time (s), ``duration`` (s; default one
     ``period``), ``q0`` initial state, ``Np``/``Nc`` horizons, diagonal weights, ``constraints``
     (none | penalty | hard), penalty weight ``mu``, limits, move ``blocking``, ``terminal_penalty``,
-    and ``suboptimality`` (solve each step again with a tight IPOPT reference; off for long sweeps).
+    ``suboptimality`` (solve each step again with a tight IPOPT reference; off for long sweeps), and
+    what makes the plant differ from the controller's model: ``noise_std`` (Gaussian noise on the
+    state the controller measures, drawn from ``seed``, the same for every solver) and
+    ``actuator_gain`` (the plant applies this times the commanded input).
     """
 
     name: str
@@ -67,6 +70,9 @@ class Scenario:
     blocking: str = "hold"
     terminal_penalty: bool = False
     suboptimality: bool = True
+    noise_std: tuple[float, ...] = (0.0,) * 6  # std of Gaussian noise on the measured state
+    actuator_gain: tuple[float, ...] = (1.0, 1.0, 1.0)  # the plant applies gain * commanded input
+    seed: int = 0  # of the noise: the same sequence for every solver
     solvers: dict[str, dict[str, Any]] = field(default_factory=dict)
     weights: dict[str, dict[str, tuple[float, ...]]] = field(default_factory=dict)
 
@@ -174,6 +180,8 @@ class Scenario:
             for key, v in w.items():
                 if any(x < 0 for x in v):
                     raise bad(f"weights.{solver}.{key} must be non-negative, got {list(v)}")
+        if any(v < 0 for v in self.noise_std):
+            raise bad(f"noise_std must be non-negative, got {list(self.noise_std)}")
         if self.mu < 0:
             raise bad(f"mu must be >= 0, got {self.mu}")
         for key in ("vmax", "wmax", "atmax", "anmax"):

@@ -181,3 +181,46 @@ def test_a_solver_that_cannot_be_built_is_a_failed_run_and_the_sweep_goes_on(tmp
     assert s.loc["unbuildable", "steps"] == 0
     assert s.loc["unbuildable", "run_status"].startswith("build failed: RuntimeError: no such")
     assert s.loc["rcprop", "steps"] == 4 and s.loc["rcprop", "run_status"] == "done"
+
+
+def test_measurement_noise_is_the_same_for_every_solver_and_reproducible():
+    sc = load("eight").with_overrides(
+        {"duration": 2.0, "noise_std": [0.01, 0.01, 0.005, 0.02, 0.02, 0.01], "seed": 3}, "t"
+    )
+    ocp = OCP(sc.problem())
+    ref = Reference(ocp)
+    meas = ["x_meas", "y_meas", "theta_meas", "vx_meas", "vy_meas", "omega_meas"]
+    true = ["x", "y", "theta", "vx", "vy", "omega"]
+
+    def noise_of(solver, scenario=sc, reference=None):
+        d = run_closed_loop(scenario, solver, "default", ocp, reference).steps
+        return d, d[meas].to_numpy() - d[true].to_numpy()
+
+    d_ip, n_ip = noise_of("ipopt", reference=ref)
+    _, n_rc = noise_of("rcprop")
+    np.testing.assert_allclose(n_ip, n_rc, atol=1e-12)  # the same draws whatever the trajectory
+    assert np.abs(n_ip).max() > 1e-3
+    np.testing.assert_allclose(noise_of("ipopt")[1], n_ip, atol=1e-12)  # reproducible
+    other = sc.with_overrides({"seed": 4}, "t")
+    assert not np.allclose(noise_of("ipopt", other)[1], n_ip)
+    # the reference re-solves the problem the solver saw (the measured state): IPOPT stays optimal
+    assert np.abs(d_ip["suboptimality"]).max() < 1e-7
+
+
+def test_actuator_gain_makes_the_plant_differ_from_the_model():
+    base = load("eight").with_overrides({"duration": 4.0, "suboptimality": False}, "t")
+    weak = base.with_overrides({"actuator_gain": [0.7, 0.7, 0.7]}, "t")
+    ocp = OCP(base.problem())
+    a = run_closed_loop(base, "ipopt", "default", ocp, None).steps
+    b = run_closed_loop(weak, "ipopt", "default", ocp, None).steps
+    assert np.abs(b["x"].to_numpy() - a["x"].to_numpy()).max() > 1e-3  # another trajectory
+    # the controller, unaware, commands more to make up for the weak actuators
+    assert np.abs(b[["ax", "ay"]].to_numpy()).mean() > np.abs(a[["ax", "ay"]].to_numpy()).mean()
+    np.testing.assert_array_equal(a[["x_meas", "y_meas"]].to_numpy(), a[["x", "y"]].to_numpy())
+
+
+def test_noise_must_be_non_negative():
+    from solvers.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="noise_std must be non-negative"):
+        load("eight").with_overrides({"noise_std": [-1, 0, 0, 0, 0, 0]}, "t")
