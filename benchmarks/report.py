@@ -1359,7 +1359,17 @@ def _sweep_figures(run: Run, scenario: str, figs: Figures, fg: Any) -> None:
 # 6. Known limitations
 
 
-_PLANT_KEYS = ("plant", "noise", "disturbance", "mismatch", "slip", "delay", "latency")
+_PLANT_KEYS = ("plant", "noise", "actuator", "disturbance", "mismatch", "slip", "delay", "latency")
+#: Values of plant keys that leave the plant nominal (the controller's own model).
+_NOMINAL = {"noise_std": 0.0, "actuator_gain": 1.0}
+
+
+def _off_nominal(key: str, value: Any) -> bool:
+    nominal = _NOMINAL.get(key.rsplit(".", 1)[-1])
+    if nominal is None:
+        return True
+    values = value if isinstance(value, (list, tuple)) else [value]
+    return any(_float(v) != nominal for v in values)
 
 
 def section_limitations(run: Run) -> list[str]:
@@ -1371,7 +1381,11 @@ def section_limitations(run: Run) -> list[str]:
         effects = {}
         for s in robot:
             p = flatten(run.params(s, run.main_settings(s)))
-            extra = {k: v for k, v in p.items() if any(w in k.lower() for w in _PLANT_KEYS)}
+            extra = {
+                k: v
+                for k, v in p.items()
+                if any(w in k.lower() for w in _PLANT_KEYS) and _off_nominal(k, v)
+            }
             effects[s] = fmt_value(extra) if extra else "the nominal model (no noise, slip or lag)"
         if len(set(effects.values())) == 1:
             plant = f"{next(iter(effects.values()))} in {', '.join(robot)}"
