@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import itertools
 import math
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from typing import Protocol
 
 import numpy as np
 
+from benchmarks.workers import spawn_pool
 from solvers.base import make_solver
 from solvers.problem import OCP, ProblemSpec
 
@@ -77,9 +76,7 @@ class ReferencePool:
 
     def __init__(self, jobs: int) -> None:
         self.jobs = jobs
-        self._pool = ProcessPoolExecutor(
-            max_workers=jobs, mp_context=multiprocessing.get_context("spawn")
-        )
+        self._pool = spawn_pool(jobs)
         # start every worker now and wait: none may be starting up while a loop is timed
         for f in [self._pool.submit(_ready) for _ in range(jobs)]:
             f.result()

@@ -14,13 +14,11 @@ import argparse
 import datetime as dt
 import json
 import math
-import multiprocessing
 import os
 import re
 import shlex
 import tomllib
 from collections.abc import Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -1068,8 +1066,9 @@ class _Deferred:
             for call in self.calls:
                 _draw(call)
             return
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        from benchmarks.workers import spawn_pool
+
+        with spawn_pool(jobs) as pool:
             list(pool.map(_draw, self.calls))
 
 

@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 
@@ -43,6 +44,26 @@ DETERMINISTIC = [
 ]
 
 
+def children(pid):
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def test_kill_and_resume(tmp_path):
     out = tmp_path / "swept"
     proc = subprocess.Popen(
@@ -53,8 +74,14 @@ def test_kill_and_resume(tmp_path):
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
         time.sleep(0.01)
+    workers = children(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    # its reference workers do not outlive it
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(alive(w) for w in workers):
+        time.sleep(0.05)
+    assert workers and not any(alive(w) for w in workers)
     done_before = {p.name for p in (out / "runs").glob("*.json")}
     assert 1 <= len(done_before) < 6, "the kill came too late to test anything"
     mtimes = {
