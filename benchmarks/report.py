@@ -39,7 +39,6 @@ PAPER_SOLVERS = ("rcprop", "ipopt", "active_set")
 #: The benchmarks RCPROP is compared with in the paper's claims.
 BENCHMARKS = ("ipopt", "active_set")
 #: Step statuses that count as a failed solve (the others returned a usable input).
-FAILED_STATUSES = {"infeasible", "failed", "nonfinite", "error"}
 #: ``run_status`` values of summary.csv meaning the run finished normally.
 OK_RUN_STATUSES = {"", "ok", "complete", "completed", "done", "finished", "nan"}
 DASH = "—"

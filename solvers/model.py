@@ -12,8 +12,6 @@ import numpy as np
 
 NX = 6
 NU = 3
-STATE_NAMES = ("x", "y", "theta", "vx", "vy", "omega")
-INPUT_NAMES = ("ax", "ay", "atheta")
 
 
 def euler_step(q: Any, u: Any, T: float, lib: Any = np) -> list:

@@ -24,6 +24,7 @@ non-finite cost or gradient -> NONFINITE.
 from __future__ import annotations
 
 import ctypes
+import time
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -319,8 +320,6 @@ class Rcprop:
         For a ``--trace`` pass only: the compiled loop has no clock, so iteration ``i`` is timed as
         the same solve stopped after ``i`` iterations (best of three).
         """
-        import time
-
         w0 = self._zeros if warm is None else warm
         opt = self._opt.copy()
         p = self._param(state, ref_window).copy()
