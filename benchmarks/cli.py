@@ -15,10 +15,10 @@ from solvers.errors import NmpcbenchError
 #: Modules that contribute a subcommand through ``add_command(subparsers)``; each sets
 #: ``func(args) -> int`` on its parser.
 COMMAND_MODULES = (
-    "benchmarks.commands",
+    "benchmarks.harness.executor",
     "benchmarks.report",
-    "benchmarks.check",
-    "benchmarks.measure",
+    "benchmarks.regress.check",
+    "benchmarks.regress.measure",
 )
 
 

@@ -11,10 +11,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks import check
+from benchmarks.regress import check
 from benchmarks.cli import main
-from benchmarks.measure import MEASURE_JSON, measure, rotated
-from benchmarks.results import ResultsDir
+from benchmarks.regress.measure import MEASURE_JSON, measure, rotated
+from benchmarks.store.folder import ResultsDir
 
 SETTINGS = "duration=1"
 

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from benchmarks.cli import main
-from benchmarks.sweep import parse_set, plan, settings_key
+from benchmarks.harness.plan import parse_set, plan, settings_key
 
 BAD = [
     (["run", "nosuch"], "unknown scenario 'nosuch'"),
@@ -155,7 +155,7 @@ def test_a_short_run_writes_every_table(tmp_path):
         )
         == 0
     )
-    from benchmarks import schema
+    from benchmarks.store import schema
 
     steps = pd.read_csv(out / "steps.csv")
     summary = pd.read_csv(out / "summary.csv")

@@ -5,8 +5,8 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from benchmarks.closed_loop import run_closed_loop
-from benchmarks.reference import Reference
+from benchmarks.harness.closed_loop import run_closed_loop
+from benchmarks.harness.reference import Reference
 from scenarios import load
 from solvers.base import SOLVERS, SolveResult, Status, register
 from solvers.problem import OCP
@@ -128,7 +128,7 @@ def test_rcprop_gradient_routes_give_the_same_loop():
 
 
 def test_pooled_reference_equals_the_in_process_one():
-    from benchmarks.reference import ReferencePool
+    from benchmarks.harness.reference import ReferencePool
 
     sc = load("eight_constrained").with_overrides({"duration": 1.0}, "t")
     ocp = OCP(sc.problem())

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.closed_loop import run_closed_loop
+from benchmarks.harness.closed_loop import run_closed_loop
 from scenarios import load
 from scenarios.references import eight
 from solvers.errors import ConfigError

@@ -13,9 +13,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from benchmarks import report, schema
+from benchmarks import report
+from benchmarks.store import schema
 from benchmarks.cli import main
-from benchmarks.results import ResultsDir
+from benchmarks.store.folder import ResultsDir
 
 FAILED_STEP = 7
 SHORT = ["--set", "duration=1.0", "--quiet"]

@@ -1,6 +1,6 @@
 """Direct loops: what each solver costs with no harness around it, in the same process.
 
-The harness times ``solver.solve(state, window, warm)`` (:mod:`benchmarks.closed_loop`). Whatever
+The harness times ``solver.solve(state, window, warm)`` (:mod:`benchmarks.harness.closed_loop`). Whatever
 that call adds to the bare solver is overhead charged to the solver. Here the same closed loop (same
 scenario, warm start, plant) is run three more ways, each timing only the bare call:
 
@@ -34,7 +34,7 @@ import casadi as ca
 import numpy as np
 from numba import njit
 
-from benchmarks.closed_loop import run_closed_loop
+from benchmarks.harness.closed_loop import run_closed_loop
 from scenarios import Scenario, load
 from solvers.base import SOLVERS, SolveResult, Status, make_solver, register
 from solvers.model import plant_step
@@ -200,7 +200,7 @@ def cost_grad_stepper(sc: Scenario, ocp: OCP):
 
 
 def harness_loop(sc: Scenario, ocp: OCP, solver: str) -> Loop:
-    """The same closed loop through :func:`benchmarks.closed_loop.run_closed_loop` (no reference)."""
+    """The same closed loop through :func:`benchmarks.harness.closed_loop.run_closed_loop` (no reference)."""
     out = run_closed_loop(sc, solver, "direct", ocp, None)
     return Loop(out.steps["solve_time_s"].to_numpy(float), bool(out.steps["success"].all()))
 
@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from tabulate import tabulate
 
-    from benchmarks.machine import machine
+    from benchmarks.store.provenance import machine
 
     rows = [
         [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from benchmarks.closed_loop import run_closed_loop
+from benchmarks.harness.closed_loop import run_closed_loop
 from benchmarks.micro.direct import null_solver_registered
 from benchmarks.micro.points import SCENARIOS, problem
 

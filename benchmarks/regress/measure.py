@@ -24,13 +24,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.closed_loop import run_closed_loop
-from benchmarks.commands import CHOICES, TIMING
-from benchmarks.machine import blas_info, git_commit, machine, packages
-from benchmarks.reference import Reference
-from benchmarks.results import ResultsDir, write_json
-from benchmarks.schema import SCHEMA_VERSION
-from benchmarks.sweep import DEFAULT_SOLVERS, RunSpec, plan
+from benchmarks.harness.closed_loop import run_closed_loop
+from benchmarks.harness.executor import CHOICES, TIMING
+from benchmarks.store.provenance import blas_info, git_commit, machine, packages
+from benchmarks.harness.reference import Reference
+from benchmarks.store.folder import ResultsDir, write_json
+from benchmarks.store.schema import SCHEMA_VERSION
+from benchmarks.harness.plan import DEFAULT_SOLVERS, RunSpec, plan
 from solvers.base import non_default, solver_class
 from solvers.errors import ConfigError
 from solvers.problem import OCP

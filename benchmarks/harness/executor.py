@@ -10,12 +10,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from benchmarks.closed_loop import merge_trace, run_closed_loop
-from benchmarks.machine import blas_info, git_commit, machine, packages
-from benchmarks.reference import Reference, ReferencePool, References
-from benchmarks.results import ResultsDir
-from benchmarks.schema import SCHEMA_VERSION
-from benchmarks.sweep import DEFAULT_SOLVERS, RunSpec, plan
+from benchmarks.harness.closed_loop import merge_trace, run_closed_loop
+from benchmarks.store.provenance import blas_info, git_commit, machine, packages
+from benchmarks.harness.reference import Reference, ReferencePool, References
+from benchmarks.store.folder import ResultsDir
+from benchmarks.store.schema import SCHEMA_VERSION
+from benchmarks.harness.plan import DEFAULT_SOLVERS, RunSpec, plan
 from scenarios import load, scenario_names
 from solvers.base import available_solvers, non_default, solver_class
 from solvers.errors import ConfigError, ResultsError

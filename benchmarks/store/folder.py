@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.schema import (
+from benchmarks.store.schema import (
     ITERATION_COLUMNS,
     ITERATIONS_CSV,
     KEY_COLUMNS,

@@ -1,6 +1,6 @@
 """``nmpcbench report DIR``: the report of one results folder, as Markdown, PDF and PNG figures.
 
-The last stage of the pipeline: it reads the folder described in :mod:`benchmarks.schema` and the
+The last stage of the pipeline: it reads the folder described in :mod:`benchmarks.store.schema` and the
 paper's figures (:file:`paper_figures.toml`), and writes ``DIR/report.md``, ``DIR/report.pdf`` and
 ``DIR/figures/*.png``. It never imports a solver backend. Sections, in order: the run (header and
 completeness), the verdict (one line per claim of the paper), the paper's tables beside the measured
@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks import schema
+from benchmarks.store import schema
 from solvers.errors import ResultsError
 
 PAPER_FIGURES = Path(__file__).with_name("paper_figures.toml")
@@ -229,7 +229,7 @@ def md_table(title: str, header: Sequence[str], rows: Iterable[Sequence[Any]]) -
 
 def display_name(solver: str) -> str:
     """The solver's printed name (the paper's methods by their usual names)."""
-    from benchmarks.figures import display_name as name
+    from benchmarks.report.plots import display_name as name
 
     return name(solver)
 
@@ -1045,7 +1045,7 @@ def _safe(text: str) -> str:
 
 
 class _Deferred:
-    """Stands in for :mod:`benchmarks.figures` while the section is written: each drawing call is
+    """Stands in for :mod:`benchmarks.report.plots` while the section is written: each drawing call is
     recorded, and :meth:`draw` runs them all at the end, in worker processes when there are several
     (the figures are independent, and drawing them is the slowest part of a report)."""
 
@@ -1072,7 +1072,7 @@ class _Deferred:
 
 
 def _draw(call: tuple[str, tuple, dict]) -> None:
-    from benchmarks import figures
+    from benchmarks.report import plots as figures
 
     name, args, kw = call
     getattr(figures, name)(*args, **kw)
@@ -1080,7 +1080,7 @@ def _draw(call: tuple[str, tuple, dict]) -> None:
 
 def section_figures(run: Run, folder: Path) -> list[str]:
     """Draw every figure and return the figures section that embeds them."""
-    from benchmarks import figures
+    from benchmarks.report import plots as figures
 
     fg = _Deferred(figures)
 
@@ -1477,7 +1477,7 @@ def build_markdown(results: Results, generated: str, paper: dict[str, Any] | Non
 
 def write_report(folder: Path, now: dt.datetime | None = None) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.pdf`` and ``figures/`` into ``folder``; return both paths."""
-    from benchmarks.pdf import markdown_to_pdf
+    from benchmarks.report.pdf import markdown_to_pdf
 
     results = load_results(Path(folder))
     now = now or dt.datetime.now().astimezone()

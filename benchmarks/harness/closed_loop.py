@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.reference import References
-from benchmarks.schema import ITERATION_COLUMNS, MEAS_COLUMNS, STEP_COLUMNS
+from benchmarks.harness.reference import References
+from benchmarks.store.schema import ITERATION_COLUMNS, MEAS_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
 from solvers.base import SolveResult, make_solver
 from solvers.model import plant_step

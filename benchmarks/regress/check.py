@@ -33,13 +33,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.machine import git_commit, machine, packages
-from benchmarks.measure import DETERMINISTIC_DIR, MEASURE_JSON
-from benchmarks.results import RATIO_BASE, write_json
-from benchmarks.schema import KEY_COLUMNS, RUN_JSON, STEPS_CSV, SUMMARY_CSV
+from benchmarks.store.provenance import git_commit, machine, packages
+from benchmarks.regress.measure import DETERMINISTIC_DIR, MEASURE_JSON
+from benchmarks.store.folder import RATIO_BASE, write_json
+from benchmarks.store.schema import KEY_COLUMNS, RUN_JSON, STEPS_CSV, SUMMARY_CSV
 from solvers.errors import ResultsError
 
-BASELINE_PATH = Path(__file__).resolve().parent / "baseline.json"
+BASELINE_PATH = Path(__file__).resolve().parent.parent / "baseline.json"
 BASELINE_KIND = "nmpcbench-baseline"
 BASELINE_VERSION = 1
 
@@ -389,7 +389,7 @@ def make_baseline(
             "timing": f"value = median over runs of (median over repeats of solver/{RATIO_BASE}); "
             f"band x/ max({min_factor:g}, d^{safety:g}), d = largest factor a run strayed "
             "from the value",
-            "deterministic": "value = median over runs; fixed tolerances (benchmarks/check.py "
+            "deterministic": "value = median over runs; fixed tolerances (benchmarks/regress/check.py "
             "DETERMINISTIC_BANDS), widened to twice the spread if runs disagree",
         },
         "figures": figures,
