@@ -1,25 +1,24 @@
-"""The ``nmpcbench`` command line: ``list``, ``run``, and the commands of the modules below.
+"""The ``nmpcbench`` command line: every argument parser and the command each one runs.
 
-Every :class:`~solvers.errors.NmpcbenchError` ends the command with one line on stderr and exit
-status 2, never a traceback.
+``list`` and ``run`` (the harness), ``report``, ``measure``, ``check`` and ``baseline`` (the
+regression check). Each command imports its stage only when it runs, so ``check`` and ``report``
+never load CasADi or numba, and ``list`` loads no solver backend. Every
+:class:`~solvers.errors.NmpcbenchError` ends the command with one line on stderr and exit status 2,
+never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
+import datetime as dt
+import math
+import os
 import sys
+from pathlib import Path
 
-from solvers.errors import NmpcbenchError
+from solvers.errors import ConfigError, NmpcbenchError
 
-#: Modules that contribute a subcommand through ``add_command(subparsers)``; each sets
-#: ``func(args) -> int`` on its parser.
-COMMAND_MODULES = (
-    "benchmarks.harness.executor",
-    "benchmarks.report",
-    "benchmarks.regress.check",
-    "benchmarks.regress.measure",
-)
+RESULTS_ROOT = Path("results")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,14 +29,96 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="nmpcbench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as e:
-            if e.name != name:
-                raise
-            continue
-        module.add_command(sub)
+    from benchmarks.harness.plan import DEFAULT_SOLVERS
+    from benchmarks.regress import CHECK_DURATION_S, CHECK_REPEATS, CHECK_SCENARIOS
+    from benchmarks.regress.baseline import BASELINE_PATH, MIN_FACTOR
+
+    solvers_help = f"a solver (repeatable; default: {', '.join(DEFAULT_SOLVERS)})"
+
+    p = sub.add_parser("list", help="list scenarios and solvers")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("run", help="run scenarios in closed loop and write the results tables")
+    p.add_argument(
+        "scenarios",
+        nargs="+",
+        metavar="SCENARIO",
+        help="a scenario name (nmpcbench list) or a path to a .toml file",
+    )
+    p.add_argument("--solver", action="append", metavar="NAME", help=solvers_help)
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2",
+        help="override or sweep a key: Np=6,20  rcprop.I_max=10,20  Np:Nc=6:3,20:10",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", help="results folder (default: a new one under results/)"
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --out: finish an interrupted sweep, keeping every finished run",
+    )
+    p.add_argument(
+        "--trace",
+        action="store_true",
+        help="also time every solver iteration, in a separate untimed-for-the-tables "
+        "pass (fills iterations.csv time_s)",
+    )
+    p.add_argument(
+        "--no-suboptimality",
+        action="store_true",
+        help="skip the tight IPOPT reference (faster long sweeps)",
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="worker processes for the reference solves, which run between timed loops, never "
+        "during one (default: one per core; 1: in this process)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser(
+        "report", help="write DIR/report.md, DIR/report.pdf and DIR/figures/ from a results folder"
+    )
+    p.add_argument("dir", metavar="DIR", help="a results folder (made by nmpcbench run --out DIR)")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("measure", help="the short repeated measurement compared by 'check'")
+    p.add_argument("scenarios", nargs="*", metavar="SCENARIO",
+                   help=f"scenarios (default: {' '.join(CHECK_SCENARIOS)})")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="measurement folder (must not exist or be empty)")
+    p.add_argument("--repeats", type=int, default=CHECK_REPEATS,
+                   help=f"timing repeats (default {CHECK_REPEATS})")
+    p.add_argument("--duration", type=float, default=CHECK_DURATION_S,
+                   help=f"seconds of each scenario per repeat (default {CHECK_DURATION_S:g})")
+    p.add_argument("--solver", action="append", metavar="NAME", help=solvers_help)
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_measure)
+
+    p = sub.add_parser(
+        "check", help="compare a measurement with the baseline; exit 1 on regression"
+    )
+    p.add_argument("results", metavar="RESULTS",
+                   help="a measurement folder (nmpcbench measure) or a results folder")
+    p.add_argument("--baseline", default=str(BASELINE_PATH), metavar="FILE",
+                   help="the baseline (default: benchmarks/baseline.json)")
+    p.add_argument("--all", action="store_true", help="also print the figures within their bands")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("baseline", help="write a baseline from measurements of an unchanged tree")
+    p.add_argument("measurements", nargs="+", metavar="MEASUREMENT",
+                   help="measurement folders (nmpcbench measure), ideally ten or more")
+    p.add_argument("--out", required=True, metavar="FILE", help="the baseline file to write")
+    p.add_argument("--min-factor", type=float, default=MIN_FACTOR,
+                   help=f"narrowest timing band factor (default {MIN_FACTOR:g})")
+    p.set_defaults(func=cmd_baseline)
     return parser
 
 
@@ -53,3 +134,175 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("nmpcbench: interrupted; every finished run is kept (use --resume)", file=sys.stderr)
         return 130
+
+
+# -- list and run ----------------------------------------------------------------------------------
+def cmd_list(args: argparse.Namespace) -> int:
+    from scenarios import load, scenario_names
+    from solvers.base import available_solvers, solver_class
+
+    print("scenarios:")
+    for name in scenario_names():
+        sc = load(name)
+        table = f"  (paper Table {sc.paper_table})" if sc.paper_table else ""
+        print(f"  {name:28s} {sc.title}{table}")
+    print("solvers:")
+    for name in available_solvers():
+        cls = solver_class(name)
+        print(f"  {name:28s} {(cls.__doc__ or '').strip().splitlines()[0]}")
+        print(f"  {'':28s} options: " + ", ".join(f"{k}={v!r}" for k, v in cls.DEFAULTS.items()))
+    return 0
+
+
+def _out_folder(args: argparse.Namespace):
+    from benchmarks.store import ResultsFolder
+
+    if args.resume:
+        if not args.out:
+            raise ConfigError("--resume needs --out DIR (the folder of the interrupted sweep)")
+        folder = ResultsFolder(args.out)
+        folder.read_meta()  # raises when it is not a results folder
+        return folder
+    if args.out:
+        out = Path(args.out)
+        if out.exists() and any(out.iterdir()):
+            raise ConfigError(
+                f"--out {out} exists and is not empty: use --resume, or another --out"
+            )
+        return ResultsFolder(out)
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = RESULTS_ROOT / stamp
+    i = 1
+    while out.exists():
+        out, i = RESULTS_ROOT / f"{stamp}-{i}", i + 1
+    return ResultsFolder(out)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from benchmarks.harness.executor import Executor
+    from benchmarks.harness.plan import plan
+
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
+    runs = plan(args.scenarios, args.solver, args.set)
+    folder = _out_folder(args)  # every check before anything is written
+    with Executor(
+        reference=not args.no_suboptimality,
+        jobs=args.jobs,
+        trace=args.trace,
+        progress=not args.quiet,
+    ) as ex:
+        ex.run(runs, folder, command=args.argv, resume=args.resume)
+    summary = folder.write_summary()
+    if not args.quiet:
+        _print_summary(summary)
+    print(f"results: {folder.path}")
+    return 0
+
+
+SUMMARY_PRINTED = [
+    "scenario",
+    "settings",
+    "solver",
+    "steps",
+    "failures",
+    "time_median_s",
+    "time_max_s",
+    "ratio_mean",
+    "ratio_max",
+    "iterations_mean",
+    "rms_x",
+    "rms_y",
+    "rms_theta",
+    "subopt_median",
+]
+
+
+def _print_summary(summary) -> None:
+    from tabulate import tabulate
+
+    if summary.empty:
+        print("no runs finished")
+        return
+    t = summary[SUMMARY_PRINTED].copy()
+    t["time_median_s"] = (t["time_median_s"] * 1e6).round(1)
+    t["time_max_s"] = (t["time_max_s"] * 1e6).round(0)
+    t = t.rename(columns={"time_median_s": "median_us", "time_max_s": "max_us"})
+    print(tabulate(t, headers="keys", showindex=False, floatfmt=".4g"))
+
+
+# -- report ----------------------------------------------------------------------------------------
+def cmd_report(args: argparse.Namespace) -> int:
+    from benchmarks.report import FIGURES_DIR, write_report
+
+    md_path, pdf_path = write_report(Path(args.dir))
+    n_fig = len(list((md_path.parent / FIGURES_DIR).glob("*.png")))
+    print(f"report: {md_path}")
+    print(f"report: {pdf_path} ({n_fig} figures in {md_path.parent / FIGURES_DIR})")
+    return 0
+
+
+# -- the regression check --------------------------------------------------------------------------
+def cmd_measure(args: argparse.Namespace) -> int:
+    from benchmarks.regress import CHECK_SCENARIOS
+    from benchmarks.regress.measure import measure
+
+    out = measure(
+        args.scenarios or list(CHECK_SCENARIOS),
+        Path(args.out),
+        repeats=args.repeats,
+        duration=args.duration,
+        solvers=args.solver,
+        quiet=args.quiet,
+        command=args.argv,
+    )
+    print(f"measurement: {out}")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from benchmarks.regress.baseline import _num, load_baseline
+    from benchmarks.regress.check import collect, compare, machine_notes
+
+    baseline = load_baseline(args.baseline)
+    measured = collect(args.results)
+    bad = compare(baseline, measured.values)
+    for note in machine_notes(baseline, measured):
+        print(f"note: {note}")
+    if args.all:
+        flagged = {b.key for b in bad}
+        for entry in baseline["figures"]:
+            key = (entry["scenario"], entry["settings"], entry["solver"], entry["figure"])
+            if key not in flagged:
+                new = measured.values.get(key, math.nan)
+                print(f"ok: {' '.join(key)}: baseline {_num(entry['value']):.6g}, new {new:.6g}")
+    for b in bad:
+        print(f"REGRESSED {b.line()}")
+    n = len(baseline["figures"])
+    if bad:
+        print(
+            f"check: {len(bad)} of {n} figures out of band (baseline {args.baseline}); "
+            "see docs/timing-check.md"
+        )
+        return 1
+    print(f"check: all {n} figures within their bands (baseline {args.baseline})")
+    return 0
+
+
+def cmd_baseline(args: argparse.Namespace) -> int:
+    from benchmarks.regress.baseline import make_baseline, print_spread
+    from benchmarks.regress.check import collect
+    from benchmarks.store import write_json
+
+    runs = [collect(m) for m in args.measurements]
+    data = make_baseline(runs, min_factor=args.min_factor, command=args.argv)
+    write_json(Path(args.out), data)
+    print_spread(data["figures"])
+    wide = [f for f in data["figures"] if f["kind"] == "timing" and f["band"]["factor"] >= 3]
+    for f in wide:
+        print(
+            f"warning: {f['scenario']} {f['solver']} {f['figure']}: band x/ "
+            f"{f['band']['factor']:.3g} is too noisy to catch RCPROP 3x slower"
+        )
+    print(f"baseline: {args.out} ({len(data['figures'])} figures from {len(runs)} measurements)")
+    return 0

@@ -11,10 +11,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.regress import check
 from benchmarks.cli import main
-from benchmarks.regress.measure import MEASURE_JSON, measure, rotated
-from benchmarks.store.folder import ResultsDir
+from benchmarks.regress import baseline as bl
+from benchmarks.regress import check
+from benchmarks.regress.measure import measure, rotated
+from benchmarks.store import ResultsFolder
+from benchmarks.store.schema import MEASURE_JSON
 
 SETTINGS = "duration=1"
 
@@ -29,7 +31,7 @@ def measurement(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def baseline_file(measurement: Path, tmp_path_factory) -> Path:
     f = tmp_path_factory.mktemp("baseline") / "baseline.json"
-    f.write_text(json.dumps(check.make_baseline([check.collect(measurement)])), encoding="utf-8")
+    f.write_text(json.dumps(bl.make_baseline([check.collect(measurement)])), encoding="utf-8")
     return f
 
 
@@ -41,10 +43,10 @@ def doctored(measurement: Path, tmp_path: Path, folders: str, solver: str, edit)
     meta = json.loads((copy / MEASURE_JSON).read_text())
     names = meta["timing"] if folders == "timing" else [meta["deterministic"]]
     for name in names:
-        rd = ResultsDir(copy / name)
-        for m in rd.run_metas():
-            if m["solver"] == solver:
-                f = rd.runs / f"{m['id']}.steps.csv"
+        rd = ResultsFolder(copy / name)
+        for r in rd.records():
+            if r.key.solver == solver:
+                f = rd.runs / f"{r.id}.steps.csv"
                 f.write_text(edit(pd.read_csv(f)).to_csv(index=False))
         rd.rebuild()
     return copy
@@ -146,8 +148,8 @@ def test_missing_figure_fails(measurement, baseline_file, tmp_path, capsys) -> N
 
 def _inside(entry: dict, fraction: float) -> float:
     """The baseline value moved ``fraction`` of the way to the upper or lower edge of its band."""
-    band = check.Band.from_dict(entry["band"])
-    value = check._num(entry["value"])
+    band = bl.Band.from_dict(entry["band"])
+    value = bl._num(entry["value"])
     if math.isnan(value):
         return value
     if band.factor:
@@ -171,8 +173,8 @@ def test_just_outside_each_band_fails(baseline_file: Path, sign: float) -> None:
     data = json.loads(baseline_file.read_text())
     for e in data["figures"]:
         key = (e["scenario"], e["settings"], e["solver"], e["figure"])
-        band = check.Band.from_dict(e["band"])
-        value = check._num(e["value"])
+        band = bl.Band.from_dict(e["band"])
+        value = bl._num(e["value"])
         if math.isnan(value):
             continue
         edge = _inside(e, sign * 1.05)
@@ -191,15 +193,15 @@ def test_baseline_records_machine_and_versions(baseline_file: Path) -> None:
     for e in data["figures"]:
         assert {"value", "band", "spread"} <= set(e)
         if e["kind"] == "timing":
-            assert e["band"]["factor"] >= check.MIN_FACTOR
+            assert e["band"]["factor"] >= bl.MIN_FACTOR
 
 
 def test_timing_band_widens_with_measured_spread() -> None:
     key = ("eight", SETTINGS, "ipopt", "ratio_median")
-    runs = [check.Measured({key: v}) for v in (40.0, 40.0, 60.0)]
-    entry = check.make_baseline(runs)["figures"][0]
+    runs = [bl.Measured({key: v}) for v in (40.0, 40.0, 60.0)]
+    entry = bl.make_baseline(runs)["figures"][0]
     assert entry["value"] == 40.0
-    assert entry["band"]["factor"] == pytest.approx(1.5**check.SAFETY)
+    assert entry["band"]["factor"] == pytest.approx(1.5**bl.SAFETY)
     assert entry["spread"]["max_deviation_factor"] == pytest.approx(1.5)
 
 

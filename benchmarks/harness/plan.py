@@ -19,6 +19,7 @@ import tomllib
 from dataclasses import dataclass
 from typing import Any
 
+from benchmarks.store.keys import RunKey
 from scenarios import Scenario, load
 from solvers.base import resolve_options, solver_class
 from solvers.errors import ConfigError
@@ -36,8 +37,8 @@ class RunSpec:
     options: dict[str, Any]  # the solver's full, checked options
 
     @property
-    def key(self) -> tuple[str, str, str]:
-        return (self.scenario.name, self.settings, self.solver)
+    def key(self) -> RunKey:
+        return RunKey(self.scenario.name, self.settings, self.solver)
 
 
 def _split_top(text: str, sep: str) -> list[str]:

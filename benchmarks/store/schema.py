@@ -6,8 +6,8 @@ A results folder (``--out DIR``) holds:
 - ``steps.csv``       one row per scenario x settings x solver x closed-loop step (:data:`STEP_COLUMNS`);
 - ``iterations.csv``  one row per solver iteration where the backend exposes it (:data:`ITERATION_COLUMNS`);
 - ``summary.csv``     one row per scenario x settings x solver (:data:`SUMMARY_COLUMNS`);
-- ``runs/``           one file set per finished (scenario, settings, solver) run; the three tables above
-                      are rebuilt from it after every finished run, so a killed sweep loses nothing.
+- ``runs/``           one file set per finished (scenario, settings, solver) run: the truth, from
+                      which every reader builds the three tables above (:mod:`benchmarks.store.folder`).
 """
 
 from __future__ import annotations
@@ -119,4 +119,11 @@ RUN_JSON_KEYS = [
     "machine",  # cpu, cores, memory_gib, os, python
     "packages",  # {name: version}
     "git_commit",
+    "timing_blas",  # the BLAS/OpenMP pools during the timed loops (threadpoolctl)
 ]
+
+#: A measurement folder (``nmpcbench measure``) holds ordinary results folders, one deterministic
+#: pass and timing repeats, described by this file.
+MEASURE_JSON = "measure.json"
+DETERMINISTIC_DIR = "deterministic"
+TIMING_PREFIX = "timing-"

@@ -1,0 +1,112 @@
+"""``run.json`` and each run's mark, parsed once into typed objects.
+
+:class:`RunMeta` is the folder's ``run.json``: what was planned and done, with what parameters and
+options, on which machine and commit. :class:`RunRecord` is the mark ``runs/<id>.json`` written last
+for each finished run (its build time, status, options and summary row). Both read only files whose
+``schema_version`` this code writes; anything else is one :class:`~solvers.errors.ResultsError`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from benchmarks.store.keys import RunKey
+from benchmarks.store.schema import SCHEMA_VERSION
+from solvers.errors import ResultsError
+
+
+def read_json(path: Path) -> Any:
+    """The JSON document at ``path``; an unreadable or malformed file is one ResultsError."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ResultsError(f"{path}: unreadable: {str(e).splitlines()[0]}") from None
+
+
+@dataclass
+class RunMeta:
+    """The contents of ``run.json`` (see :data:`benchmarks.store.schema.RUN_JSON_KEYS`)."""
+
+    command: list[str] | None
+    started: str
+    planned: list[RunKey] = field(default_factory=list)
+    done: list[RunKey] = field(default_factory=list)
+    invocations: list[dict[str, Any]] = field(default_factory=list)
+    finished: str | None = None
+    complete: bool = False
+    scenarios: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    solvers: dict[str, dict[str, Any]] = field(default_factory=dict)
+    choices: dict[str, dict[str, str]] = field(default_factory=dict)
+    timing: dict[str, str] = field(default_factory=dict)
+    machine: dict[str, Any] = field(default_factory=dict)
+    packages: dict[str, str] = field(default_factory=dict)
+    git_commit: str = "unknown"
+    timing_blas: list[dict[str, Any]] = field(default_factory=list)
+    schema_version: int = SCHEMA_VERSION
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["planned"] = [k.as_dict() for k in self.planned]
+        d["done"] = [k.as_dict() for k in self.done]
+        return d
+
+    @classmethod
+    def from_json(cls, data: Any, where: Path | str) -> RunMeta:
+        """Parse a ``run.json`` document; raises ResultsError naming ``where`` if it is not one."""
+        if not isinstance(data, dict) or "schema_version" not in data:
+            raise ResultsError(f"{where}: not a results folder's run.json (no schema_version)")
+        if data["schema_version"] != SCHEMA_VERSION:
+            raise ResultsError(
+                f"{where}: schema_version {data['schema_version']!r}, this nmpcbench reads "
+                f"{SCHEMA_VERSION}; start a new folder"
+            )
+        known = set(cls.__dataclass_fields__)
+        try:
+            kw = {k: v for k, v in data.items() if k in known}
+            kw["planned"] = [RunKey.of(p) for p in data.get("planned") or []]
+            kw["done"] = [RunKey.of(p) for p in data.get("done") or []]
+            return cls(**kw)
+        except (KeyError, TypeError, AttributeError) as e:
+            raise ResultsError(f"{where}: malformed run.json ({type(e).__name__}: {e})") from None
+
+
+@dataclass
+class RunRecord:
+    """The mark of one finished run, ``runs/<id>.json``: written after its two tables, so a run
+    counts as finished exactly when its mark is on disk."""
+
+    key: RunKey
+    id: str
+    index: int
+    run_status: str
+    build_time_s: float = math.nan
+    problem_build_s: float = math.nan
+    options: dict[str, Any] = field(default_factory=dict)
+    native_options: dict[str, Any] = field(default_factory=dict)
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        del d["key"]
+        return {**self.key.as_dict(), **d}
+
+    @classmethod
+    def from_json(cls, data: Any, where: Path | str) -> RunRecord:
+        try:
+            return cls(
+                key=RunKey.of(data),
+                id=str(data["id"]),
+                index=int(data["index"]),
+                run_status=str(data["run_status"]),
+                build_time_s=float(data.get("build_time_s", math.nan)),
+                problem_build_s=float(data.get("problem_build_s", math.nan)),
+                options=dict(data.get("options") or {}),
+                native_options=dict(data.get("native_options") or {}),
+                summary=dict(data.get("summary") or {}),
+            )
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise ResultsError(f"{where}: malformed run mark ({type(e).__name__}: {e})") from None

@@ -1,0 +1,78 @@
+"""Summaries: one row per (scenario, settings, solver) from its steps, and ratios across runs."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchmarks.store.keys import RunKey
+from benchmarks.store.schema import KEY_COLUMNS, SUMMARY_COLUMNS
+
+SHGEOM_SHIFT_S = 1e-6  # shift of the shifted geometric mean of step times (1 microsecond)
+RATIO_BASE = "rcprop"  # ratios are each solver's time over this solver's, within one run
+
+
+def _rms(a: pd.Series, b: pd.Series) -> float:
+    return float(np.sqrt(np.mean((a.to_numpy(float) - b.to_numpy(float)) ** 2)))
+
+
+def summarize_run(
+    d: pd.DataFrame, key: RunKey, build_time_s: float, run_status: str
+) -> dict[str, Any]:
+    """The summary row of one run's steps (ratios are added across runs by :func:`add_ratios`).
+
+    Failed steps count in every time statistic and in ``failures``; ``subopt_*`` are over the
+    successful steps.
+    """
+    row: dict[str, Any] = dict.fromkeys(SUMMARY_COLUMNS, math.nan)
+    row.update(key.as_dict())
+    row.update(build_time_s=float(build_time_s), run_status=run_status)
+    if d.empty:  # a run that never stepped (its solver could not be built)
+        row.update(steps=0, failures=0, converged_steps=0, budget_exhausted_steps=0)
+        return row
+    t = d["solve_time_s"].to_numpy(float)
+    ok = d["success"].astype(bool).to_numpy()
+    sub = d.loc[ok, "suboptimality"].to_numpy(float)
+    sub = sub[np.isfinite(sub)]
+    row.update(
+        {
+            "steps": len(d),
+            "failures": int((~ok).sum()),
+            "converged_steps": int(d["converged"].astype(bool).sum()),
+            "budget_exhausted_steps": int((d["status"] == "budget_exhausted").sum()),
+            "time_mean_s": float(t.mean()),
+            "time_median_s": float(np.median(t)),
+            "time_p95_s": float(np.percentile(t, 95)),
+            "time_max_s": float(t.max()),
+            "time_cold_s": float(t[0]),
+            "time_shgeom_s": float(np.exp(np.mean(np.log(t + SHGEOM_SHIFT_S))) - SHGEOM_SHIFT_S),
+            "iterations_mean": float(d["iterations"].mean()),
+            "rms_x": _rms(d["x"], d["x_ref"]),
+            "rms_y": _rms(d["y"], d["y_ref"]),
+            "rms_theta": _rms(d["theta"], d["theta_ref"]),
+            "subopt_median": float(np.median(sub)) if len(sub) else math.nan,
+            "subopt_max": float(np.max(sub)) if len(sub) else math.nan,
+            "max_violation": float(d["violation"].max()),
+        }
+    )
+    return row
+
+
+def add_ratios(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
+    """The summary table: ``ratio_*`` = time over RCPROP's of the same scenario and settings."""
+    out = pd.DataFrame(list(rows))
+    if out.empty:
+        return pd.DataFrame(columns=SUMMARY_COLUMNS)
+    for stat, col in (("mean", "ratio_mean"), ("median", "ratio_median"), ("max", "ratio_max")):
+        base = out[out["solver"] == RATIO_BASE].set_index(["scenario", "settings"])[
+            f"time_{stat}_s"
+        ]
+        idx = pd.MultiIndex.from_frame(out[["scenario", "settings"]])
+        out[col] = out[f"time_{stat}_s"].to_numpy() / base.reindex(idx).to_numpy()
+    for c in KEY_COLUMNS:
+        out[c] = out[c].astype(str)
+    return out[SUMMARY_COLUMNS]
