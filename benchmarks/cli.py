@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
 # -- list and run ----------------------------------------------------------------------------------
 def cmd_list(args: argparse.Namespace) -> int:
     from scenarios import load, scenario_names
-    from solvers.base import available_solvers, solver_class
+    from solvers.registry import available_solvers, solver_class
 
     print("scenarios:")
     for name in scenario_names():

@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from scenarios.references import REFERENCES, from_csv, is_file_reference
-from solvers.base import resolve_options, solver_class
+from solvers.registry import resolve_options, solver_class
 from solvers.errors import ConfigError
-from solvers.problem import Limits, ProblemSpec
+from solvers.spec import Limits, ProblemSpec
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 

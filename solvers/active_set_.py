@@ -3,7 +3,7 @@
 The paper used MATLAB ``fmincon``'s active-set SQP. Here the Hessian defaults to Gauss-Newton
 (``lam_f J_r' J_r``, a custom ``hess_lag`` Function: sqpmethod has no switch for it), because with the
 exact Hessian sqpmethod diverged from ``Np = 20`` and qpOASES threw at ``Np = 50`` and ``100`` in
-prototypes (SPEC section 7); ``hessian = "exact"`` is an option. qpOASES prints a licence banner once
+prototypes (docs/paper.md#prototype-measurements-behind-the-choices); ``hessian = "exact"`` is an option. qpOASES prints a licence banner once
 per instance from C; it is swallowed while building.
 
 Status mapping (sqpmethod ``return_status``): Solve_Succeeded -> CONVERGED;
@@ -16,12 +16,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from solvers.base import Status, register, require
+from solvers.base import Status
+from solvers.registry import require
 from solvers.nlpsol_ import NlpsolBackend, jit_options
-from solvers.problem import OCP
 
 
-@register
 class ActiveSet(NlpsolBackend):
     """sqpmethod + qpOASES, Gauss-Newton Hessian by default."""
 
@@ -69,6 +68,8 @@ class ActiveSet(NlpsolBackend):
         if o["qpsol"] == "qpoases":
             opts["qpsol_options"] = {"printLevel": "none"}
         if o["hessian"] == "gauss_newton":
+            from solvers.problem import OCP
+
             opts["hess_lag"] = OCP.gauss_newton_hessian(nlp)
         for key, default in (("max_iter", 50), ("tol_pr", 1e-6), ("tol_du", 1e-6)):
             if o[key] != default:

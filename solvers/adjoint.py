@@ -18,7 +18,7 @@ import numpy as np
 from numba import carray, cfunc, njit
 from numba import types as nb_types
 
-from solvers.problem import ProblemSpec
+from solvers.spec import ProblemSpec
 
 # Layout of the packed parameter vector handed to the compiled code (one array: numba's call
 # overhead grows with the number of arguments).

@@ -1,6 +1,6 @@
-"""The solver contract: one result type, one status vocabulary, one registry.
+"""The solver contract: one result type, one status vocabulary, one protocol.
 
-A backend is a class registered under a name with :func:`register`. It is built once for an
+A backend (found by name through :mod:`solvers.registry`) is built once for an
 :class:`~solvers.problem.OCP` (``__init__`` does all symbolic work and compilation, timed as build
 time by the harness) and then solves many steps::
 
@@ -21,8 +21,10 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from solvers.errors import ConfigError
-from solvers.problem import OCP
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from solvers.problem import OCP
 
 
 class Status(str, enum.Enum):
@@ -116,93 +118,3 @@ class Solver(Protocol):
     def native_options(self) -> dict[str, Any]:
         """Options handed to the underlying library that differ from its defaults."""
         ...
-
-
-SOLVERS: dict[str, type] = {}
-
-
-def register(cls: type) -> type:
-    """Class decorator: add a backend to :data:`SOLVERS` under ``cls.name``."""
-    SOLVERS[cls.name] = cls
-    return cls
-
-
-def available_solvers() -> list[str]:
-    """Registered solver names, in registration order."""
-    _load_backends()
-    return list(SOLVERS)
-
-
-def solver_class(name: str) -> type:
-    _load_backends()
-    try:
-        return SOLVERS[name]
-    except KeyError:
-        raise ConfigError(f"unknown solver {name!r}; known: {', '.join(SOLVERS)}") from None
-
-
-def _load_backends() -> None:
-    # Imported for their @register side effect; late so that `solvers.base` stays import-light.
-    from solvers import active_set_, ipopt_, rcprop_  # noqa: F401
-
-
-def resolve_options(name: str, given: Mapping[str, Any]) -> dict[str, Any]:
-    """The backend's defaults updated by ``given``, type-checked and range-checked.
-
-    Raises:
-        ConfigError: an unknown option (naming the valid ones), a wrong type, or a value the backend's
-            ``check_options`` rejects.
-    """
-    cls = solver_class(name)
-    opts = dict(cls.DEFAULTS)
-    for key, value in given.items():
-        if key not in cls.DEFAULTS:
-            raise ConfigError(
-                f"unknown option {name}.{key}; valid: {', '.join(sorted(cls.DEFAULTS))}"
-            )
-        opts[key] = _coerce(f"{name}.{key}", value, cls.DEFAULTS[key])
-    check = getattr(cls, "check_options", None)
-    if check is not None:
-        check(opts)
-    return opts
-
-
-def _coerce(where: str, value: Any, default: Any) -> Any:
-    """``value`` in the type of ``default`` (ints are accepted as floats, never the reverse)."""
-    kind = type(default)
-    if kind is bool:
-        if isinstance(value, bool):
-            return value
-    elif kind is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif kind is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-    elif kind is str:
-        if isinstance(value, str):
-            return value
-    elif kind is dict:
-        if isinstance(value, dict):
-            return dict(value)
-    else:
-        return value
-    raise ConfigError(f"{where} must be {kind.__name__}, got {value!r}")
-
-
-def require(cond: bool, message: str) -> None:
-    """Raise :class:`ConfigError` with ``message`` unless ``cond``."""
-    if not cond:
-        raise ConfigError(message)
-
-
-def make_solver(name: str, ocp: OCP, options: Mapping[str, Any] | None = None) -> Any:
-    """Build backend ``name`` for ``ocp`` with ``options`` (validated against its defaults)."""
-    opts = resolve_options(name, options or {})
-    return solver_class(name)(ocp, opts)
-
-
-def non_default(name: str, options: Mapping[str, Any]) -> dict[str, Any]:
-    """The options of backend ``name`` that differ from its ``DEFAULTS``."""
-    cls = solver_class(name)
-    return {k: v for k, v in options.items() if cls.DEFAULTS.get(k, object()) != v}

@@ -13,12 +13,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-from solvers.base import Status, register, require
+from solvers.base import Status
+from solvers.registry import require
 from solvers.nlpsol_ import NlpsolBackend, jit_options
-from solvers.problem import OCP
 
 
-@register
 class Ipopt(NlpsolBackend):
     """IPOPT, exact Hessian by default, single shooting by default."""
 
@@ -69,6 +68,8 @@ class Ipopt(NlpsolBackend):
         if o["linear_solver"] != "mumps":
             opts["ipopt.linear_solver"] = o["linear_solver"]
         if o["hessian"] == "gauss_newton":
+            from solvers.problem import OCP
+
             opts["hess_lag"] = OCP.gauss_newton_hessian(nlp)
         elif o["hessian"] == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"

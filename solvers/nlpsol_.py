@@ -12,14 +12,16 @@ import tempfile
 import time
 from collections.abc import Mapping
 from contextlib import contextmanager
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
-import casadi as ca
 import numpy as np
 
-from solvers.base import SolveResult, Status, require
+from solvers.base import SolveResult, Status
 from solvers.errors import SolverBuildError
-from solvers.problem import OCP
+from solvers.registry import require
+
+if TYPE_CHECKING:
+    from solvers.problem import OCP
 
 
 @contextmanager
@@ -63,6 +65,8 @@ class NlpsolBackend:
         require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+        import casadi as ca
+
         self.ocp = ocp
         self.options = dict(options)
         self._multiple = self.options["shooting"] == "multiple"
@@ -88,6 +92,8 @@ class NlpsolBackend:
 
     @property
     def native_options(self) -> dict[str, Any]:
+        import casadi as ca
+
         return {
             k: (v if not isinstance(v, ca.Function) else f"<Function {v.name()}>")
             for k, v in self._native.items()
@@ -119,8 +125,10 @@ class NlpsolBackend:
         """Seconds from the start of a solve to each iteration, from a solver built with an
         ``iteration_callback`` (a ``--trace`` pass only: the callback costs time itself)."""
         if self._traced is None:
+            import casadi as ca
+
             self._stamps: list[int] = []
-            self._callback = _Stamp(self._stamps, self._solver)
+            self._callback = _stamp_callback(self._stamps, self._solver)
             nlp = self.ocp.nlp_multiple() if self._multiple else self.ocp.nlp_single()
             opts = {**self._native, "iteration_callback": self._callback}
             with quiet_stdout():
@@ -152,31 +160,36 @@ class NlpsolBackend:
         ]
 
 
-class _Stamp(ca.Callback):
+def _stamp_callback(stamps: list[int], solver: Any) -> Any:
     """An nlpsol ``iteration_callback`` that only records when each iteration ended."""
+    import casadi as ca
 
-    def __init__(self, stamps: list[int], solver: ca.Function) -> None:
-        ca.Callback.__init__(self)
-        self._stamps = stamps
-        self._n_in = {n: solver.size_out(n) for n in solver.name_out()}
-        self._names = list(solver.name_out())
-        self.construct("stamp", {})
+    class _Stamp(ca.Callback):
 
-    def get_n_in(self) -> int:
-        return len(self._names)
+        def __init__(self, stamps: list[int], solver: ca.Function) -> None:
+            ca.Callback.__init__(self)
+            self._stamps = stamps
+            self._n_in = {n: solver.size_out(n) for n in solver.name_out()}
+            self._names = list(solver.name_out())
+            self.construct("stamp", {})
 
-    def get_n_out(self) -> int:
-        return 1
+        def get_n_in(self) -> int:
+            return len(self._names)
 
-    def get_name_in(self, i: int) -> str:
-        return self._names[i]
+        def get_n_out(self) -> int:
+            return 1
 
-    def get_name_out(self, i: int) -> str:
-        return "ret"
+        def get_name_in(self, i: int) -> str:
+            return self._names[i]
 
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(*self._n_in[self._names[i]])
+        def get_name_out(self, i: int) -> str:
+            return "ret"
 
-    def eval(self, arg: list) -> list:
-        self._stamps.append(time.perf_counter_ns())
-        return [0]
+        def get_sparsity_in(self, i: int) -> ca.Sparsity:
+            return ca.Sparsity.dense(*self._n_in[self._names[i]])
+
+        def eval(self, arg: list) -> list:
+            self._stamps.append(time.perf_counter_ns())
+            return [0]
+
+    return _Stamp(stamps, solver)

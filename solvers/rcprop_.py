@@ -6,7 +6,7 @@ CPython. Two interchangeable gradients (option ``gradient``): the shared CasADi 
 and gradient as generated C (:mod:`solvers.codegen`, the default), or the hand-written costate
 recursion of :mod:`solvers.adjoint`, which ``tests/test_gradient.py`` proves equal to it.
 
-Choices where the paper is open (SPEC section 3), each an option:
+Choices where the paper is open (docs/paper.md#choices-where-the-paper-is-open), each an option:
 
 - convergence test ``max |g| <= delta`` (the paper prints ``max(dH/du) <= delta``);
 - the first iteration steps ``u - sign(g) Delta_0`` from the warm start with no acceptance test;
@@ -16,6 +16,8 @@ Choices where the paper is open (SPEC section 3), each an option:
 Iterations: ``I_max`` steps, each followed by one cost-and-gradient evaluation, after one evaluation
 at the warm start (so at most ``I_max + 1`` evaluations).
 
+The compiled loop itself is :mod:`solvers.rcprop_kernel`, imported when a backend is built.
+
 Status mapping: exit 0 ``max|g| <= delta`` -> CONVERGED; exit 1 ``I_max`` reached ->
 BUDGET_EXHAUSTED; exit 2 every step size at ``Delta_min`` and no decrease -> STALLED; exit 3 a
 non-finite cost or gradient -> NONFINITE.
@@ -23,185 +25,37 @@ non-finite cost or gradient -> NONFINITE.
 
 from __future__ import annotations
 
-import ctypes
 import time
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
 
-from solvers.adjoint import cost_grad_ptr, handwritten_param, pack
-from solvers.base import SolveResult, Status, register, require
+from solvers.base import SolveResult, Status
 from solvers.errors import ConfigError
-from solvers.problem import OCP
+from solvers.registry import require
 
-# Layout of the packed option vector.
-O_ETA_P, O_ETA_M, O_DMIN, O_DMAX, O_DELTA, O_IMAX, O_D0, O_ROBUST = range(8)
-EXIT_CONVERGED, EXIT_BUDGET, EXIT_STALLED, EXIT_NONFINITE = range(4)
-_STATUS = {
-    EXIT_CONVERGED: Status.CONVERGED,
-    EXIT_BUDGET: Status.BUDGET_EXHAUSTED,
-    EXIT_STALLED: Status.STALLED,
-    EXIT_NONFINITE: Status.NONFINITE,
-}
-# Trace columns: cost, max|g|, min Delta, max Delta, backtrack (1 where the evaluation was rejected).
-TRACE_COLS = 5
+if TYPE_CHECKING:
+    from solvers.problem import OCP
 
 
-@intrinsic
-def call_fg(typingctx, addr, w, p, g):
-    """Call the C function ``double f(double* w, double* p, double* g)`` at address ``addr``.
+def exit_status() -> dict[int, Status]:
+    """The kernel's exit codes as the project's statuses."""
+    from solvers import rcprop_kernel as k
 
-    Passing the address as an integer (rather than a ctypes function object, which numba unboxes
-    at about 1.5 us a call) keeps the kernel's call overhead near that of plain arrays, and keeps
-    one cached compilation for every problem and both gradients.
-    """
-    sig = types.float64(addr, w, p, g)
-
-    def codegen(context, builder, signature, args):
-        i8p = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.DoubleType(), [i8p, i8p, i8p])
-        fptr = builder.inttoptr(args[0], fnty.as_pointer())
-        return builder.call(fptr, [builder.inttoptr(a, i8p) for a in args[1:]])
-
-    return sig, codegen
+    return {
+        k.EXIT_CONVERGED: Status.CONVERGED,
+        k.EXIT_BUDGET: Status.BUDGET_EXHAUSTED,
+        k.EXIT_STALLED: Status.STALLED,
+        k.EXIT_NONFINITE: Status.NONFINITE,
+    }
 
 
-def function_address(fn: ctypes._CFuncPtr) -> int:
-    """The address of a ctypes function, for :func:`rprop_solve`."""
-    return ctypes.cast(fn, ctypes.c_void_p).value
+class Rprop:
+    """Plain RPROP (eq. 19-20): per-coordinate sign test, no global backtracking."""
 
-
-@njit(cache=True)
-def rprop_solve(fg, w0, p, opt, trace):
-    """Algorithm 1 (``opt[O_ROBUST] = 1``) or plain RPROP eq. 19-20 (``0``) from the warm start ``w0``.
-
-    ``fg`` is the address of a C function ``double fg(w, p, g)``: the cost at ``w``, its gradient
-    written into ``g`` (:mod:`solvers.codegen` or :data:`solvers.adjoint.cost_grad_ptr`; see
-    :func:`function_address`); ``p`` its parameters.
-    Returns ``(w, J, max|g| at w, iterations, backtracks, exit code)`` and fills ``trace`` row ``i``
-    with the evaluation after iteration ``i`` (row 0: the warm start).
-    """
-    n = w0.shape[0]
-    eta_p = opt[O_ETA_P]
-    eta_m = opt[O_ETA_M]
-    dmin = opt[O_DMIN]
-    dmax = opt[O_DMAX]
-    delta = opt[O_DELTA]
-    imax = int(opt[O_IMAX])
-    robust = opt[O_ROBUST] > 0.5
-
-    u = w0.copy()
-    g = np.empty(n)
-    J = call_fg(fg, u.ctypes.data, p.ctypes.data, g.ctypes.data)
-    gmax = _absmax(g)
-    d = np.full(n, opt[O_D0])
-    _trace_row(trace, 0, J, gmax, d, 0.0)
-    if not (np.isfinite(J) and np.isfinite(gmax)):
-        return u, J, gmax, 0, 0, EXIT_NONFINITE
-    if gmax <= delta:
-        return u, J, gmax, 0, 0, EXIT_CONVERGED
-
-    # the accepted point (lowest J seen) and its gradient
-    ua = u.copy()
-    ga = g.copy()
-    Ja = J
-    gmax_a = gmax
-    up = w0.copy()  # plain RPROP: each coordinate's previous value
-    backtracks = 0
-    for i in range(n):  # first step: no previous point, no acceptance test
-        u[i] = ua[i] - np.sign(ga[i]) * d[i]
-    for it in range(1, imax + 1):
-        J = call_fg(fg, u.ctypes.data, p.ctypes.data, g.ctypes.data)
-        gmax = _absmax(g)
-        if not (np.isfinite(J) and np.isfinite(gmax)):
-            _trace_row(trace, it, J, gmax, d, 0.0)
-            return ua, Ja, gmax_a, it, backtracks, EXIT_NONFINITE
-        if robust:
-            if gmax <= delta:
-                _trace_row(trace, it, J, gmax, d, 0.0)
-                return u.copy(), J, gmax, it, backtracks, EXIT_CONVERGED
-            if J > Ja - delta * np.min(d):  # the last step did not pay off
-                _trace_row(trace, it, J, gmax, d, 1.0)
-                if np.max(d) <= dmin:  # every step size at its floor
-                    return ua, Ja, gmax_a, it, backtracks, EXIT_STALLED
-                backtracks += 1
-                for i in range(n):  # global backtrack
-                    d[i] = max(eta_m * d[i], dmin)
-                    u[i] = ua[i] - np.sign(ga[i]) * d[i]
-                continue
-            for i in range(n):
-                s = ga[i] * g[i]
-                if s > 0.0:
-                    d[i] = min(eta_p * d[i], dmax)
-                elif s < 0.0:
-                    d[i] = max(eta_m * d[i], dmin)
-            _trace_row(trace, it, J, gmax, d, 0.0)
-            ua[:] = u
-            ga[:] = g
-            Ja = J
-            gmax_a = gmax
-            for i in range(n):
-                u[i] = ua[i] - np.sign(ga[i]) * d[i]
-        else:
-            # eq. 19-20: per-coordinate sign test; where the sign flips, that coordinate returns to
-            # its previous value and its gradient is zeroed so the next step does not shrink twice
-            if J < Ja:
-                ua[:] = u
-                Ja = J
-                gmax_a = gmax
-            if gmax <= delta:
-                _trace_row(trace, it, J, gmax, d, 0.0)
-                return u.copy(), J, gmax, it, backtracks, EXIT_CONVERGED
-            flips = 0.0
-            for i in range(n):
-                s = ga[i] * g[i]  # ga: the previous gradient (zero after a flip)
-                if s < 0.0:
-                    d[i] = max(eta_m * d[i], dmin)
-                    u[i] = up[i]
-                    ga[i] = 0.0
-                    flips += 1.0
-                else:
-                    if s > 0.0:
-                        d[i] = min(eta_p * d[i], dmax)
-                    up[i] = u[i]
-                    u[i] = u[i] - np.sign(g[i]) * d[i]
-                    ga[i] = g[i]
-            backtracks += int(flips > 0.0)
-            _trace_row(trace, it, J, gmax, d, flips)
-    return ua, Ja, gmax_a, imax, backtracks, EXIT_BUDGET
-
-
-@njit(cache=True, inline="always")
-def _absmax(g):
-    """``max |g|`` without the temporary array of ``np.max(np.abs(g))``."""
-    m = 0.0
-    for x in g:
-        a = abs(x)
-        if a > m or np.isnan(a):  # a NaN propagates
-            m = a
-    return m
-
-
-@njit(cache=True)
-def _trace_row(trace, i, J, gmax, d, flag):
-    if i < trace.shape[0]:
-        trace[i, 0] = J
-        trace[i, 1] = gmax
-        trace[i, 2] = np.min(d)
-        trace[i, 3] = np.max(d)
-        trace[i, 4] = flag
-
-
-@register
-class Rcprop:
-    """RCPROP, Algorithm 1: sign-based steps with global backtracking (SPEC section 3)."""
-
-    name: ClassVar[str] = "rcprop"
-    ROBUST: ClassVar[bool] = True
+    name: ClassVar[str] = "rprop"
+    ROBUST: ClassVar[bool] = False
     HARD_CONSTRAINTS: ClassVar[bool] = False  # penalties only: asking for hard limits is an error
     DEFAULTS: ClassVar[Mapping[str, Any]] = {
         "eta_plus": 1.6,
@@ -216,10 +70,8 @@ class Rcprop:
         "gradient": "codegen",
     }
     NOTES: ClassVar[str] = (
-        "numba-compiled Algorithm 1 loop calling the cost and gradient through a C function "
-        "pointer: CasADi-generated C of the shared problem (gradient = codegen, default) or the "
-        "hand-written costate recursion, eq. 9-11/17-18 (gradient = handwritten); Delta_0 restarts "
-        "every closed-loop step"
+        "plain RPROP (eq. 19-20) in the same compiled loop as rcprop; returns the lowest-cost "
+        "point it evaluated"
     )
 
     @classmethod
@@ -247,6 +99,11 @@ class Rcprop:
             raise ConfigError(
                 f'{self.name} has no hard constraints: use constraints = "penalty" or "none"'
             )
+        from solvers.adjoint import cost_grad_ptr, handwritten_param, pack
+        from solvers.rcprop_kernel import TRACE_COLS, function_address, rprop_solve
+
+        self._solve = rprop_solve
+        self._status = exit_status()
         self.ocp = ocp
         self.options = dict(options)
         o = self.options
@@ -306,11 +163,11 @@ class Rcprop:
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
     ) -> SolveResult:
         w0 = self._zeros if warm is None else warm
-        w, J, gmax, it, bt, code = rprop_solve(
+        w, J, gmax, it, bt, code = self._solve(
             self._fg, w0, self._param(state, ref_window), self._opt, self._trace
         )
         self._iters = it
-        return SolveResult(w, J, _STATUS[code], it, kkt=gmax, extras={"backtracks": bt})
+        return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": bt})
 
     def iteration_times(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
@@ -320,6 +177,8 @@ class Rcprop:
         For a ``--trace`` pass only: the compiled loop has no clock, so iteration ``i`` is timed as
         the same solve stopped after ``i`` iterations (best of three).
         """
+        from solvers.rcprop_kernel import O_IMAX
+
         w0 = self._zeros if warm is None else warm
         opt = self._opt.copy()
         p = self._param(state, ref_window).copy()
@@ -330,7 +189,7 @@ class Rcprop:
             best = np.inf
             for _ in range(3):
                 t0 = time.perf_counter_ns()
-                rprop_solve(self._fg, w0, p, opt, scratch)
+                self._solve(self._fg, w0, p, opt, scratch)
                 best = min(best, time.perf_counter_ns() - t0)
             out.append(best * 1e-9)
         return out
@@ -350,13 +209,14 @@ class Rcprop:
         ]
 
 
-@register
-class Rprop(Rcprop):
-    """Plain RPROP (eq. 19-20): per-coordinate sign test, no global backtracking."""
+class Rcprop(Rprop):
+    """RCPROP, Algorithm 1: sign-based steps with global backtracking (docs/paper.md#rcprop-algorithm-1)."""
 
-    name: ClassVar[str] = "rprop"
-    ROBUST: ClassVar[bool] = False
+    name: ClassVar[str] = "rcprop"
+    ROBUST: ClassVar[bool] = True
     NOTES: ClassVar[str] = (
-        "plain RPROP (eq. 19-20) in the same compiled loop as rcprop; returns the lowest-cost "
-        "point it evaluated"
+        "numba-compiled Algorithm 1 loop calling the cost and gradient through a C function "
+        "pointer: CasADi-generated C of the shared problem (gradient = codegen, default) or the "
+        "hand-written costate recursion, eq. 9-11/17-18 (gradient = handwritten); Delta_0 restarts "
+        "every closed-loop step"
     )

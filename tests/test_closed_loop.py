@@ -8,7 +8,8 @@ import pytest
 from benchmarks.harness.closed_loop import run_closed_loop
 from benchmarks.harness.reference import Reference
 from scenarios import load
-from solvers.base import SOLVERS, SolveResult, Status, register
+from solvers.base import SolveResult, Status
+from solvers.registry import SOLVERS, register
 from solvers.problem import OCP
 
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from scenarios import load
-from solvers.base import SolveResult, Status, available_solvers, make_solver, resolve_options
+from solvers.base import SolveResult, Status
+from solvers.registry import available_solvers, make_solver, resolve_options
 from solvers.errors import ConfigError
 from solvers.problem import OCP, ProblemSpec
 
@@ -53,7 +54,7 @@ def test_unknown_option_names_the_valid_ones(solver):
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_defaults_are_valid_and_documented(solver):
-    from solvers.base import solver_class
+    from solvers.registry import solver_class
 
     cls = solver_class(solver)
     assert resolve_options(solver, {}) == dict(cls.DEFAULTS)

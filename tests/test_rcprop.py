@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from solvers.adjoint import cost_grad, pack
-from solvers.base import Status, make_solver
+from solvers.base import Status
+from solvers.registry import make_solver
 from solvers.problem import OCP, ProblemSpec
 
 OPTS = {

@@ -27,7 +27,8 @@ import pandas as pd
 from benchmarks.harness.reference import References
 from benchmarks.store.schema import ITERATION_COLUMNS, MEAS_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
-from solvers.base import SolveResult, make_solver
+from solvers.base import SolveResult
+from solvers.registry import make_solver
 from solvers.model import plant_step
 from solvers.problem import OCP
 

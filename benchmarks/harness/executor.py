@@ -21,7 +21,7 @@ from benchmarks.harness.plan import RunSpec
 from benchmarks.harness.reference import Reference, ReferencePool, References
 from benchmarks.store import ResultsFolder, RunKey, RunMeta
 from benchmarks.store.provenance import blas_info, git_commit, machine, packages
-from solvers.base import non_default, solver_class
+from solvers.registry import non_default, solver_class
 from solvers.problem import OCP, ProblemSpec
 
 REFERENCE_OFF = "off in this folder"

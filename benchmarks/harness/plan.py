@@ -21,7 +21,7 @@ from typing import Any
 
 from benchmarks.store.keys import RunKey
 from scenarios import Scenario, load
-from solvers.base import resolve_options, solver_class
+from solvers.registry import resolve_options, solver_class
 from solvers.errors import ConfigError
 
 DEFAULT_SOLVERS = ("rcprop", "ipopt", "active_set")

@@ -17,7 +17,7 @@ from typing import Protocol
 import numpy as np
 
 from benchmarks.workers import spawn_pool
-from solvers.base import make_solver
+from solvers.registry import make_solver
 from solvers.problem import OCP, ProblemSpec
 
 REFERENCE_TOL = 1e-10  # the tight IPOPT reference's tolerance

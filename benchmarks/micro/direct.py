@@ -9,7 +9,7 @@ scenario, warm start, plant) is run three more ways, each timing only the bare c
   (``direct``) and together with reading the input and the status out of CasADi
   (``direct+readout``), which every loop must do before it can apply the input and which the
   backend's ``solve`` does inside the timed call;
-- RCPROP: the numba kernel :func:`solvers.rcprop_.rprop_solve` with the backend's own inputs
+- RCPROP: the numba kernel :func:`solvers.rcprop_kernel.rprop_solve` with the backend's own inputs
   (:meth:`~solvers.rcprop_.Rcprop.kernel_inputs`);
 - RCPROP's floor: ``I_max + 1`` (21) bare cost-and-gradient evaluations through the same function
   pointer the kernel calls, from one compiled loop at the step's state and warm start.
@@ -36,11 +36,12 @@ from numba import njit
 
 from benchmarks.harness.closed_loop import run_closed_loop
 from scenarios import Scenario, load
-from solvers.base import SOLVERS, SolveResult, Status, make_solver, register
+from solvers.base import SolveResult, Status
+from solvers.registry import SOLVERS, make_solver, register
 from solvers.model import plant_step
 from solvers.nlpsol_ import quiet_stdout
 from solvers.problem import OCP
-from solvers.rcprop_ import call_fg, rprop_solve
+from solvers.rcprop_kernel import call_fg, rprop_solve
 
 AIM_NLPSOL = 1.2  # harness / direct loop, IPOPT and active set
 AIM_RCPROP = 2.0  # RCPROP through the harness / 21 bare cost-and-gradient evaluations

@@ -14,7 +14,7 @@ from functools import cache
 import numpy as np
 
 from scenarios import Scenario, load
-from solvers.base import make_solver
+from solvers.registry import make_solver
 from solvers.model import plant_step
 from solvers.problem import OCP
 

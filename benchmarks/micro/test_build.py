@@ -6,8 +6,8 @@ import pytest
 from numba import njit
 
 from benchmarks.micro.points import SCENARIOS, SOLVERS, point, problem
-from solvers import adjoint, rcprop_
-from solvers.base import make_solver
+from solvers import adjoint, rcprop_kernel
+from solvers.registry import make_solver
 from solvers.problem import OCP
 
 
@@ -40,11 +40,11 @@ def test_compile_rcprop(benchmark) -> None:
     adjoint.cost_grad(pt.warm, pt.state, pt.window, adjoint.pack(pt.ocp.spec), pt.warm.copy())
     make_solver("rcprop", pt.ocp).solve(pt.state, pt.window, pt.warm)
     sig_cg = adjoint.cost_grad.signatures[0]
-    sig_rp = rcprop_.rprop_solve.signatures[0]
+    sig_rp = rcprop_kernel.rprop_solve.signatures[0]
 
     def compile_both():
         njit(cache=False)(adjoint.cost_grad.py_func).compile(sig_cg)
-        njit(cache=False)(rcprop_.rprop_solve.py_func).compile(sig_rp)
+        njit(cache=False)(rcprop_kernel.rprop_solve.py_func).compile(sig_rp)
 
     benchmark.extra_info.update(what="numba compile of cost_grad + rprop_solve", success=True)
     benchmark.pedantic(compile_both, rounds=2, iterations=1, warmup_rounds=0)

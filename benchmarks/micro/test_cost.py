@@ -44,7 +44,7 @@ def test_cost_grad_pointer(benchmark, scenario: str, route: str) -> None:
     """What RCPROP's loop pays per evaluation: 1000 calls through its C function pointer, from one
     compiled loop (the time per call is the benchmark's time / 1000)."""
     from benchmarks.micro.direct import cost_grad_n
-    from solvers.base import make_solver
+    from solvers.registry import make_solver
 
     pt = point(scenario, "steady")
     backend = make_solver("rcprop", pt.ocp, {"gradient": route})

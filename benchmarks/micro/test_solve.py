@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.micro.points import SCENARIOS, SOLVERS, STATES, point
-from solvers.base import make_solver
+from solvers.registry import make_solver
 
 #: (rounds, iterations per round) so that a round lasts about a millisecond or more.
 PEDANTIC = {"rcprop": (50, 100), "ipopt": (30, 3), "active_set": (30, 10)}

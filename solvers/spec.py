@@ -1,0 +1,78 @@
+"""The numbers of the optimal-control problem (eq. 4 and 16): horizons, weights, limits, ``T``.
+
+Light on purpose (no CasADi): scenarios are loaded and checked, and results are read, without
+building anything. :class:`solvers.problem.OCP` builds the symbolic problem from a
+:class:`ProblemSpec`; the defaults written here are the only ones (a scenario's problem part comes
+from these fields).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from solvers.model import NU, NX
+
+Constraints = Literal["none", "penalty", "hard"]
+Blocking = Literal["hold", "zero"]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Eq. 13 limits (symmetric, as the paper's Remark 1 allows)."""
+
+    vmax: float = 2.0  # m/s, |vx| and |vy|
+    wmax: float = 3.0  # rad/s, |omega|
+    atmax: float = 1.0  # m/s^2, |ax| and |ay|
+    anmax: float = 2.0  # rad/s^2, |atheta|
+
+    def state_bounds(self) -> np.ndarray:
+        """Bounds on ``(vx, vy, omega)``."""
+        return np.array([self.vmax, self.vmax, self.wmax])
+
+    def input_bounds(self) -> np.ndarray:
+        """Bounds on ``(ax, ay, atheta)``."""
+        return np.array([self.atmax, self.atmax, self.anmax])
+
+
+@dataclass(frozen=True)
+class ProblemSpec:
+    """Every number of the optimal-control problem (eq. 4 and 16).
+
+    Weights are the diagonals of ``Q``, ``Q0`` (6 each) and ``R`` (3).
+    """
+
+    T: float = 0.05
+    Np: int = 6
+    Nc: int = 3
+    Q: tuple[float, ...] = (75.0, 75.0, 75.0, 5.0, 5.0, 5.0)
+    Q0: tuple[float, ...] = (75.0, 75.0, 75.0, 5.0, 5.0, 5.0)
+    R: tuple[float, ...] = (0.01, 0.01, 0.01)
+    constraints: Constraints = "none"
+    mu: float = 100.0
+    limits: Limits = field(default_factory=Limits)
+    blocking: Blocking = "hold"
+    terminal_penalty: bool = False
+
+    @property
+    def n_u(self) -> int:
+        """Number of decision variables (free inputs)."""
+        return NU * self.Nc
+
+    @property
+    def n_p(self) -> int:
+        """Length of the parameter vector: state, then the reference window ``q_d,0 .. q_d,Np``."""
+        return NX + NX * (self.Np + 1)
+
+    @property
+    def penalised(self) -> bool:
+        return self.constraints == "penalty"
+
+    def constrained_stages(self) -> range:
+        """Stages whose states and inputs carry the limits (eq. 16 as written: ``k = 0..N-1``)."""
+        return range(self.Np + 1 if self.terminal_penalty else self.Np)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
