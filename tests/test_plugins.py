@@ -1,0 +1,60 @@
+"""Solvers as plugins: found by entry point, loaded lazily, and addable without editing nmpcbench."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pandas as pd
+
+from benchmarks.cli import main
+from solvers.registry import available_solvers, solver_class
+from tests.conftest import PLUGIN_DIST
+
+LIGHT = """
+import sys
+from benchmarks.cli import main
+import scenarios
+scenarios.load("eight_constrained")
+main(["list"])
+heavy = sorted(m for m in ("casadi", "numba", "llvmlite", "solvers.problem") if m in sys.modules)
+print("HEAVY", heavy)
+"""
+
+
+def test_list_and_scenario_loading_import_no_backend() -> None:
+    env = {**os.environ, "PYTHONPATH": str(PLUGIN_DIST)}
+    out = subprocess.run(
+        [sys.executable, "-c", LIGHT], capture_output=True, text=True, env=env, check=True
+    ).stdout
+    assert "HEAVY []" in out.splitlines()
+    # the list shows every backend, the out-of-tree one included, with its options
+    assert "toy_lbfgs" in out and "options: max_iter=200, gtol=1e-09" in out
+
+
+def test_in_tree_backends_are_entry_points_and_the_plugin_is_found() -> None:
+    names = available_solvers()
+    assert {"rcprop", "rprop", "ipopt", "active_set", "toy_lbfgs"} <= set(names)
+    cls = solver_class("toy_lbfgs")
+    assert cls.__module__ == "nmpcbench_toy"  # a module outside nmpcbench's packages
+
+
+def test_out_of_tree_solver_runs_a_sweep(tmp_path, capsys) -> None:
+    out = tmp_path / "plugin"
+    code = main(
+        ["run", "eight", "--solver", "rcprop", "--solver", "toy_lbfgs", "--set",
+         "duration=0.5", "--set", "toy_lbfgs.max_iter=5,50", "--out", str(out), "--quiet",
+         "--jobs", "1"]
+    )
+    assert code == 0, capsys.readouterr().err
+    s = pd.read_csv(out / "summary.csv")
+    toy = s[s["solver"] == "toy_lbfgs"].set_index("settings")
+    lo, hi = "duration=0.5;toy_lbfgs.max_iter=5", "duration=0.5;toy_lbfgs.max_iter=50"
+    assert list(toy.index) == [lo, hi]
+    assert (toy["steps"] == 10).all() and (toy["failures"] == 0).all()
+    # a tighter budget is never closer to the tight reference
+    assert toy.loc[hi, "subopt_max"] <= toy.loc[
+        lo, "subopt_max"
+    ]
+    assert toy.loc[hi, "subopt_max"] < 1e-6
