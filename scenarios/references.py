@@ -27,7 +27,7 @@ def eight_heading(t: np.ndarray, P: float) -> np.ndarray:
     """Eq. 23: ``xd = 0.5 sin(4 pi t/P)``, ``yd = 1.5 sin(2 pi t/P)``, facing along the path.
 
     The paper prints ``theta_d = tan(yd'/xd') + k pi``; it is read as the direction of travel,
-    ``atan2(yd', xd')`` unwrapped to stay continuous (SPEC choice), so that ``vxd = |vd| > 0`` and
+    ``atan2(yd', xd')`` unwrapped to stay continuous (a choice: docs/paper.md#choices-where-the-paper-is-open), so that ``vxd = |vd| > 0`` and
     ``vyd = 0`` hold in the robot frame. ``omega_d`` is its exact time derivative.
     """
     a, b = 4 * np.pi / P, 2 * np.pi / P

@@ -1,17 +1,20 @@
 """A scenario: one closed-loop tracking run, read from a TOML file and checked before anything runs.
 
-Every key of a scenario file is a field of :class:`Scenario` (see ``scenarios/eight.toml`` for a
-commented example), plus two tables: ``[solvers.NAME]`` holds options for one solver and
-``[weights.NAME]`` gives one solver its own ``Q``/``Q0``/``R`` (only the paper's per-method-weights
-scenario uses it: there solvers get different problems, and the report says so). Unknown keys,
-wrong types and out-of-range values raise :class:`~solvers.errors.ConfigError` naming the file and
-the key.
+A scenario file is flat: the keys of the optimal-control problem (the fields of
+:class:`~solvers.spec.ProblemSpec` and its :class:`~solvers.spec.Limits`: ``T``, ``Np``, ``Nc``,
+``Q``, ``Q0``, ``R``, ``constraints``, ``mu``, ``vmax`` .. ``anmax``, ``blocking``,
+``terminal_penalty``), the scenario's own keys (the fields of :class:`Scenario`), and two tables:
+``[solvers.NAME]`` holds options for one solver and ``[weights.NAME]`` gives one solver its own
+``Q``/``Q0``/``R`` (only the paper's per-method-weights scenario uses it: there solvers get
+different problems, and the report says so). Every default and every check is declared once, on its
+field (:mod:`solvers.checks`); unknown keys, wrong types and out-of-range values raise
+:class:`~solvers.errors.ConfigError` naming the file and the key. See ``scenarios/eight.toml`` for a
+commented example.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,59 +23,43 @@ from typing import Any
 import numpy as np
 
 from scenarios.references import REFERENCES, from_csv, is_file_reference
-from solvers.registry import resolve_options, solver_class
+from solvers.checks import check_value, checked
 from solvers.errors import ConfigError
+from solvers.model import NU, NX
+from solvers.registry import resolve_options, solver_class
 from solvers.spec import Limits, ProblemSpec
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 
-_CHOICES = {
-    "constraints": ("none", "penalty", "hard"),
-    "blocking": ("hold", "zero"),
-}
-_VECTORS = {"q0": 6, "Q": 6, "Q0": 6, "R": 3, "noise_std": 6, "actuator_gain": 3}
 _WEIGHT_KEYS = ("Q", "Q0", "R")
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything one closed-loop run needs, with the SPEC's defaults.
+    """Everything one closed-loop run needs.
 
-    Attributes are the scenario file's keys: ``T`` sampling time (s), ``duration`` (s; default one
-    ``period``), ``q0`` initial state, ``Np``/``Nc`` horizons, diagonal weights, ``constraints``
-    (none | penalty | hard), penalty weight ``mu``, limits, move ``blocking``, ``terminal_penalty``,
-    ``suboptimality`` (solve each step again with a tight IPOPT reference; off for long sweeps), and
-    what makes the plant differ from the controller's model: ``noise_std`` (Gaussian noise on the
-    state the controller measures, drawn from ``seed``, the same for every solver) and
-    ``actuator_gain`` (the plant applies this times the commanded input).
+    Attributes: ``spec`` the problem every solver gets (unless ``weights`` gives one its own),
+    ``reference`` (a name of :data:`~scenarios.references.REFERENCES` or a CSV file), ``period``
+    (s), ``duration`` (s; 0: one period), ``q0`` initial state, ``suboptimality`` (solve each step
+    again with a tight IPOPT reference; off for long sweeps), and what makes the plant differ from
+    the controller's model: ``noise_std`` (Gaussian noise on the state the controller measures,
+    drawn from ``seed``, the same for every solver) and ``actuator_gain`` (the plant applies this
+    times the commanded input).
     """
 
     name: str
-    title: str = ""
-    description: str = ""
-    paper_table: int = 0  # 0: not a paper table
-    reference: str = "eight"
-    period: float = 24.0
-    duration: float = 0.0  # 0: one period
-    T: float = 0.05
-    q0: tuple[float, ...] = (-0.35, -0.2, 0.0, 0.0, 0.0, 0.0)
-    Np: int = 6
-    Nc: int = 3
-    Q: tuple[float, ...] = (75.0, 75.0, 75.0, 5.0, 5.0, 5.0)
-    Q0: tuple[float, ...] = (75.0, 75.0, 75.0, 5.0, 5.0, 5.0)
-    R: tuple[float, ...] = (0.01, 0.01, 0.01)
-    constraints: str = "none"
-    mu: float = 100.0
-    vmax: float = 2.0
-    wmax: float = 3.0
-    atmax: float = 1.0
-    anmax: float = 2.0
-    blocking: str = "hold"
-    terminal_penalty: bool = False
-    suboptimality: bool = True
-    noise_std: tuple[float, ...] = (0.0,) * 6  # std of Gaussian noise on the measured state
-    actuator_gain: tuple[float, ...] = (1.0, 1.0, 1.0)  # the plant applies gain * commanded input
-    seed: int = 0  # of the noise: the same sequence for every solver
+    spec: ProblemSpec = field(default_factory=ProblemSpec)
+    title: str = checked("")
+    description: str = checked("")
+    paper_table: int = checked(0, ge=0, le=4, note="0: not a paper table")
+    reference: str = "eight"  # checked by _check_reference
+    period: float = checked(24.0, gt=0)
+    duration: float = checked(0.0, ge=0, note="0: one period")
+    q0: tuple[float, ...] = checked((-0.35, -0.2, 0.0, 0.0, 0.0, 0.0), size=NX)
+    suboptimality: bool = checked(True)
+    noise_std: tuple[float, ...] = checked((0.0,) * NX, size=NX, ge=0, plant=True)
+    actuator_gain: tuple[float, ...] = checked((1.0,) * NU, size=NU, plant=True)
+    seed: int = checked(0, ge=0)  # of the noise: the same sequence for every solver
     solvers: dict[str, dict[str, Any]] = field(default_factory=dict)
     weights: dict[str, dict[str, tuple[float, ...]]] = field(default_factory=dict)
 
@@ -84,28 +71,20 @@ class Scenario:
     @property
     def n_steps(self) -> int:
         """Closed-loop steps: the controller acts at ``t = 0, T, .., duration - T``."""
-        return max(1, round(self.run_duration / self.T))
+        return max(1, round(self.run_duration / self.spec.T))
 
     @property
-    def limits(self) -> Limits:
-        return Limits(self.vmax, self.wmax, self.atmax, self.anmax)
+    def plant_off_nominal(self) -> bool:
+        """Whether the simulated plant differs from the controller's model (a plant field differs
+        from its default)."""
+        return any(
+            f.metadata.get("plant") and getattr(self, f.name) != f.default
+            for f in dataclasses.fields(self)
+        )
 
     def problem(self, solver: str | None = None) -> ProblemSpec:
         """The problem ``solver`` gets: the scenario's, with its own weights if ``[weights.solver]``."""
-        w = self.weights.get(solver or "", {})
-        return ProblemSpec(
-            T=self.T,
-            Np=self.Np,
-            Nc=self.Nc,
-            Q=tuple(w.get("Q", self.Q)),
-            Q0=tuple(w.get("Q0", self.Q0)),
-            R=tuple(w.get("R", self.R)),
-            constraints=self.constraints,  # type: ignore[arg-type]
-            mu=self.mu,
-            limits=self.limits,
-            blocking=self.blocking,  # type: ignore[arg-type]
-            terminal_penalty=self.terminal_penalty,
-        )
+        return dataclasses.replace(self.spec, **self.weights.get(solver or "", {}))
 
     def solver_options(self, solver: str) -> dict[str, Any]:
         """The options given for ``solver`` (its defaults fill the rest)."""
@@ -113,17 +92,27 @@ class Scenario:
 
     def reference_trajectory(self, n: int) -> np.ndarray:
         """The reference at ``t = 0, T, .., (n-1) T``, shape ``(n, 6)``."""
-        t = np.arange(n) * self.T
+        t = np.arange(n) * self.spec.T
         if is_file_reference(self.reference):
             return from_csv(self.reference, t)
         return REFERENCES[self.reference](t, self.period)
 
     def as_dict(self) -> dict[str, Any]:
-        """Every parameter, JSON-ready (for run.json and the report)."""
-        d = dataclasses.asdict(self)
+        """Every parameter as one flat, JSON-ready dict (for run.json and the report)."""
+        d = self.to_data()
+        d = {"name": self.name, **d}
         d["duration"] = self.run_duration
         d["n_steps"] = self.n_steps
+        d["plant_off_nominal"] = self.plant_off_nominal
         return d
+
+    def to_data(self) -> dict[str, Any]:
+        """The scenario as a file would hold it: flat keys, a deep copy."""
+        d = {f.name: getattr(self, f.name) for f in _own_fields()}
+        d.update(_problem_data(self.spec))
+        d["solvers"] = {s: dict(o) for s, o in self.solvers.items()}
+        d["weights"] = {s: dict(w) for s, w in self.weights.items()}
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
 
     # -- construction --------------------------------------------------------------------------
     @classmethod
@@ -133,14 +122,34 @@ class Scenario:
         Raises:
             ConfigError: naming ``where`` and the offending key.
         """
-        fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "name"}
+        own = {f.name: f for f in _own_fields()}
+        problem = {f.name: f for f in _problem_fields()}
+        valid = [*own, *problem, "solvers", "weights"]
         kw: dict[str, Any] = {}
-        for key, value in data.items():
-            if key not in fields:
-                raise ConfigError(f"{where}: unknown key {key!r}; valid: {', '.join(fields)}")
-            kw[key] = _check_field(where, key, value, fields[key].default)
-        sc = cls(name=name, **kw)
-        sc._check_ranges(where)
+        spec_kw: dict[str, Any] = {}
+        try:
+            for key, value in data.items():
+                if key in own:
+                    kw[key] = check_value(key, value, own[key])
+                elif key in problem:
+                    spec_kw[key] = check_value(key, value, problem[key])
+                elif key == "reference":
+                    kw[key] = _check_reference(where, value)
+                elif key == "solvers":
+                    kw[key] = _check_solvers(value)
+                elif key == "weights":
+                    kw[key] = _check_weights(value, problem)
+                else:
+                    raise ConfigError(f"unknown key {key!r}; valid: {', '.join(valid)}")
+            limits = {k: spec_kw.pop(k) for k in list(spec_kw) if k in _LIMIT_KEYS}
+            spec = ProblemSpec(**spec_kw, limits=Limits(**limits))
+            if spec.Nc > spec.Np:
+                raise ConfigError(f"Nc must be in 1..Np (Np = {spec.Np}), got {spec.Nc}")
+            sc = cls(name=name, spec=spec, **kw)
+            for solver, opts in sc.solvers.items():
+                resolve_options(solver, opts)
+        except ConfigError as e:
+            raise ConfigError(f"{where}: {e}") from None
         return sc
 
     def with_overrides(self, overrides: dict[str, Any], where: str) -> Scenario:
@@ -154,122 +163,62 @@ class Scenario:
                 data[key] = value
         return Scenario.from_dict(self.name, data, where)
 
-    def to_data(self) -> dict[str, Any]:
-        """The scenario as a file would hold it (a deep copy)."""
-        d = dataclasses.asdict(self)
-        d.pop("name")
-        return d
 
-    def _check_ranges(self, where: str) -> None:
-        def bad(msg: str) -> ConfigError:
-            return ConfigError(f"{where}: {msg}")
-
-        for key in ("T", "period"):
-            if not getattr(self, key) > 0:
-                raise bad(f"{key} must be > 0, got {getattr(self, key)}")
-        if self.duration < 0:
-            raise bad(f"duration must be >= 0 (0: one period), got {self.duration}")
-        if self.Np < 1:
-            raise bad(f"Np must be >= 1, got {self.Np}")
-        if not 1 <= self.Nc <= self.Np:
-            raise bad(f"Nc must be in 1..Np (Np = {self.Np}), got {self.Nc}")
-        for key in ("Q", "Q0", "R"):
-            if any(v < 0 for v in getattr(self, key)):
-                raise bad(f"{key} must be non-negative, got {list(getattr(self, key))}")
-        for solver, w in self.weights.items():
-            for key, v in w.items():
-                if any(x < 0 for x in v):
-                    raise bad(f"weights.{solver}.{key} must be non-negative, got {list(v)}")
-        if any(v < 0 for v in self.noise_std):
-            raise bad(f"noise_std must be non-negative, got {list(self.noise_std)}")
-        if self.mu < 0:
-            raise bad(f"mu must be >= 0, got {self.mu}")
-        for key in ("vmax", "wmax", "atmax", "anmax"):
-            if not getattr(self, key) > 0:
-                raise bad(f"{key} must be > 0, got {getattr(self, key)}")
-        if not all(math.isfinite(v) for v in self.q0):
-            raise bad(f"q0 must be finite, got {list(self.q0)}")
-        for solver, opts in self.solvers.items():
-            try:
-                resolve_options(solver, opts)
-            except ConfigError as e:
-                raise bad(str(e)) from None
+def _own_fields() -> list[dataclasses.Field]:
+    """The scenario's own checked keys (not the problem's, not the two tables, not its name)."""
+    return [f for f in dataclasses.fields(Scenario) if "check" in f.metadata]
 
 
-def _check_field(where: str, key: str, value: Any, default: Any) -> Any:
-    def bad(expected: str) -> ConfigError:
-        return ConfigError(f"{where}: {key} must be {expected}, got {value!r}")
-
-    if key in _VECTORS:
-        return _vector(where, key, value, _VECTORS[key])
-    if key == "solvers":
-        if not isinstance(value, dict) or not all(isinstance(v, dict) for v in value.values()):
-            raise bad("a table of tables [solvers.NAME]")
-        for solver in value:
-            try:
-                solver_class(solver)
-            except ConfigError as e:
-                raise ConfigError(f"{where}: solvers.{solver}: {e}") from None
-        return {s: dict(o) for s, o in value.items()}
-    if key == "weights":
-        if not isinstance(value, dict):
-            raise bad("a table of tables [weights.NAME]")
-        out = {}
-        for solver, w in value.items():
-            try:
-                solver_class(solver)
-            except ConfigError as e:
-                raise ConfigError(f"{where}: weights.{solver}: {e}") from None
-            if not isinstance(w, dict) or set(w) - set(_WEIGHT_KEYS):
-                raise ConfigError(f"{where}: weights.{solver} may hold only Q, Q0, R")
-            out[solver] = {
-                k: _vector(where, f"weights.{solver}.{k}", v, _VECTORS[k]) for k, v in w.items()
-            }
-        return out
-    if key == "reference":
-        if not isinstance(value, str):
-            raise bad("a string")
-        if is_file_reference(value):
-            path = str(Path(value).resolve())  # a file's own relative path was resolved by load()
-            try:
-                from_csv(path, np.zeros(1))  # exists, has the columns, parses: raises otherwise
-            except ConfigError as e:
-                raise ConfigError(f"{where}: {e}") from None
-            return path
-        if value not in REFERENCES:
-            raise bad(" | ".join(REFERENCES) + " | a .csv file")
-        return value
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise bad("true or false")
-        return value
-    if isinstance(default, int):
-        if not (isinstance(value, int) and not isinstance(value, bool)):
-            raise bad("an integer")
-        return value
-    if isinstance(default, float):
-        if not _is_num(value) or not math.isfinite(value):
-            raise bad("a finite number")
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise bad("a string")
-        if key in _CHOICES and value not in _CHOICES[key]:
-            raise bad(" | ".join(_CHOICES[key]))
-        return value
-    return value  # pragma: no cover
+_LIMIT_KEYS = tuple(f.name for f in dataclasses.fields(Limits))
 
 
-def _vector(where: str, key: str, value: Any, n: int) -> tuple[float, ...]:
-    if not (
-        isinstance(value, (list, tuple)) and len(value) == n and all(_is_num(v) for v in value)
-    ):
-        raise ConfigError(f"{where}: {key} must be a list of {n} numbers, got {value!r}")
-    return tuple(float(v) for v in value)
+def _problem_fields() -> list[dataclasses.Field]:
+    """The problem's keys as a scenario file writes them: ProblemSpec's, its limits flattened."""
+    spec = [f for f in dataclasses.fields(ProblemSpec) if f.name != "limits"]
+    return spec + list(dataclasses.fields(Limits))
 
 
-def _is_num(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+def _problem_data(spec: ProblemSpec) -> dict[str, Any]:
+    d = dataclasses.asdict(spec)
+    return {**{k: v for k, v in d.items() if k != "limits"}, **d["limits"]}
+
+
+def _check_reference(where: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(f"reference must be a string, got {value!r}")
+    if is_file_reference(value):
+        path = str(Path(value).resolve())  # a file's own relative path was resolved by load()
+        from_csv(path, np.zeros(1))  # exists, has the columns, parses: raises otherwise
+        return path
+    if value not in REFERENCES:
+        raise ConfigError(f"reference must be {' | '.join(REFERENCES)} | a .csv file, got {value!r}")
+    return value
+
+
+def _check_solvers(value: Any) -> dict[str, dict[str, Any]]:
+    if not isinstance(value, dict) or not all(isinstance(v, dict) for v in value.values()):
+        raise ConfigError(f"solvers must be a table of tables [solvers.NAME], got {value!r}")
+    for solver in value:
+        try:
+            solver_class(solver)
+        except ConfigError as e:
+            raise ConfigError(f"solvers.{solver}: {e}") from None
+    return {s: dict(o) for s, o in value.items()}
+
+
+def _check_weights(value: Any, problem: dict[str, dataclasses.Field]) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(f"weights must be a table of tables [weights.NAME], got {value!r}")
+    out = {}
+    for solver, w in value.items():
+        try:
+            solver_class(solver)
+        except ConfigError as e:
+            raise ConfigError(f"weights.{solver}: {e}") from None
+        if not isinstance(w, dict) or set(w) - set(_WEIGHT_KEYS):
+            raise ConfigError(f"weights.{solver} may hold only Q, Q0, R")
+        out[solver] = {k: check_value(f"weights.{solver}.{k}", v, problem[k]) for k, v in w.items()}
+    return out
 
 
 # -- files -------------------------------------------------------------------------------------
@@ -284,23 +233,29 @@ def load(name_or_path: str) -> Scenario:
     Raises:
         ConfigError: unknown name, missing file, malformed TOML or bad content.
     """
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
+    # a built-in name wins over a file or folder of that name in the working directory: only an
+    # argument with a slash or ending in .toml is a path
+    if "/" in name_or_path or name_or_path.endswith(".toml"):
+        path = Path(name_or_path)
+        if not path.exists():
             raise ConfigError(f"scenario file {name_or_path} does not exist")
+        if not path.is_file():
+            raise ConfigError(f"scenario file {name_or_path} is not a file")
         name = path.stem
     else:
         path = SCENARIO_DIR / f"{name_or_path}.toml"
         if not path.is_file():
             raise ConfigError(
                 f"unknown scenario {name_or_path!r}; known: {', '.join(scenario_names())} "
-                "(or give a path to a .toml file)"
+                "(or give a path: one with a slash or ending in .toml)"
             )
         name = name_or_path
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: malformed TOML: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: malformed TOML: nested too deeply") from None
     except (OSError, UnicodeDecodeError) as e:
         raise ConfigError(f"{path}: cannot read: {e}") from None
     ref = data.get("reference")

@@ -6,8 +6,8 @@ same limits as hard constraints. The current state and the reference window ente
 vector ``p``, so a closed-loop step changes numbers only.
 
 Decision vector: the free inputs ``u_0 .. u_{Nc-1}``, stage-major (``w[3j:3j+3] = u_j``). Inputs after
-the control horizon are set by ``blocking``: ``"hold"`` repeats ``u_{Nc-1}`` (the default, SPEC
-choice), ``"zero"`` sets them to zero.
+the control horizon are set by ``blocking``: ``"hold"`` repeats ``u_{Nc-1}`` (the default, a choice:
+docs/paper.md#choices-where-the-paper-is-open), ``"zero"`` sets them to zero.
 
 The cost is written as a sum of squares ``J = 1/2 ||r(w, p)||^2`` of weighted residuals (state errors,
 inputs, and ``sqrt(2 mu) max(0, h_i)`` for the penalties), which is eq. 4 / eq. 16 term by term and

@@ -33,6 +33,7 @@ import numpy as np
 
 from solvers.base import SolveResult, Status
 from solvers.errors import ConfigError
+from solvers.model import NX
 from solvers.registry import require
 
 if TYPE_CHECKING:
@@ -138,14 +139,14 @@ class Rprop:
         self._zeros = np.zeros(ocp.spec.n_u)
         self._iters = 0
         # compile (or load from numba's cache) now, so that build time is not charged to step 1
-        p = self._param(np.zeros(6), np.zeros((ocp.spec.Np + 1, 6)))
+        p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
         rprop_solve(self._fg, self._zeros, p, self._opt, self._trace)
 
     def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
         """The gradient's parameter vector, written into one reused buffer (no allocation)."""
         p, o = self._p, self._p0
-        p[o : o + 6] = state
-        p[o + 6 :] = ref_window.reshape(-1)
+        p[o : o + NX] = state
+        p[o + NX :] = ref_window.reshape(-1)
         return p
 
     @property

@@ -9,10 +9,11 @@ from these fields).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
+from solvers.checks import checked
 from solvers.model import NU, NX
 
 Constraints = Literal["none", "penalty", "hard"]
@@ -23,10 +24,10 @@ Blocking = Literal["hold", "zero"]
 class Limits:
     """Eq. 13 limits (symmetric, as the paper's Remark 1 allows)."""
 
-    vmax: float = 2.0  # m/s, |vx| and |vy|
-    wmax: float = 3.0  # rad/s, |omega|
-    atmax: float = 1.0  # m/s^2, |ax| and |ay|
-    anmax: float = 2.0  # rad/s^2, |atheta|
+    vmax: float = checked(2.0, gt=0)  # m/s, |vx| and |vy|
+    wmax: float = checked(3.0, gt=0)  # rad/s, |omega|
+    atmax: float = checked(1.0, gt=0)  # m/s^2, |ax| and |ay|
+    anmax: float = checked(2.0, gt=0)  # rad/s^2, |atheta|
 
     def state_bounds(self) -> np.ndarray:
         """Bounds on ``(vx, vy, omega)``."""
@@ -44,17 +45,17 @@ class ProblemSpec:
     Weights are the diagonals of ``Q``, ``Q0`` (6 each) and ``R`` (3).
     """
 
-    T: float = 0.05
-    Np: int = 6
-    Nc: int = 3
-    Q: tuple[float, ...] = (75.0, 75.0, 75.0, 5.0, 5.0, 5.0)
-    Q0: tuple[float, ...] = (75.0, 75.0, 75.0, 5.0, 5.0, 5.0)
-    R: tuple[float, ...] = (0.01, 0.01, 0.01)
-    constraints: Constraints = "none"
-    mu: float = 100.0
+    T: float = checked(0.05, gt=0)  # sampling time, s
+    Np: int = checked(6, ge=1)  # prediction horizon
+    Nc: int = checked(3, ge=1)  # control horizon, 1..Np
+    Q: tuple[float, ...] = checked((75.0, 75.0, 75.0, 5.0, 5.0, 5.0), size=NX, ge=0)
+    Q0: tuple[float, ...] = checked((75.0, 75.0, 75.0, 5.0, 5.0, 5.0), size=NX, ge=0)
+    R: tuple[float, ...] = checked((0.01, 0.01, 0.01), size=NU, ge=0)
+    constraints: Constraints = checked("none", choices=get_args(Constraints))
+    mu: float = checked(100.0, ge=0)  # penalty weight of every limit
     limits: Limits = field(default_factory=Limits)
-    blocking: Blocking = "hold"
-    terminal_penalty: bool = False
+    blocking: Blocking = checked("hold", choices=get_args(Blocking))
+    terminal_penalty: bool = checked(False)  # penalise the terminal state's limits too
 
     @property
     def n_u(self) -> int:

@@ -132,7 +132,7 @@ def test_sets_form_a_cartesian_product():
     assert [r.settings for r in runs] == [
         f"Np={a};Nc={b};rcprop.I_max={i}" for a, b in ((6, 3), (20, 10)) for i in (10, 20, 50)
     ]
-    assert runs[-1].scenario.Np == 20 and runs[-1].options["I_max"] == 50
+    assert runs[-1].scenario.spec.Np == 20 and runs[-1].options["I_max"] == 50
 
 
 def test_a_short_run_writes_every_table(tmp_path):

@@ -16,7 +16,7 @@ SOLVERS = available_solvers()
 def eight():
     sc = load("eight")
     ocp = OCP(sc.problem())
-    ref = sc.reference_trajectory(sc.Np + 1)
+    ref = sc.reference_trajectory(sc.spec.Np + 1)
     return sc, ocp, ref
 
 

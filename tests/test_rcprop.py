@@ -35,7 +35,7 @@ def tiny():
 
 
 def algorithm1(f, w0, o):
-    """Algorithm 1 as SPEC section 3 words it, in plain Python: the kernel's independent twin."""
+    """Algorithm 1 as docs/paper.md#rcprop-algorithm-1 words it, in plain Python: the kernel's independent twin."""
     u = np.array(w0, float)
     J, g = f(u)
     d = np.full(u.size, o["Delta_0"])

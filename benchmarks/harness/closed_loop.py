@@ -29,7 +29,7 @@ from benchmarks.store.schema import ITERATION_COLUMNS, MEAS_COLUMNS, STEP_COLUMN
 from scenarios import Scenario
 from solvers.base import SolveResult
 from solvers.registry import make_solver
-from solvers.model import plant_step
+from solvers.model import NU, NX, plant_step
 from solvers.problem import OCP
 
 SUBOPT_FLOOR = 1e-12  # suboptimality = (J - J_ref) / max(J_ref, SUBOPT_FLOOR)
@@ -49,7 +49,7 @@ class RunOutput:
 
 def violation(state: np.ndarray, u: np.ndarray, sc: Scenario) -> float:
     """Largest breach of the eq. 13 limits by a state and an input (0 when within)."""
-    lim = sc.limits
+    lim = sc.spec.limits
     v = np.concatenate([np.abs(state[3:6]) - lim.state_bounds(), np.abs(u) - lim.input_bounds()])
     return float(max(0.0, np.max(v)))
 
@@ -92,12 +92,12 @@ def run_closed_loop(
         )
     build_time_s = time.perf_counter() - t0
 
-    n, Np, T = sc.n_steps, sc.Np, sc.T
+    n, Np, T = sc.n_steps, sc.spec.Np, sc.spec.T
     refs = sc.reference_trajectory(n + Np + 1)
-    hard = sc.constraints == "hard"
+    hard = sc.spec.constraints == "hard"
     q = np.array(sc.q0, dtype=float)
     # the same noise sequence for every solver of the scenario: drawn up front from its seed
-    noise = np.random.default_rng(sc.seed).standard_normal((n, 6)) * np.asarray(sc.noise_std)
+    noise = np.random.default_rng(sc.seed).standard_normal((n, NX)) * np.asarray(sc.noise_std)
     gain = np.asarray(sc.actuator_gain)
     warm: np.ndarray | None = None
     rows: list[list[Any]] = []
@@ -123,7 +123,7 @@ def run_closed_loop(
                 gc.enable()
             # ---- outside the timed region ----
             plan = res.u if res.success else (warm if warm is not None else np.zeros(ocp.spec.n_u))
-            u_apply = plan[:3]
+            u_apply = plan[:NU]
             returned.append(res.u)
             it_rows = solver.trace()
             if traced and hasattr(solver, "iteration_times"):

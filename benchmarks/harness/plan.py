@@ -134,7 +134,7 @@ def plan(scenarios: list[str], solvers: list[str] | None, sets: list[str]) -> li
             sc = base.with_overrides(over, where) if over else base
             for solver in names:
                 cls = solver_class(solver)
-                if sc.constraints == "hard" and not getattr(cls, "HARD_CONSTRAINTS", True):
+                if sc.spec.constraints == "hard" and not getattr(cls, "HARD_CONSTRAINTS", True):
                     raise ConfigError(
                         f'{where}: solver {solver} has no hard constraints (constraints = "hard"); '
                         'use "penalty" or leave it out with --solver'

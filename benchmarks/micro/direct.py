@@ -106,7 +106,7 @@ class Loop:
 
 def _closed_loop(sc: Scenario, ocp: OCP, step) -> Loop:
     """The harness's closed loop with ``step(q, window, warm) -> (u, ok, seconds)`` as the solve."""
-    n, Np = sc.n_steps, sc.Np
+    n, Np = sc.n_steps, sc.spec.Np
     refs = sc.reference_trajectory(n + Np + 1)
     q = np.array(sc.q0, dtype=float)
     warm = np.zeros(ocp.spec.n_u)
@@ -116,7 +116,7 @@ def _closed_loop(sc: Scenario, ocp: OCP, step) -> Loop:
         u, good, times[j] = step(q, refs[j : j + Np + 1], warm)
         ok &= good
         warm = ocp.shift(u)
-        q = plant_step(q, u[:3], sc.T)
+        q = plant_step(q, u[:3], sc.spec.T)
     return Loop(times, ok)
 
 
@@ -160,7 +160,7 @@ def rcprop_kernel(sc: Scenario, ocp: OCP):
     """The rcprop backend (built as the harness builds it) and a check that calling its kernel
     directly returns what its ``solve`` returns."""
     backend = make_solver("rcprop", ocp, sc.solver_options("rcprop"))
-    q, ref = np.array(sc.q0, float), sc.reference_trajectory(sc.Np + 1)
+    q, ref = np.array(sc.q0, float), sc.reference_trajectory(sc.spec.Np + 1)
     fg, p, opt, trace = backend.kernel_inputs(q, ref)
     w0 = np.zeros(ocp.spec.n_u)
     if not np.array_equal(backend.solve(q, ref, None).u, rprop_solve(fg, w0, p, opt, trace)[0]):

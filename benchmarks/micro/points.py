@@ -48,12 +48,12 @@ def point(name: str, which: str) -> Point:
     sc, ocp = problem(name)
     k = STATES[which]
     ipopt = make_solver("ipopt", ocp, sc.solver_options("ipopt"))
-    refs = sc.reference_trajectory(k + sc.Np + 1)
+    refs = sc.reference_trajectory(k + sc.spec.Np + 1)
     q = np.array(sc.q0, dtype=float)
     warm = np.zeros(ocp.spec.n_u)
     for j in range(k):
-        res = ipopt.solve(q, refs[j : j + sc.Np + 1], warm)
+        res = ipopt.solve(q, refs[j : j + sc.spec.Np + 1], warm)
         assert res.success, f"the IPOPT loop failed at step {j} of {name}"
         warm = ocp.shift(res.u)
-        q = plant_step(q, res.u[:3], sc.T)
-    return Point(sc, ocp, q, refs[k : k + sc.Np + 1].copy(), warm)
+        q = plant_step(q, res.u[:3], sc.spec.T)
+    return Point(sc, ocp, q, refs[k : k + sc.spec.Np + 1].copy(), warm)

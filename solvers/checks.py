@@ -1,0 +1,122 @@
+"""Validation declared once per field: a :class:`Check` in a dataclass field's metadata.
+
+The problem's numbers (:mod:`solvers.spec`) and a scenario's own keys (:mod:`scenarios.scenario`)
+declare, beside each default, what a value must be; :func:`check_value` reads the type from the
+default and the range from the field's :class:`Check`. Every number must be finite. Messages are
+one line, ``KEY must be ..., got VALUE``, with long values cut.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import Field, dataclass, field
+from typing import Any
+
+from solvers.errors import ConfigError
+
+#: Longest value repeated in an error message.
+SHOWN_CHARS = 80
+
+
+def show(value: Any) -> str:
+    """``repr(value)``, cut to :data:`SHOWN_CHARS` characters."""
+    text = repr(list(value) if isinstance(value, tuple) else value)
+    return text if len(text) <= SHOWN_CHARS else text[: SHOWN_CHARS - 5] + " ...]"
+
+
+@dataclass(frozen=True)
+class Check:
+    """What a field's value must be, beyond the type of its default.
+
+    ``gt``/``ge``/``le``: bounds (on every entry of a vector); ``choices``: allowed strings;
+    ``size``: the length of a vector field; ``note``: said after the bound in a message.
+    """
+
+    gt: float | None = None
+    ge: float | None = None
+    le: float | None = None
+    choices: tuple[str, ...] = ()
+    size: int = 0
+    note: str = ""
+
+
+def checked(default: Any = None, *, factory: Any = None, plant: bool = False, **check: Any) -> Any:
+    """A dataclass field with ``default`` (or ``default_factory``) and its :class:`Check`.
+
+    ``plant``: the field makes the simulated plant differ from the controller's model when it
+    differs from its default (a scenario is then "off-nominal", and the report says so).
+    """
+    meta = {"check": Check(**check), "plant": plant}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _bound_message(c: Check) -> str:
+    if c.gt is not None:
+        text = f"> {c.gt:g}"
+    elif c.ge == 0 and c.size and c.le is None:
+        return "non-negative"
+    elif c.ge is not None and c.le is not None:
+        text = f"in {c.ge:g}..{c.le:g}"
+    elif c.ge is not None:
+        text = f">= {c.ge:g}"
+    else:
+        text = f"<= {c.le:g}"
+    return text + (f" ({c.note})" if c.note else "")
+
+
+def _in_range(c: Check, v: float) -> bool:
+    return not (
+        (c.gt is not None and not v > c.gt)
+        or (c.ge is not None and not v >= c.ge)
+        or (c.le is not None and not v <= c.le)
+    )
+
+
+def check_value(key: str, value: Any, f: Field) -> Any:
+    """``value`` for field ``f`` named ``key``, in the type of the field's default, range-checked.
+
+    Raises:
+        ConfigError: ``KEY must be ..., got VALUE`` (the caller adds where).
+    """
+    c: Check = f.metadata.get("check", Check())
+    default = f.default
+    got = f", got {show(value)}"
+    if c.size:
+        if not (isinstance(value, (list, tuple)) and len(value) == c.size
+                and all(_is_num(v) for v in value)):
+            raise ConfigError(f"{key} must be a list of {c.size} numbers{got}")
+        out = tuple(float(v) for v in value)
+        if not all(math.isfinite(v) for v in out):
+            raise ConfigError(f"{key} must be finite{got}")
+        if not all(_in_range(c, v) for v in out):
+            raise ConfigError(f"{key} must be {_bound_message(c)}{got}")
+        return out
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} must be true or false{got}")
+        return value
+    if isinstance(default, int):
+        if not (isinstance(value, int) and not isinstance(value, bool)):
+            raise ConfigError(f"{key} must be an integer{got}")
+        out = value
+    elif isinstance(default, float):
+        if not _is_num(value) or not math.isfinite(value):
+            raise ConfigError(f"{key} must be a finite number{got}")
+        out = float(value)
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{key} must be a string{got}")
+        if c.choices and value not in c.choices:
+            raise ConfigError(f"{key} must be {' | '.join(c.choices)}{got}")
+        return value
+    else:  # pragma: no cover -- every declared field has one of the types above
+        raise TypeError(f"field {key} has no checkable default")
+    if not _in_range(c, out):
+        raise ConfigError(f"{key} must be {_bound_message(c)}, got {out}")
+    return out
