@@ -23,7 +23,7 @@ def random_states(spec, n, seed):
 @pytest.mark.parametrize("constraints", ["none", "penalty", "hard"])
 @pytest.mark.parametrize("shooting", ["single", "multiple"])
 def test_ipopt_and_active_set_agree(constraints, shooting):
-    spec = ProblemSpec(constraints=constraints, limits=ProblemSpec().limits)
+    spec = ProblemSpec(constraints=constraints)
     ocp = OCP(spec)
     ip = make_solver("ipopt", ocp, {**TIGHT["ipopt"], "shooting": shooting})
     sq = make_solver("active_set", ocp, {**TIGHT["active_set"], "shooting": shooting})

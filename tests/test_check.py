@@ -147,14 +147,13 @@ def test_missing_figure_fails(measurement, baseline_file, tmp_path, capsys) -> N
 
 
 def _inside(entry: dict, fraction: float) -> float:
-    """The baseline value moved ``fraction`` of the way to the upper or lower edge of its band."""
-    band = bl.Band.from_dict(entry["band"])
+    """The baseline value moved ``fraction`` of the way to the upper (> 0) or lower (< 0) edge of
+    its band, the edges as the band itself states them."""
     value = bl._num(entry["value"])
     if math.isnan(value):
         return value
-    if band.factor:
-        return value * band.factor**fraction
-    return value + fraction * (band.atol + band.rtol * abs(value))
+    lo, hi = bl.Band.from_dict(entry["band"]).bounds(value)
+    return value + fraction * ((hi if fraction > 0 else value) - (value if fraction > 0 else lo))
 
 
 @pytest.mark.parametrize("seed", range(5))

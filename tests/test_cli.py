@@ -98,20 +98,23 @@ def test_no_traceback_from_the_console_script(tmp_path):
 
 
 def test_list_names_every_scenario_and_solver(capsys):
+    from scenarios import scenario_names
+    from solvers.registry import available_solvers
+
     assert main(["list"]) == 0
-    out = capsys.readouterr().out
-    for name in (
-        "eight",
-        "eight_constrained",
-        "eight_robot",
-        "eight_heading",
-        "eight_robot_paper_weights",
-        "rcprop",
-        "ipopt",
-        "active_set",
-        "rprop",
-    ):
-        assert name in out
+    listed: dict[str, list[str]] = {}
+    section = ""
+    for line in capsys.readouterr().out.splitlines():
+        if not line.startswith(" "):
+            section = line.rstrip(":")
+        elif not line.strip().startswith("options:"):
+            listed.setdefault(section, []).append(line.split()[0])
+    assert listed["scenarios"] == scenario_names()
+    assert set(scenario_names()) >= {
+        "eight", "eight_constrained", "eight_robot", "eight_heading", "eight_robot_paper_weights"
+    }
+    assert listed["solvers"] == available_solvers()
+    assert {"rcprop", "rprop", "ipopt", "active_set"} <= set(listed["solvers"])
 
 
 def test_set_syntax():
@@ -165,10 +168,11 @@ def test_a_short_run_writes_every_table(tmp_path):
     assert list(iters.columns) == schema.ITERATION_COLUMNS
     assert set(iters["solver"]) == {"rcprop", "ipopt"}
     s = summary.set_index("solver")
-    assert s.loc["rcprop", "ratio_mean"] == 1.0
-    assert s.loc["ipopt", "ratio_mean"] == pytest.approx(
-        s.loc["ipopt", "time_mean_s"] / s.loc["rcprop", "time_mean_s"]
-    )
+    for stat in ("mean", "median", "max"):  # each ratio is over RCPROP's time of the same run
+        assert s.loc["ipopt", f"ratio_{stat}"] == pytest.approx(
+            s.loc["ipopt", f"time_{stat}_s"] / s.loc["rcprop", f"time_{stat}_s"]
+        )
+        assert s.loc["ipopt", f"time_{stat}_s"] != s.loc["rcprop", f"time_{stat}_s"]
     import json
 
     meta = json.loads((out / "run.json").read_text())

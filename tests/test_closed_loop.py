@@ -1,4 +1,5 @@
-"""Closed loops against SPEC's reference figures, cross-backend agreement, failed steps."""
+"""Closed loops against the harness's reference figures and an independent loop, cross-backend
+agreement, failed steps."""
 
 from typing import ClassVar
 
@@ -28,22 +29,65 @@ def loops():
     return out
 
 
-# SPEC section 7: T = 0.05, RMS over every sample incl. the initial state. Tolerance 5e-4 m: the
-# figures are given to 4 decimals and differ between CasADi/IPOPT builds only far below that.
+#: The RMS figures of the converged closed loops (T = 0.05, RMS over every sample including the
+#: initial state), recorded in docs/paper.md#reference-figures-measured-with-this-harness. Tolerance
+#: 5e-4 m: the figures are given to 4 decimals and differ between CasADi/IPOPT builds far below that.
+GOLDEN_RMS = [("eight", 0.0348, 0.0249), ("eight_constrained", 0.0379, 0.0661)]
+
+
 @pytest.mark.parametrize("solver", ["ipopt", "active_set"])
-@pytest.mark.parametrize(
-    "scenario,mx,my", [("eight", 0.0348, 0.0249), ("eight_constrained", 0.0379, 0.0661)]
-)
-def test_rms_reproduces_spec(loops, scenario, solver, mx, my):
+@pytest.mark.parametrize("scenario,mx,my", GOLDEN_RMS)
+def test_rms_reproduces_the_golden_figures(loops, scenario, solver, mx, my):
     d = loops[scenario, solver]
     assert len(d) == 480 and d["success"].all()
     assert rms(d, "x") == pytest.approx(mx, abs=5e-4)
     assert rms(d, "y") == pytest.approx(my, abs=5e-4)
 
 
+def independent_loop(name: str) -> tuple[float, float]:
+    """The closed loop of scenario ``name`` with nothing of the harness, CasADi or IPOPT: SciPy's
+    L-BFGS-B on the hand-written costate gradient (eq. 9-11, 17-18), the plant written out as eq. 3.
+    Returns its RMS (Mx, My) over every sample including the initial state."""
+    from scipy.optimize import minimize
+
+    from solvers.adjoint import cost_grad, pack
+
+    sc = load(name)
+    spec = sc.problem()
+    prm = pack(spec)
+    n, Np, T = sc.n_steps, spec.Np, spec.T
+    refs = sc.reference_trajectory(n + Np + 1)
+    q = np.array(sc.q0, float)
+    w = np.zeros(spec.n_u)
+    err = []
+    for j in range(n):
+        window = refs[j : j + Np + 1]
+        err.append(q[:2] - window[0, :2])
+
+        def fg(u, q=q, window=window):
+            g = np.empty(spec.n_u)
+            return cost_grad(u, q, window, prm, g), g
+
+        w = minimize(fg, w, jac=True, method="L-BFGS-B", options={"gtol": 1e-10}).x
+        ax, ay, at = w[:3]
+        x, y, th, vx, vy, om = q
+        q = np.array([x + T * (vx * np.cos(th) - vy * np.sin(th)),
+                      y + T * (vx * np.sin(th) + vy * np.cos(th)),
+                      th + T * om, vx + T * ax, vy + T * ay, om + T * at])
+        w = np.concatenate([w[3:], w[-3:]])  # shifted warm start, the last input held
+    e = np.array(err)
+    return tuple(float(v) for v in np.sqrt(np.mean(e**2, axis=0)))
+
+
+@pytest.mark.parametrize("scenario,mx,my", GOLDEN_RMS)
+def test_golden_figures_match_an_independent_loop(scenario, mx, my):
+    ix, iy = independent_loop(scenario)
+    assert ix == pytest.approx(mx, abs=5e-4) and iy == pytest.approx(my, abs=5e-4)
+
+
 def test_rcprop_tracks_near_the_paper(loops):
-    # the paper's Table 1 RCPROP: Mx 0.0356, My 0.0314; Table 2: 0.0361, 0.0609; SPEC's prototype
-    # measured Mx 0.039 constrained at mu = 100. RCPROP must stay within 20% of the converged solvers.
+    # the paper's Table 1 RCPROP: Mx 0.0356, My 0.0314; Table 2: 0.0361, 0.0609; a prototype
+    # measured Mx 0.039 constrained at mu = 100 (docs/paper.md#prototype-measurements-behind-the-choices). RCPROP must stay within 20% of the converged solvers.
     for sc in ("eight", "eight_constrained"):
         d, ref = loops[sc, "rcprop"], loops[sc, "ipopt"]
         assert d["success"].all() and (d["status"] == "budget_exhausted").all()
@@ -59,7 +103,7 @@ def test_converged_solvers_give_the_same_closed_loop(loops):
 
 
 def test_constrained_loop_nearly_respects_the_limits(loops):
-    # exterior penalties allow small breaches; SPEC's prototype: about 0.002 m/s^2 at mu = 100
+    # exterior penalties allow small breaches; a prototype measured about 0.002 m/s^2 at mu = 100
     assert loops["eight_constrained", "ipopt"]["violation"].max() < 5e-3
     assert loops["eight", "ipopt"]["violation"].max() > 1.0  # unconstrained: far beyond
 

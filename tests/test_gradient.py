@@ -1,5 +1,7 @@
 """The gradient: hand-written costate recursion == CasADi reverse mode == central differences."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -18,6 +20,13 @@ CASES = [
 ]
 
 
+@functools.cache
+def ocp_of(spec: ProblemSpec) -> OCP:
+    """One symbolic problem per spec (building one costs tens of milliseconds; the central
+    differences below need hundreds of costs)."""
+    return OCP(spec)
+
+
 def random_point(spec, rng):
     # large enough to activate the penalties, so their branches are exercised
     w = rng.normal(scale=2.0, size=spec.n_u)
@@ -34,8 +43,7 @@ def handwritten(spec, w, q0, ref):
 
 def direct_cost(spec, w, q0, ref):
     """Eq. 4 + eq. 14 penalties written out term by term, independent of both implementations."""
-    ocp = OCP(spec)
-    U = ocp.expand(w)
+    U = ocp_of(spec).expand(w)
     Q, Q0, R = map(np.asarray, (spec.Q, spec.Q0, spec.R))
     q = [np.asarray(q0, float)]
     for k in range(spec.Np):
@@ -57,7 +65,7 @@ def direct_cost(spec, w, q0, ref):
 @pytest.mark.parametrize("case", CASES, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
 def test_costate_gradient_equals_casadi_reverse_mode(case):
     spec = ProblemSpec(**case)
-    ocp = OCP(spec)
+    ocp = ocp_of(spec)
     rng = np.random.default_rng(42)
     for _ in range(20):
         w, q0, ref = random_point(spec, rng)
@@ -81,7 +89,7 @@ def test_cost_is_eq4_plus_penalties(case):
 @pytest.mark.parametrize("case", CASES, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
 def test_gradients_match_central_differences(case):
     spec = ProblemSpec(**case)
-    ocp = OCP(spec)
+    ocp = ocp_of(spec)
     rng = np.random.default_rng(3)
     h = 1e-6
     for _ in range(5):
@@ -106,7 +114,7 @@ def test_held_input_gradient_sums_its_stages():
     free = ProblemSpec(Np=6, Nc=6)
     rng = np.random.default_rng(0)
     w, q0, ref = random_point(spec, rng)
-    w_full = OCP(spec).expand(w).ravel()
+    w_full = ocp_of(spec).expand(w).ravel()
     _, g_full = handwritten(free, w_full, q0, ref)
     _, g = handwritten(spec, w, q0, ref)
     np.testing.assert_allclose(g[:3], g_full[:3], rtol=1e-12)
@@ -115,7 +123,7 @@ def test_held_input_gradient_sums_its_stages():
 
 def test_residual_form_gives_the_same_cost_as_its_square_sum():
     spec = ProblemSpec(constraints="penalty")
-    ocp = OCP(spec)
+    ocp = ocp_of(spec)
     rng = np.random.default_rng(5)
     w, q0, ref = random_point(spec, rng)
     import casadi as ca
@@ -135,7 +143,7 @@ def test_generated_c_and_handwritten_pointers_agree(case):
     from solvers.codegen import load_cost_grad
 
     spec = ProblemSpec(**case)
-    ocp = OCP(spec)
+    ocp = ocp_of(spec)
     _lib, fg = load_cost_grad(ocp.cost_grad)
     hw = cost_grad_ptr.ctypes
     rng = np.random.default_rng(9)

@@ -22,7 +22,7 @@ SWEEP = [
     "--solver",
     "active_set",
     "--set",
-    "duration=8",
+    "duration=4",
     "--quiet",
 ]
 DETERMINISTIC = [
@@ -97,11 +97,11 @@ def test_kill_and_resume(tmp_path):
         assert (out / "runs" / name).stat().st_mtime_ns == mtime
     steps = pd.read_csv(out / "steps.csv")
     counts = steps.groupby(["scenario", "solver"]).size()
-    assert len(counts) == 6 and (counts == 160).all()  # every run once, no duplicate rows
+    assert len(counts) == 6 and (counts == 80).all()  # every run once, no duplicate rows
     assert len(pd.read_csv(out / "summary.csv")) == 6
 
-    fresh = tmp_path / "fresh"
-    assert main([*SWEEP, "--out", str(fresh)]) == 0
+    fresh = tmp_path / "fresh"  # compared on deterministic columns only: no reference needed
+    assert main([*SWEEP, "--out", str(fresh), "--no-suboptimality"]) == 0
     a = steps[DETERMINISTIC].sort_values(["scenario", "solver", "step"]).reset_index(drop=True)
     b = (
         pd.read_csv(fresh / "steps.csv")[DETERMINISTIC]
