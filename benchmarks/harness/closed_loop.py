@@ -32,7 +32,9 @@ from solvers.registry import make_solver
 from solvers.model import NU, NX, plant_step
 from solvers.problem import OCP
 
-SUBOPT_FLOOR = 1e-12  # suboptimality = (J - J_ref) / max(J_ref, SUBOPT_FLOOR)
+#: The smallest reference cost a suboptimality is divided by: suboptimality = (J - J_ref) /
+#: max(J_ref, REF_COST_FLOOR), so that a step whose optimum costs nothing stays finite.
+REF_COST_FLOOR = 1e-12
 
 
 @dataclass
@@ -225,7 +227,7 @@ def _assess(
     steps["grad_inf"] = grad_inf
     steps["reference_cost"] = ref_cost
     steps["suboptimality"] = np.where(
-        ok, (cost - ref_cost) / np.maximum(ref_cost, SUBOPT_FLOOR), np.nan
+        ok, (cost - ref_cost) / np.maximum(ref_cost, REF_COST_FLOOR), np.nan
     )
 
 
