@@ -155,6 +155,8 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def _out_folder(args: argparse.Namespace):
+    """The results folder of ``run``, created if new and locked (the caller releases it): every
+    check of ``--out`` is made before anything is written, and again under the lock."""
     from benchmarks.store import ResultsFolder
 
     if args.resume:
@@ -162,38 +164,74 @@ def _out_folder(args: argparse.Namespace):
             raise ConfigError("--resume needs --out DIR (the folder of the interrupted sweep)")
         folder = ResultsFolder(args.out)
         folder.read_meta()  # raises when it is not a results folder
+        folder.acquire()
         return folder
     if args.out:
         out = Path(args.out)
-        if out.exists() and any(out.iterdir()):
-            raise ConfigError(
-                f"--out {out} exists and is not empty: use --resume, or another --out"
-            )
-        return ResultsFolder(out)
+        not_empty = ConfigError(
+            f"--out {out} exists and is not empty: use --resume, or another --out"
+        )
+        folder = ResultsFolder(out)
+        try:
+            if out.exists() and not out.is_dir():
+                raise ConfigError(f"--out {out} is not a folder")
+            if not folder.is_empty():
+                raise not_empty
+        except OSError as e:
+            raise ConfigError(f"--out {out}: cannot use it ({e.strerror or e})") from None
+        _acquire(folder)  # created and locked first: of two fresh runs on it, one goes on
+        if not folder.is_empty():
+            folder.release()
+            raise not_empty
+        return folder
     stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    out = RESULTS_ROOT / stamp
-    i = 1
-    while out.exists():
-        out, i = RESULTS_ROOT / f"{stamp}-{i}", i + 1
-    return ResultsFolder(out)
+    out, i = RESULTS_ROOT / stamp, 1
+    while True:
+        try:
+            out.mkdir(parents=True)
+            break
+        except FileExistsError:
+            out, i = RESULTS_ROOT / f"{stamp}-{i}", i + 1
+        except OSError as e:
+            raise ConfigError(f"{out}: cannot create the results folder ({e.strerror})") from None
+    folder = ResultsFolder(out)
+    _acquire(folder)
+    return folder
+
+
+def _acquire(folder) -> None:
+    try:
+        folder.acquire()
+    except ConfigError as e:
+        raise ConfigError(f"--out {e}") from None
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from benchmarks.harness.executor import Executor
     from benchmarks.harness.plan import plan
+    from solvers.errors import ResultsError
 
     if args.jobs < 1:
         raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     runs = plan(args.scenarios, args.solver, args.set)
-    folder = _out_folder(args)  # every check before anything is written
-    with Executor(
-        reference=not args.no_suboptimality,
-        jobs=args.jobs,
-        trace=args.trace,
-        progress=not args.quiet,
-    ) as ex:
-        ex.run(runs, folder, command=args.argv, resume=args.resume)
-    summary = folder.write_summary()
+    folder = _out_folder(args)  # every check before anything is written; holds the folder's lock
+    try:
+        with Executor(
+            reference=not args.no_suboptimality,
+            jobs=args.jobs,
+            trace=args.trace,
+            progress=not args.quiet,
+        ) as ex:
+            ex.run(runs, folder, command=args.argv, resume=args.resume)
+        summary = ex.summary
+    except OSError as e:  # a full disk, a folder removed under the run: finished runs are kept
+        where = f" {e.filename}" if e.filename else ""
+        raise ResultsError(
+            f"{folder.path}: writing{where} failed ({e.strerror or e}); every finished run is "
+            "kept (use --resume)"
+        ) from None
+    finally:
+        folder.release()
     if not args.quiet:
         _print_summary(summary)
     print(f"results: {folder.path}")
@@ -233,13 +271,9 @@ def _print_summary(summary) -> None:
 
 # -- report ----------------------------------------------------------------------------------------
 def cmd_report(args: argparse.Namespace) -> int:
-    from benchmarks.report import FIGURES_DIR, write_report
+    from benchmarks.report import command  # Ctrl-C says what it means for a report
 
-    md_path, pdf_path = write_report(Path(args.dir))
-    n_fig = len(list((md_path.parent / FIGURES_DIR).glob("*.png")))
-    print(f"report: {md_path}")
-    print(f"report: {pdf_path} ({n_fig} figures in {md_path.parent / FIGURES_DIR})")
-    return 0
+    return command(args)
 
 
 # -- the regression check --------------------------------------------------------------------------

@@ -1,22 +1,34 @@
-"""``nmpcbench report``: every section and table, a readable PDF, non-empty figures, bad folders.
+"""``nmpcbench report``: every section and table, a readable PDF, non-empty figures, bad folders,
+and a report that is interrupted (killed, failing, Ctrl-C) leaving the previous one as it was.
 
 The results folder is made by the real runner: ``eight`` for one second (20 steps), RCPROP and
 IPOPT. One RCPROP step is then marked failed in the run's own file (status ``error``, its measured
-time kept, as the runner records a failure) and the tables are rebuilt from ``runs/``.
+time kept, as the runner records a failure) and the tables are rebuilt from ``runs/``. Tests of the
+text build the Markdown alone (:func:`benchmarks.report.document.build`), which draws nothing; one
+report is written whole, for the tests of the PDF, the figures and the swap.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from benchmarks import report
-from benchmarks.store import schema
 from benchmarks.cli import main
-from benchmarks.store.folder import ResultsDir
+from benchmarks.report import draw
+from benchmarks.report.document import build
+from benchmarks.report.model import load_paper
+from benchmarks.report.publish import TMP_PREFIX
+from benchmarks.store import ResultsFolder, schema
 
 FAILED_STEP = 7
 SHORT = ["--set", "duration=1.0", "--quiet"]
@@ -35,16 +47,41 @@ def _fail_one_step(folder: Path, solver: str = "rcprop", step: int = FAILED_STEP
     steps = pd.read_csv(path)
     steps.loc[steps["step"] == step, ["success", "converged", "status"]] = [False, False, "error"]
     steps.to_csv(path, index=False)
-    ResultsDir(folder).rebuild()
+    ResultsFolder(folder).rebuild()
+
+
+def _markdown(folder: Path, generated: str = "2026-01-01 00:00 UTC") -> str:
+    """The report's Markdown of ``folder``, without drawing a figure or writing a file."""
+    return build(ResultsFolder(folder).read(), generated).markdown
 
 
 @pytest.fixture(scope="module")
-def reported(tmp_path_factory) -> Path:
-    """A short real run with one failed step, reported once through the command line."""
+def results(tmp_path_factory) -> Path:
+    """A short real run with one failed step (no report)."""
     folder = _run(tmp_path_factory.mktemp("results") / "run")
     _fail_one_step(folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def markdown(results: Path) -> str:
+    return _markdown(results)
+
+
+@pytest.fixture(scope="module")
+def reported(results: Path, tmp_path_factory) -> Path:
+    """The same run, reported once, whole, through the command line."""
+    folder = tmp_path_factory.mktemp("reported") / "run"
+    shutil.copytree(results, folder)
     assert main(["report", str(folder)]) == 0
     return folder
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file of a report in ``folder``: report.md, report.pdf and figures/*."""
+    files = [folder / report.REPORT_MD, folder / report.REPORT_PDF]
+    files += sorted((folder / report.FIGURES_DIR).iterdir())
+    return {str(f.relative_to(folder)): f.read_bytes() for f in files}
 
 
 SECTIONS = [
@@ -57,8 +94,8 @@ SECTIONS = [
 ]
 
 
-def test_markdown_has_every_section_and_table_in_order(reported: Path) -> None:
-    text = (reported / report.REPORT_MD).read_text()
+def test_markdown_has_every_section_and_table_in_order(markdown: str) -> None:
+    text = markdown
     positions = [text.index(s) for s in SECTIONS]
     assert positions == sorted(positions)
     for title in (
@@ -72,16 +109,29 @@ def test_markdown_has_every_section_and_table_in_order(reported: Path) -> None:
     assert "active_set" in text.split("## 2.")[0]  # the paper's missing solver is named
 
 
-def test_verdict_has_one_line_per_claim(reported: Path) -> None:
-    text = (reported / report.REPORT_MD).read_text()
-    verdict = text.split("## 2. Verdict")[1].split("## 3.")[0]
+def test_verdict_has_one_line_per_claim(markdown: str) -> None:
+    verdict = markdown.split("## 2. Verdict")[1].split("## 3.")[0]
     lines = [ln for ln in verdict.splitlines() if ln.startswith("- ")]
-    assert len(lines) == len(report.load_paper()["claims"])
+    assert len(lines) == len(load_paper()["claims"])
     assert '"completing iterations 12 to 17 times faster than NMPCIP", printed 17' in verdict
     assert "Not measured: eight_constrained did not run." in verdict
     assert "truncated" in verdict
     # the fixture's RCPROP failed a step: its speed ratios decide nothing
     assert "not decided, failed steps (RCPROP 1)" in verdict
+
+
+def test_the_markdown_loads_no_plotting_and_no_solver(results: Path) -> None:
+    """Building the text imports neither matplotlib nor a solver backend, CasADi or numba."""
+    code = (
+        "import sys; from benchmarks.report.document import build; "
+        "from benchmarks.store import ResultsFolder; "
+        f"build(ResultsFolder({str(results)!r}).read(), 'now'); "
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('matplotlib', 'casadi', 'numba') "
+        "or (m.startswith('solvers.') and m != 'solvers.errors')]; "
+        "assert not bad, bad"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert not (results / report.REPORT_MD).exists()  # nothing written either
 
 
 def test_pdf_opens_and_holds_the_verdict_lines(reported: Path) -> None:
@@ -103,12 +153,12 @@ def test_every_figure_is_a_non_empty_png(reported: Path) -> None:
     for f in figures:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 5000
         assert f"{report.FIGURES_DIR}/{f.name}" in text
+    assert not list(reported.glob(TMP_PREFIX + "*"))  # the report was swapped in whole
 
 
 def test_same_folder_same_report_but_the_date(reported: Path) -> None:
     first = (reported / report.REPORT_MD).read_text()
-    assert main(["report", str(reported)]) == 0
-    second = (reported / report.REPORT_MD).read_text()
+    second = _markdown(reported, "2030-06-01 12:00 UTC")
 
     def strip(t: str) -> list[str]:
         return [ln for ln in t.splitlines() if not ln.startswith("- Report generated:")]
@@ -116,30 +166,32 @@ def test_same_folder_same_report_but_the_date(reported: Path) -> None:
     assert strip(first) == strip(second)
 
 
-def test_unfinished_folder_says_what_is_missing(reported: Path, tmp_path: Path) -> None:
-    import shutil
-
+def test_unfinished_folder_says_what_is_missing(results: Path, tmp_path: Path) -> None:
     folder = tmp_path / "unfinished"
-    shutil.copytree(reported, folder)
+    shutil.copytree(results, folder)
     run = json.loads((folder / schema.RUN_JSON).read_text())
     run["planned"].append(
         {"scenario": "eight_constrained", "settings": "default", "solver": "rcprop"}
     )
+    # the runner records the parameters of every planned run before the first one starts
+    (params,) = run["scenarios"]["eight"].values()
+    run["scenarios"]["eight_constrained"] = {"default": {**params, "name": "eight_constrained"}}
     run["complete"] = False
     run["finished"] = None
     (folder / schema.RUN_JSON).write_text(json.dumps(run))
-    assert main(["report", str(folder)]) == 0
-    text = (folder / report.REPORT_MD).read_text()
+    text = _markdown(folder)
     assert "Unfinished sweep: 2 of 3 planned runs are on disk; missing: " in text
     assert "eight_constrained/default/rcprop" in text
 
 
 def test_a_sweep_gets_its_parameter_figure(tmp_path: Path) -> None:
     folder = _run(tmp_path / "sweep", "--set", "rcprop.I_max=5,20", "--no-suboptimality")
-    assert main(["report", str(folder)]) == 0
+    doc = build(ResultsFolder(folder).read(), "now")
+    (figure,) = [f for f in doc.figures if f.name == "eight-sweep-rcprop.I_max"]
+    assert figure.rel in doc.markdown
+    draw.draw_figures([figure], folder)  # this one alone
     assert (folder / report.FIGURES_DIR / "eight-sweep-rcprop.I_max.png").stat().st_size > 5000
-    text = (folder / report.REPORT_MD).read_text()
-    assert "against rcprop.I_max" in text
+    assert "against rcprop.I_max" in doc.markdown
 
 
 @pytest.mark.parametrize("content", [None, "{}", "not json", '{"schema_version": 1}'])
@@ -152,3 +204,81 @@ def test_not_a_results_folder_is_one_line_exit_2(tmp_path: Path, capsys, content
     err = capsys.readouterr().err
     assert err.startswith("nmpcbench: error:") and err.count("\n") == 1
     assert not (tmp_path / report.REPORT_MD).exists()
+    assert not list(tmp_path.glob(TMP_PREFIX + "*"))
+
+
+def test_a_run_json_lacking_what_the_report_reads_is_one_line_exit_2(
+    results: Path, tmp_path: Path, capsys
+) -> None:
+    folder = tmp_path / "run"
+    shutil.copytree(results, folder)
+    run = json.loads((folder / schema.RUN_JSON).read_text())
+    del run["machine"]["cpu"]
+    (folder / schema.RUN_JSON).write_text(json.dumps(run))
+    assert main(["report", str(folder)]) == 2
+    assert capsys.readouterr().err == f"nmpcbench: error: {folder}: run.json: machine has no cpu\n"
+    assert not (folder / report.REPORT_MD).exists()
+
+
+def _failing_after(n: int, error: BaseException):
+    """A drawing step that draws the first ``n`` figures, then raises ``error``."""
+    real = draw.draw_figures
+
+    def draw_figures(figures, folder):
+        real(figures[:n], folder)
+        raise error
+
+    return draw_figures
+
+
+def test_a_failing_report_leaves_the_previous_one(reported: Path, tmp_path: Path, monkeypatch):
+    folder = tmp_path / "run"
+    shutil.copytree(reported, folder)
+    before = _snapshot(folder)
+    stray = folder / f"{TMP_PREFIX}999999999"  # left by a report that was killed
+    (stray / report.FIGURES_DIR).mkdir(parents=True)
+    monkeypatch.setattr(draw, "draw_figures", _failing_after(2, RuntimeError("drawing failed")))
+    with pytest.raises(RuntimeError, match="drawing failed"):
+        report.write_report(folder)
+    assert _snapshot(folder) == before
+    assert not list(folder.glob(TMP_PREFIX + "*"))  # neither its own nor the stray one
+
+
+def test_ctrl_c_keeps_the_previous_report_exit_130(
+    reported: Path, tmp_path: Path, monkeypatch, capsys
+) -> None:
+    folder = tmp_path / "run"
+    shutil.copytree(reported, folder)
+    before = _snapshot(folder)
+    monkeypatch.setattr(draw, "draw_figures", _failing_after(1, KeyboardInterrupt()))
+    assert main(["report", str(folder)]) == 130
+    assert capsys.readouterr().err == (
+        f"nmpcbench: interrupted; the previous report in {folder} is unchanged\n"
+    )
+    assert _snapshot(folder) == before
+    assert not list(folder.glob(TMP_PREFIX + "*"))
+
+
+def test_a_killed_report_leaves_the_previous_one(reported: Path, tmp_path: Path) -> None:
+    """SIGKILL while the figures are being drawn: the old report.md, report.pdf and figures/ stay
+    (only the temporary folder is left behind, for the next report to remove)."""
+    folder = tmp_path / "run"
+    shutil.copytree(reported, folder)
+    before = _snapshot(folder)
+    log = tmp_path / "stderr"  # the killed command's resource tracker warns of its semaphores
+    with open(log, "w") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "benchmarks", "report", str(folder)], stderr=err
+        )
+    deadline = time.monotonic() + 120
+    try:
+        while not list(folder.glob(f"{TMP_PREFIX}*/{report.FIGURES_DIR}/*.png")):
+            assert proc.poll() is None, f"finished before a figure was drawn: {log.read_text()}"
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert _snapshot(folder) == before
+    assert [p.name for p in folder.glob(TMP_PREFIX + "*")] == [f"{TMP_PREFIX}{proc.pid}"]

@@ -2,13 +2,13 @@
 
 Every function takes the rows of one scenario (and one settings key) of ``steps.csv`` or
 ``iterations.csv``, writes one PNG and returns nothing; the report decides names and captions. One
-colour and one line style per solver, the same in every figure (:func:`solver_style`); legends sit
-above the axes, off the data; every axis is labelled with its unit.
+colour and one line style per solver, the same in every figure
+(:func:`benchmarks.report.style.solver_style`); legends sit above the axes, off the data; every axis
+is labelled with its unit. Only :mod:`benchmarks.report.draw` imports this module (and matplotlib).
 """
 
 from __future__ import annotations
 
-import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -22,44 +22,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.ticker import MaxNLocator
 
-#: The paper's three methods keep these colours and styles in every figure.
-FIXED_STYLES: dict[str, dict[str, Any]] = {
-    "rcprop": {"color": "#d62728", "linestyle": "-", "marker": "o"},
-    "ipopt": {"color": "#1f77b4", "linestyle": "--", "marker": "s"},
-    "active_set": {"color": "#2ca02c", "linestyle": "-.", "marker": "^"},
-}
-_OTHER_COLORS = ["#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"]
-_OTHER_LINESTYLES = [":", (0, (5, 1, 1, 1)), (0, (3, 1, 1, 1, 1, 1)), (0, (1, 1))]
-_OTHER_MARKERS = ["D", "v", "P", "X", "*"]
-
-#: Names used in legends; others are printed as they are.
-DISPLAY_NAMES = {"rcprop": "RCPROP", "ipopt": "IPOPT (IP)", "active_set": "active set (AS)"}
-
-REFERENCE_STYLE = {"color": "black", "linestyle": (0, (2, 2)), "linewidth": 1.0}
-LIMIT_STYLE = {"color": "0.35", "linestyle": (0, (6, 3)), "linewidth": 0.9}
+from benchmarks.report.names import display_name
+from benchmarks.report.style import LIMIT_STYLE, REFERENCE_STYLE, SUBOPT_FLOOR, solver_style
 
 _DPI = 150
-
-
-def solver_style(solver: str) -> dict[str, Any]:
-    """Colour, line style and marker of ``solver``: fixed for the paper's three, else from its name.
-
-    A hash of the name (not its position in the run) picks the style, so one solver looks the same
-    in every report whatever else ran beside it.
-    """
-    if solver in FIXED_STYLES:
-        return dict(FIXED_STYLES[solver])
-    h = zlib.crc32(solver.encode())
-    return {
-        "color": _OTHER_COLORS[h % len(_OTHER_COLORS)],
-        "linestyle": _OTHER_LINESTYLES[(h // 7) % len(_OTHER_LINESTYLES)],
-        "marker": _OTHER_MARKERS[(h // 31) % len(_OTHER_MARKERS)],
-    }
-
-
-def display_name(solver: str) -> str:
-    """The solver's name as printed in legends and tables."""
-    return DISPLAY_NAMES.get(solver, solver)
 
 
 #: Wider lines underneath: where solvers' curves coincide (IPOPT and the active-set SQP solve the
@@ -304,12 +270,11 @@ def step_time_along_run(steps: pd.DataFrame, order: Sequence[str], path: Path) -
     _save(fig, path)
 
 
-#: Suboptimality at or below this fraction is drawn at this floor (a log axis has no zero).
-SUBOPT_FLOOR = 1e-9
-
-
-def suboptimality_along_run(steps: pd.DataFrame, order: Sequence[str], path: Path) -> None:
-    """Relative suboptimality against the tight IPOPT reference along the run, log axis, in %."""
+def suboptimality_along_run(
+    steps: pd.DataFrame, order: Sequence[str], path: Path, floor: float = SUBOPT_FLOOR
+) -> None:
+    """Relative suboptimality against the tight IPOPT reference along the run, log axis, in %;
+    values at or below ``floor`` (a fraction) are drawn at it."""
     fig, axes = _new(1, 1, (8.0, 3.8))
     ax = axes[0, 0]
     handles: list[Any] = []
@@ -319,7 +284,7 @@ def suboptimality_along_run(steps: pd.DataFrame, order: Sequence[str], path: Pat
         s = d["suboptimality"].to_numpy(dtype=float)
         if not np.isfinite(s).any():
             continue
-        s = np.where(np.isfinite(s), np.maximum(s, SUBOPT_FLOOR), np.nan) * 100.0
+        s = np.where(np.isfinite(s), np.maximum(s, floor), np.nan) * 100.0
         h = ax.plot(d["t"], s, **{**_line_kw(solver), "linewidth": 0.9})[0]
         handles.append(h)
         labels.append(display_name(solver))
@@ -404,19 +369,3 @@ def sweep(
     if handles:
         _legend(fig, handles, labels)
     _save(fig, path)
-
-
-#: The functions that draw one figure into a file (the report may run them in worker processes).
-DRAWERS = frozenset(
-    {
-        "path_plane",
-        "states_time",
-        "inputs_time",
-        "errors_time",
-        "step_time_distribution",
-        "step_time_along_run",
-        "suboptimality_along_run",
-        "convergence_traces",
-        "sweep",
-    }
-)

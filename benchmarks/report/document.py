@@ -1,0 +1,44 @@
+"""The report's text: every section in order, as Markdown, and the figures it embeds (not drawn).
+
+``build`` is all a test of the report's content needs: it reads no file beyond what it is given
+and draws nothing, so it takes milliseconds, not the seconds of the figures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from benchmarks.report.figures import Figure, section_figures
+from benchmarks.report.header import section_header
+from benchmarks.report.limitations import section_limitations
+from benchmarks.report.model import Run, load_paper
+from benchmarks.report.settings import section_settings
+from benchmarks.report.tables import section_tables
+from benchmarks.report.verdict import section_verdict
+from benchmarks.store import Results
+
+
+@dataclass
+class Document:
+    """The report's Markdown and the figures it links, in order (``figures/<name>.png``)."""
+
+    markdown: str
+    figures: list[Figure]
+
+
+def build(results: Results, generated: str, paper: dict[str, Any] | None = None) -> Document:
+    """The report of ``results``, dated ``generated``: the run (header and completeness), the
+    verdict, the paper's tables beside the measured ones, the settings, the figures and the known
+    limitations."""
+    run = Run(results, paper or load_paper())
+    figure_lines, figures = section_figures(run)
+    lines = [
+        *section_header(run, generated),
+        *section_verdict(run),
+        *section_tables(run),
+        *section_settings(run),
+        *figure_lines,
+        *section_limitations(run),
+    ]
+    return Document("\n".join(lines).rstrip() + "\n", figures)

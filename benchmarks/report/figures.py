@@ -1,0 +1,268 @@
+"""Section 5 of the report: which figures it has, their captions and file names, without drawing.
+
+:func:`section_figures` returns the section's Markdown and a list of :class:`Figure` (what to draw,
+from which rows, into which file); :mod:`benchmarks.report.draw` draws them afterwards, so a
+report's text never waits for matplotlib.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchmarks.report import FIGURES_DIR
+from benchmarks.report.fmt import fmt_value
+from benchmarks.report.model import Run, as_number, parse_settings
+from benchmarks.report.names import display_name
+from benchmarks.report.style import SUBOPT_FLOOR, solver_style
+
+
+@dataclass
+class Figure:
+    """One figure: ``plots.<drawer>(*args, path, **kwargs)`` draws it to ``figures/<name>.png``."""
+
+    name: str
+    caption: str
+    drawer: str
+    args: tuple[Any, ...]
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def rel(self) -> str:
+        """Its path relative to the results folder, as the Markdown links it."""
+        return f"{FIGURES_DIR}/{self.name}.png"
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text)
+
+
+def section_figures(run: Run) -> tuple[list[str], list[Figure]]:
+    """The figures section, numbered in order, and the figures it embeds."""
+    lines = [
+        "## 5. Figures",
+        "",
+        "One colour and line style per solver in every figure: "
+        + ", ".join(f"{display_name(s)} {solver_style(s)['color']}" for s in run.solvers)
+        + "; the reference is a black dotted line, limits grey dashed lines.",
+        "",
+    ]
+    figures: list[Figure] = []
+    for scenario in run.scenarios:
+        settings = run.main_settings(scenario)
+        if settings is None:
+            continue
+        figs = scenario_figures(run, scenario, settings) + sweep_figures(run, scenario)
+        if not figs:
+            continue
+        lines += [f"### Scenario {scenario}", ""]
+        for fig in figs:
+            n = len(figures) + 1
+            lines += [f"![Figure {n}]({fig.rel})", "", f"*Figure {n}. {fig.caption}*", ""]
+            figures.append(fig)
+    if not figures:
+        lines += ["No run finished, so there is nothing to draw.", ""]
+    return lines, figures
+
+
+def _paper_fig(run: Run, scenario: str, kind: str) -> str:
+    ref = run.paper["figures"].get(scenario, {}).get(kind)
+    return f"; cf. the paper's {ref}" if ref else "; no counterpart in the paper"
+
+
+def _limits(params: dict[str, Any]) -> tuple[dict[str, float], dict[str, float]]:
+    """The state and input limits to draw: none for an unconstrained scenario."""
+    if params["constraints"] == "none":
+        return {}, {}
+    states = {c: float(params[k]) for c, k in (("vx", "vmax"), ("vy", "vmax"), ("omega", "wmax"))}
+    inputs = {
+        c: float(params[k]) for c, k in (("ax", "atmax"), ("ay", "atmax"), ("atheta", "anmax"))
+    }
+    return states, inputs
+
+
+def scenario_figures(run: Run, scenario: str, settings: str) -> list[Figure]:
+    """The trajectory, timing, suboptimality and convergence figures of one scenario's settings."""
+    steps = run.steps
+    d = steps[(steps["scenario"] == scenario) & (steps["settings"] == settings)]
+    if d.empty:
+        return []
+    d = d.sort_values(["solver", "step"])
+    order = run.solvers
+    where = scenario + ("" if settings == "default" else f" ({settings})")
+    state_lim, input_lim = _limits(run.params(scenario, settings))
+    base = _safe(f"{scenario}-{settings}")
+
+    def fig(kind: str, drawer: str, caption: str, *args: Any, **kw: Any) -> Figure:
+        return Figure(f"{base}-{kind}", caption, drawer, args or (d, order), kw)
+
+    out = [
+        fig(
+            "path",
+            "path_plane",
+            f"Reference and closed-loop paths in the x-y plane, {where}, every solver"
+            + _paper_fig(run, scenario, "path")
+            + ".",
+        ),
+        fig(
+            "states",
+            "states_time",
+            f"Positions (left) and robot-frame velocities (right) against time, {where}"
+            + (", limits dashed" if state_lim else "")
+            + _paper_fig(run, scenario, "states")
+            + ".",
+            limits=state_lim,
+        ),
+        fig(
+            "inputs",
+            "inputs_time",
+            f"Applied inputs against time, {where}"
+            + (", limits dashed" if input_lim else ", unconstrained (no limits)")
+            + _paper_fig(run, scenario, "inputs")
+            + ".",
+            limits=input_lim,
+        ),
+        fig(
+            "errors",
+            "errors_time",
+            f"Tracking errors (system minus reference) against time, {where}"
+            + _paper_fig(run, scenario, "errors")
+            + ".",
+        ),
+        fig(
+            "time-distribution",
+            "step_time_distribution",
+            f"Distribution of the time per step per solver on a log axis, {where}, failed steps "
+            "included; beyond the paper.",
+        ),
+        fig(
+            "time-along-run",
+            "step_time_along_run",
+            f"Time per step along the run, {where}: the start-up transient's cost; beyond the "
+            "paper.",
+        ),
+    ]
+    if np.isfinite(d["suboptimality"].to_numpy(dtype=float)).any():
+        out.append(
+            fig(
+                "suboptimality",
+                "suboptimality_along_run",
+                f"Suboptimality against the tight IPOPT reference along the run, {where} "
+                f"(values at or below {SUBOPT_FLOOR * 100:g}% drawn at that floor); beyond the "
+                "paper.",
+                floor=SUBOPT_FLOOR,
+            )
+        )
+    it = run.iterations
+    it = it[(it["scenario"] == scenario) & (it["settings"] == settings)]
+    chosen = representative_steps(d, it)
+    if chosen:
+        out.append(
+            fig(
+                "convergence",
+                "convergence_traces",
+                f"Convergence within representative steps of {where}: cost above the step's best "
+                "and each solver's own optimality measure against iteration; beyond the paper.",
+                it,
+                order,
+                chosen,
+            )
+        )
+    return out
+
+
+def representative_steps(steps: pd.DataFrame, it: pd.DataFrame) -> list[tuple[int, str]]:
+    """The first step, the slowest later step and the middle step, where iterations were kept."""
+    have = sorted(int(s) for s in it["step"].unique())
+    if not have:
+        return []
+    chosen: list[tuple[int, str]] = [(have[0], f"step {have[0]} (first)")]
+    later = steps[steps["step"].isin(have[1:])]
+    if not later.empty:
+        slow = int(later.loc[later["solve_time_s"].idxmax(), "step"])
+        chosen.append((slow, f"step {slow} (slowest)"))
+    mid = have[len(have) // 2]
+    if mid not in [c[0] for c in chosen]:
+        chosen.append((mid, f"step {mid} (mid-run)"))
+    return sorted(chosen)
+
+
+def swept_parameters(run: Run, scenario: str) -> dict[str, dict[str, Any]]:
+    """Parameters whose value varies across the settings of ``scenario`` that ran.
+
+    Returns ``{parameter: {settings: value}}``; a settings key that does not name the parameter
+    takes the scenario's or the solver's recorded value (the default it ran with).
+    """
+    ran = run.ran_settings(scenario)
+    if len(ran) < 2:
+        return {}
+    keys = list(dict.fromkeys(k for s in ran for k in parse_settings(s)))
+    swept = {}
+    for k in keys:
+        values = {}
+        for s in ran:
+            over = parse_settings(s)
+            p = run.params(scenario, s)
+            if k in over:
+                values[s] = as_number(over[k])
+            elif k in p:
+                if isinstance(p[k], (int, float, str)):
+                    values[s] = p[k]
+            else:  # SOLVER.OPTION
+                solver, opt = k.split(".", 1)
+                value = run.option(solver, opt, s)
+                if value is not None:
+                    values[s] = value
+        if len({fmt_value(v) for v in values.values()}) >= 2:
+            swept[k] = values
+    return _merge_covarying(swept)
+
+
+def _merge_covarying(swept: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Keys swept in step (``Np:Nc=6:3,20:10``) become one, named ``Np (with Nc)``."""
+
+    def groups(v: dict[str, Any]) -> set[frozenset[str]]:
+        by: dict[str, set[str]] = {}
+        for settings, value in v.items():
+            by.setdefault(fmt_value(value), set()).add(settings)
+        return {frozenset(g) for g in by.values()}
+
+    merged: dict[str, dict[str, Any]] = {}
+    partners: dict[str, list[str]] = {}
+    for k, values in swept.items():
+        lead = next(
+            (
+                m
+                for m in merged
+                if merged[m].keys() == values.keys() and groups(merged[m]) == groups(values)
+            ),
+            None,
+        )
+        if lead is None:
+            merged[k] = values
+            partners[k] = []
+        else:
+            partners[lead].append(k)
+    return {
+        (k if not partners[k] else f"{k} (with {', '.join(partners[k])})"): v
+        for k, v in merged.items()
+    }
+
+
+def sweep_figures(run: Run, scenario: str) -> list[Figure]:
+    """One figure per swept parameter: median time and RMS errors against it, per solver."""
+    s = run.summary[run.summary["scenario"] == scenario]
+    return [
+        Figure(
+            _safe(f"{scenario}-sweep-{param.split(' ')[0]}"),
+            f"Median time per step and RMS position errors against {param}, scenario "
+            f"{scenario}, per solver; beyond the paper.",
+            "sweep",
+            (s, run.solvers, param, values),
+        )
+        for param, values in swept_parameters(run, scenario).items()
+    ]

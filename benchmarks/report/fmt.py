@@ -1,0 +1,116 @@
+"""How the report prints numbers, parameter values and tables (Markdown pipe tables).
+
+Every figure of the report passes through one of these, so the same quantity is printed the same
+way in every section; a missing or non-finite value prints as a dash.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+DASH = "—"
+NOT_RECORDED = "not recorded"
+
+
+def num(value: Any) -> float | None:
+    """``value`` as a finite float, or None (missing, NaN, infinite or not a number)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def fmt_sig(value: Any, digits: int = 3) -> str:
+    """``value`` to ``digits`` significant figures, without exponent for ordinary magnitudes."""
+    v = num(value)
+    if v is None:
+        return DASH
+    if v == 0:
+        return "0"
+    if 1e-4 <= abs(v) < 10**digits:
+        decimals = max(digits - 1 - math.floor(math.log10(abs(v))), 0)
+        return f"{v:.{decimals}f}"
+    if abs(v) >= 10**digits and abs(v) < 1e7:
+        return f"{v:.0f}"
+    return f"{v:.{digits - 1}e}"
+
+
+def fmt_rms(value: Any) -> str:
+    """An RMS error with the paper's four decimals (two significant figures below 1e-3)."""
+    v = num(value)
+    if v is None:
+        return DASH
+    return f"{v:.4f}" if abs(v) >= 1e-3 or v == 0 else fmt_sig(v, 2)
+
+
+def fmt_paper_rms(value: Any) -> str:
+    """An RMS error of the paper, with the four decimals the paper prints."""
+    v = num(value)
+    return DASH if v is None else f"{v:.4f}"
+
+
+def fmt_ratio(value: Any) -> str:
+    """A time ratio to one decimal."""
+    v = num(value)
+    return DASH if v is None else f"{v:.1f}"
+
+
+def fmt_ms(seconds: Any) -> str:
+    """Seconds printed as milliseconds, three significant figures."""
+    v = num(seconds)
+    return DASH if v is None else fmt_sig(v * 1e3)
+
+
+def fmt_pct(fraction: Any) -> str:
+    """A fraction printed as a percentage, two significant figures."""
+    v = num(fraction)
+    return DASH if v is None else fmt_sig(v * 100.0, 2) + "%"
+
+
+def fmt_int(value: Any) -> str:
+    """A count."""
+    v = num(value)
+    return DASH if v is None else str(int(v))
+
+
+def truncated(value: Any) -> str:
+    """A ratio truncated to a whole number, as the paper prints its ratios."""
+    v = num(value)
+    return DASH if v is None else str(math.floor(v))
+
+
+def fmt_value(value: Any) -> str:
+    """A parameter value (a JSON value) as readable text: lists in brackets, dicts as k=v pairs."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(fmt_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "; ".join(f"{k}={fmt_value(v)}" for k, v in value.items()) or "{}"
+    return str(value)
+
+
+def _cell(text: Any) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def md_table(title: str, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> list[str]:
+    """A pipe table preceded by its one-line bold title (so two reports diff cleanly)."""
+    lines = [f"**{title}**", "", "| " + " | ".join(_cell(h) for h in header) + " |"]
+    lines.append("|" + "|".join(" --- " for _ in header) + "|")
+    for r in rows:
+        lines.append("| " + " | ".join(_cell(c) for c in r) + " |")
+    lines.append("")
+    return lines
+
+
+def bullets(items: Iterable[str]) -> list[str]:
+    """A bullet list followed by its blank line."""
+    return [f"- {i}" for i in items] + [""]

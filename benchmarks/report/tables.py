@@ -1,0 +1,167 @@
+"""Section 3 of the report: each of the paper's tables beside the measured figures of the scenario
+that reproduces it, in the paper's rows, then rows the paper does not have (measured only).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from benchmarks.report.fmt import (
+    DASH,
+    fmt_int,
+    fmt_ms,
+    fmt_paper_rms,
+    fmt_pct,
+    fmt_ratio,
+    fmt_rms,
+    fmt_sig,
+    md_table,
+    truncated,
+)
+from benchmarks.report.model import Run
+from benchmarks.report.names import PAPER_SOLVERS, display_name
+
+Row = dict[str, Any]
+#: (label, the paper's figure of a solver, the measured figure of a solver and its summary row)
+PaperRow = tuple[str, Callable[[str], str], Callable[[str, Row], str]]
+
+
+def section_tables(run: Run) -> list[str]:
+    """The paper's tables beside the measured ones, for every paper table whose scenario ran."""
+    lines = [
+        "## 3. The paper's tables beside this run's",
+        "",
+        (
+            "The paper's absolute times are MATLAB on its authors' computer; this run's are the "
+            "harness's on the machine above: only the ratios compare. Times are milliseconds "
+            'per NMPC step (the paper\'s "time per iteration"); RMS errors follow eq. 22 (Mx, My '
+            "in m, Mθ in "
+            'rad). "here" columns are this run\'s; rows below the RMS errors are measured only.'
+        ),
+        "",
+    ]
+    any_table = False
+    for key, table in sorted(run.paper["tables"].items(), key=lambda kv: int(kv[0])):
+        for scenario in run.scenarios_of_table(key):
+            any_table = True
+            lines += side_by_side(run, key, table, scenario)
+    if not any_table:
+        lines += ["None of the paper's scenarios ran.", ""]
+    return lines
+
+
+def _paper_rows(run: Run, table: dict[str, Any], scenario: str, settings: str) -> list[PaperRow]:
+    def paper(metric: str, fmt: Callable[[Any], str]) -> Callable[[str], str]:
+        return lambda s: fmt(table[metric][s]) if metric in table else DASH
+
+    def paper_exact(metric: str) -> Callable[[str], str]:
+        col = metric.replace("ratio_", "time_") + "_s"
+        return lambda s: fmt_ratio(table[col][s] / table[col]["rcprop"]) if col in table else DASH
+
+    def ratio(metric: str, fmt: Callable[[Any], str]) -> Callable[[str, Row], str]:
+        return lambda s, r: fmt(run.ratio(scenario, settings, s, metric))
+
+    def col(name: str, fmt: Callable[[Any], str]) -> Callable[[str, Row], str]:
+        return lambda s, r: fmt(r[name])
+
+    return [
+        ("Max time / step (ms)", paper("time_max_s", fmt_ms), col("time_max_s", fmt_ms)),
+        (
+            "Max time ratio, truncated as printed",
+            paper("ratio_max", str),
+            ratio("ratio_max", truncated),
+        ),
+        ("Max time ratio, one decimal", paper_exact("ratio_max"), ratio("ratio_max", fmt_ratio)),
+        ("Average time / step (ms)", paper("time_mean_s", fmt_ms), col("time_mean_s", fmt_ms)),
+        (
+            "Average time ratio, truncated as printed",
+            paper("ratio_mean", str),
+            ratio("ratio_mean", truncated),
+        ),
+        (
+            "Average time ratio, one decimal",
+            paper_exact("ratio_mean"),
+            ratio("ratio_mean", fmt_ratio),
+        ),
+        ("Mx (m)", paper("rms_x", fmt_paper_rms), col("rms_x", fmt_rms)),
+        ("My (m)", paper("rms_y", fmt_paper_rms), col("rms_y", fmt_rms)),
+        ("Mθ (rad)", paper("rms_theta", fmt_paper_rms), col("rms_theta", fmt_rms)),
+    ]
+
+
+def _measured_rows(
+    run: Run, scenario: str, settings: str
+) -> list[tuple[str, Callable[[str, Row], str]]]:
+    def col(name: str, fmt: Callable[[Any], str]) -> Callable[[str, Row], str]:
+        return lambda s, r: fmt(r[name])
+
+    def of_steps(name: str) -> Callable[[str, Row], str]:
+        return lambda s, r: f"{fmt_int(r[name])} of {fmt_int(r['steps'])}"
+
+    return [
+        ("Median time / step (ms)", col("time_median_s", fmt_ms)),
+        ("p95 time / step (ms)", col("time_p95_s", fmt_ms)),
+        ("Shifted geometric mean time (ms)", col("time_shgeom_s", fmt_ms)),
+        ("First (cold) step (ms)", col("time_cold_s", fmt_ms)),
+        (
+            "Median time ratio, one decimal",
+            lambda s, r: fmt_ratio(run.ratio(scenario, settings, s, "ratio_median")),
+        ),
+        ("Iterations / step, mean", col("iterations_mean", fmt_sig)),
+        ("Suboptimality, median", col("subopt_median", fmt_pct)),
+        ("Suboptimality, max", col("subopt_max", fmt_pct)),
+        ("Converged steps", of_steps("converged_steps")),
+        ("Budget-exhausted steps", col("budget_exhausted_steps", fmt_int)),
+        ("Failed steps", of_steps("failures")),
+        (
+            "Largest limit breach (unit of the limit)",
+            col("max_violation", lambda v: fmt_sig(v, 2)),
+        ),
+        ("Build time (s)", col("build_time_s", fmt_sig)),
+    ]
+
+
+def side_by_side(run: Run, key: str, table: dict[str, Any], scenario: str) -> list[str]:
+    """One paper table next to the measured figures of ``scenario``'s main settings."""
+    settings = run.main_settings(scenario)
+    assert settings is not None  # scenarios_of_table keeps only scenarios that ran
+    extra = [s for s in run.solvers if s not in PAPER_SOLVERS]
+    header = ["figure"]
+    for s in PAPER_SOLVERS:
+        header += [f"{display_name(s)} paper", f"{display_name(s)} here"]
+    header += [f"{display_name(s)} here" for s in extra]
+    rows_of = {s: run.row(scenario, settings, s) for s in run.solvers}
+
+    def measured(s: str, fn: Callable[[str, Row], str]) -> str:
+        row = rows_of.get(s)
+        return DASH if row is None else fn(s, row)
+
+    body = []
+    for label, paper_fn, meas_fn in _paper_rows(run, table, scenario, settings):
+        row = [label]
+        for s in PAPER_SOLVERS:
+            row += [paper_fn(s), measured(s, meas_fn)]
+        body.append(row + [measured(s, meas_fn) for s in extra])
+    for label, meas_fn in _measured_rows(run, scenario, settings):
+        row = [label]
+        for s in PAPER_SOLVERS:
+            row += [DASH, measured(s, meas_fn)]
+        body.append(row + [measured(s, meas_fn) for s in extra])
+    where = scenario + ("" if settings == "default" else f", settings {settings}")
+    title = f"{table['title']}, beside scenario {where}."
+    notes = []
+    if not table["simulation"]:
+        notes.append("The paper's figures here are the physical robot's; this run is a simulation.")
+    if run.params(scenario, settings)["weights"]:  # per-solver weights: the paper's own
+        notes.append("This scenario gives each method the paper's own weights (Table 3).")
+    elif key in ("3", "4"):
+        notes.append(
+            "This scenario gives every solver the paper's RCPROP weights (the fair default); the "
+            "paper gave IP and AS their own."
+        )
+    return (
+        [f"### {table['title'].split(':')[0]}: scenario {scenario}", ""]
+        + ([" ".join(notes), ""] if notes else [])
+        + md_table(title, header, body)
+    )

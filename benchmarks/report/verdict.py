@@ -1,0 +1,174 @@
+"""Section 2 of the report: one line per claim of the paper, its words quoted, its own figure (from
+its tables) and this run's, with whether the claim holds here.
+
+The claims and how each kind is judged are declared in :file:`paper_figures.toml`; speed claims
+compare truncated ratios, like the paper prints them, and a ratio over failed steps decides nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from benchmarks.report.fmt import fmt_ratio, fmt_rms, num, truncated
+from benchmarks.report.model import Run
+from benchmarks.report.names import BENCHMARKS, PAPER_SOLVERS, display_name, paper_name
+
+_AXIS_UNIT = {"x": "m", "y": "m", "theta": "rad"}
+_AXIS_SYM = {"x": "Mx", "y": "My", "theta": "Mθ"}
+
+RMS = dict[str, float | None]  # axis -> RMS error (None: not measured)
+
+
+def section_verdict(run: Run) -> list[str]:
+    """One generated line per claim of the paper, its words quoted, the measured figure beside."""
+    lines = [
+        "## 2. Verdict",
+        "",
+        (
+            "One line per claim of the paper: its words in quotes, the paper's figure, then "
+            "this run's. Ratios are a benchmark's time per step over RCPROP's in the same "
+            "scenario and settings of this run. The paper prints its ratios as truncated whole "
+            "numbers of its own times (0.0121 / 0.0014 = 8.6 is printed 8), so each measured "
+            "ratio is truncated the same way for the comparison, like with like, and also given "
+            "to one decimal."
+        ),
+        "",
+    ]
+    for claim in run.paper["claims"]:
+        lines.append("- " + verdict_line(run, claim))
+    return lines + [""]
+
+
+def verdict_line(run: Run, claim: dict[str, Any]) -> str:
+    """The verdict line of one claim of paper_figures.toml: label, quote, paper's and measured."""
+    table = str(claim["table"])
+    label = claim["label"]
+    if claim["kind"] == "speed":
+        label = f"{paper_name(claim['solver'])} / {paper_name('rcprop')} {label}"
+    head = f'**Table {table}, {label}.** Paper: "{claim["quote"]}", {_paper_figure(run, claim)}.'
+    scenarios = run.scenarios_of_table(table)
+    if not scenarios:
+        planned = ", ".join(run.paper["tables"][table]["scenarios"])
+        return f"{head} Not measured: {planned} did not run."
+    parts = []
+    for scen in scenarios:
+        settings = run.main_settings(scen)
+        assert settings is not None  # scenarios_of_table keeps only scenarios that ran
+        where = scen + ("" if settings == "default" else f" ({settings})")
+        parts.append(f"Measured on {where}: {_measured(run, claim, scen, settings)}.")
+    return head + " " + " ".join(parts)
+
+
+def _paper_figure(run: Run, claim: dict[str, Any]) -> str:
+    """The paper's own figure for a claim, computed from its table like the measured one."""
+    table = run.paper["tables"][str(claim["table"])]
+    if claim["kind"] == "speed":
+        col = claim["metric"].replace("ratio_", "time_") + "_s"
+        exact = table[col][claim["solver"]] / table[col]["rcprop"]
+        return f"printed {claim['paper']} ({exact:.1f} from its times)"
+    rms = {s: {a: table[f"rms_{a}"][s] for a in _AXIS_UNIT} for s in PAPER_SOLVERS}
+    text, _ = rms_judgement(claim, rms["rcprop"], {s: rms[s] for s in BENCHMARKS})
+    return f"its tables give {text}"
+
+
+def _measured(run: Run, claim: dict[str, Any], scenario: str, settings: str) -> str:
+    if claim["kind"] == "speed":
+        return _measured_speed(run, claim, scenario, settings)
+    rc = run.row(scenario, settings, "rcprop")
+    peers = {s: run.row(scenario, settings, s) for s in BENCHMARKS}
+    peers = {s: p for s, p in peers.items() if p is not None}
+    if rc is None or not peers:
+        return "not measured (RCPROP and a benchmark must both run)"
+
+    def as_rms(row: dict[str, Any]) -> RMS:
+        return {a: num(row[f"rms_{a}"]) for a in _AXIS_UNIT}
+
+    text, verdict = rms_judgement(claim, as_rms(rc), {s: as_rms(p) for s, p in peers.items()})
+    missing = [s for s in BENCHMARKS if s not in peers]
+    if missing:
+        text += f" ({', '.join(missing)} did not run)"
+    return f"{text}: {verdict}"
+
+
+def rms_judgement(claim: dict[str, Any], rc: RMS, peers: dict[str, RMS]) -> tuple[str, str]:
+    """The figure a tracking claim is about, and whether it holds, for RCPROP against ``peers``."""
+    kind = claim["kind"]
+    axes = claim["axes"]
+
+    def best(a: str) -> float:
+        values = [v for p in peers.values() if (v := p[a]) is not None]
+        return min(values) if values else math.nan
+
+    def mine(a: str) -> float:
+        v = rc[a]
+        return math.nan if v is None else v
+
+    if kind == "rms_close":
+        diffs = {a: mine(a) - best(a) for a in axes}
+        text = "RCPROP minus the best benchmark " + ", ".join(
+            f"{_AXIS_SYM[a]} {diffs[a]:+.4f} {_AXIS_UNIT[a]}" for a in axes
+        )
+        tol = float(claim["tolerance"])
+        if not all(d <= tol for d in diffs.values()):
+            return text, f"does not hold (read as: at most {tol:g} higher)"
+        if any(d > 0 for d in diffs.values()):
+            return text, f"holds (read as: at most {tol:g} higher)"
+        return text, "holds: RCPROP is not higher at all"
+    if kind == "rms_better":
+        text = (
+            "RCPROP "
+            + ", ".join(
+                f"{_AXIS_SYM[a]} {fmt_rms(mine(a))} against {fmt_rms(best(a))} {_AXIS_UNIT[a]}"
+                for a in axes
+            )
+            + " (best benchmark)"
+        )
+        return text, "holds" if all(mine(a) < best(a) for a in axes) else "does not hold"
+    reductions: list[float] = []
+    texts = []
+    for name, p in peers.items():
+        red = []
+        for a in axes:
+            theirs = p[a]
+            r = 1 - mine(a) / theirs if theirs else math.nan
+            reductions.append(r)
+            red.append(f"{a} {-r * 100:+.1f}%")
+        texts.append(f"against {display_name(name)}: {', '.join(red)}")
+    text = "RCPROP's RMS " + "; ".join(texts)
+    finite = [r for r in reductions if math.isfinite(r)]
+    if kind == "rms_reduction":
+        target = float(claim["paper"])
+        if finite and min(finite) >= 0.8 * target:
+            return text, f"holds (read as: every reduction at least {0.8 * target:.0%})"
+        if finite and min(finite) > 0:
+            return text, "RCPROP lower, by less than the paper's"
+        return text, "does not hold"
+    if kind != "rms_comparable":
+        raise ValueError(f"paper_figures.toml: unknown claim kind {kind!r}")
+    tol = float(claim["tolerance"])
+    ok = bool(finite) and all(abs(r) <= tol for r in finite)
+    return text, f"{'holds' if ok else 'does not hold'} (comparable read as: within {tol:.0%})"
+
+
+def _measured_speed(run: Run, claim: dict[str, Any], scenario: str, settings: str) -> str:
+    solver = claim["solver"]
+    rows = {s: run.row(scenario, settings, s) for s in ("rcprop", solver)}
+    for s, row in rows.items():
+        if row is None:
+            return f"not measured ({s} did not run)"
+    v = run.ratio(scenario, settings, solver, claim["metric"])
+    if v is None:
+        return "not measured (no times)"
+    failed = {s: int(row["failures"]) for s, row in rows.items()}  # type: ignore[index]
+    if any(failed.values()):
+        # a failed solve is never counted as a fast one: a ratio over failed steps decides nothing
+        which = ", ".join(f"{display_name(s)} {n}" for s, n in failed.items() if n)
+        return f"{truncated(v)} ({fmt_ratio(v)}): not decided, failed steps ({which})"
+    if math.floor(v) >= claim["paper"]:
+        verdict = "holds"
+    elif v > 1:
+        verdict = "RCPROP faster, by less than the paper's factor"
+    else:
+        verdict = "does not hold: RCPROP is not faster"
+    return f"{truncated(v)} ({fmt_ratio(v)}): {verdict}"
