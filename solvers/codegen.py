@@ -4,6 +4,11 @@ RCPROP's compiled loop calls the result through a function pointer ``double f(w,
 ``J``, writes ``dJ/dw`` into ``g``), so with ``rcprop.gradient = "codegen"`` it evaluates exactly the
 CasADi expression IPOPT and the SQP solver evaluate, with no Python between iterations.
 
+The Gauss-Newton backends (:mod:`solvers.gauss_newton_`) call ``double fr(w, p, r, J)`` instead
+(:func:`load_residual_jacobian`): returns ``J = 1/2 ||r||^2``, writes the residual vector ``r`` and
+its dense Jacobian ``dr/dw`` (``n_r x n_u``, column-major: ``J[i + j n_r] = dr_i/dw_j``, CasADi's
+own layout).
+
 Compiled libraries are cached by the hash of their source under ``$NMPCBENCH_CACHE`` (default
 ``~/.cache/nmpcbench``): a repeat build only loads the library.
 """
@@ -36,6 +41,20 @@ double nmpcbench_cost_grad(const double* w, const double* p, double* g) {{
 }}
 """
 
+_WRAPPER_RJ = """
+double nmpcbench_residual_jacobian(const double* w, const double* p, double* r, double* J) {{
+  static casadi_int iw[{n_iw}];
+  static casadi_real work[{n_w}];
+  const casadi_real* arg[2] = {{w, p}};
+  casadi_real* res[2] = {{r, J}};
+  casadi_real c = 0.0;
+  int i;
+  if ({name}(arg, res, iw, work, 0)) return 0.0 / 0.0;
+  for (i = 0; i < {n_r}; ++i) c += r[i] * r[i];
+  return 0.5 * c;
+}}
+"""
+
 
 def cache_dir() -> Path:
     return Path(os.environ.get("NMPCBENCH_CACHE", Path.home() / ".cache" / "nmpcbench"))
@@ -53,6 +72,33 @@ def compiler() -> str:
 
 def c_source(f: ca.Function) -> str:
     """C source of ``f(w, p) -> (J, g)`` plus the flat wrapper the compiled loop calls."""
+    return _generated(f) + _WRAPPER.format(
+        n_iw=max(1, f.sz_iw()), n_w=max(1, f.sz_w()), name=f.name()
+    )
+
+
+def residual_jacobian_function(ocp) -> ca.Function:
+    """``r_J(w, p) -> (r, dr/dw)`` of the shared problem, the Jacobian dense (column-major in C)."""
+    return ca.Function(
+        "r_J",
+        [ocp.w, ocp.p],
+        [ocp.residuals, ca.densify(ca.jacobian(ocp.residuals, ocp.w))],
+        ["w", "p"],
+        ["r", "J"],
+    )
+
+
+def c_source_residual_jacobian(f: ca.Function) -> str:
+    """C source of ``f(w, p) -> (r, J)`` plus the flat wrapper ``double fr(w, p, r, J)``."""
+    if f.n_in() != 2 or f.n_out() != 2 or not f.sparsity_out(1).is_dense():
+        raise ValueError("need f(w, p) -> (r, J) with a dense J (see residual_jacobian_function)")
+    return _generated(f) + _WRAPPER_RJ.format(
+        n_iw=max(1, f.sz_iw()), n_w=max(1, f.sz_w()), name=f.name(), n_r=f.nnz_out(0)
+    )
+
+
+def _generated(f: ca.Function) -> str:
+    """CasADi's C of ``f``, without a header."""
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
         os.chdir(tmp)
@@ -63,7 +109,7 @@ def c_source(f: ca.Function) -> str:
             body = Path("nmpcbench_fg.c").read_text()
         finally:
             os.chdir(cwd)
-    return body + _WRAPPER.format(n_iw=max(1, f.sz_iw()), n_w=max(1, f.sz_w()), name=f.name())
+    return body
 
 
 def load_cost_grad(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
@@ -71,9 +117,30 @@ def load_cost_grad(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
 
     Keep the library object alive as long as the function pointer is used.
     """
-    src = c_source(f)
+    lib = _compiled(c_source(f), "fg")
+    fn = lib.nmpcbench_cost_grad
+    fn.argtypes = [ctypes.c_void_p] * 3
+    fn.restype = ctypes.c_double
+    return lib, fn
+
+
+def load_residual_jacobian(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
+    """Compile (or take from the cache) and load ``f(w, p) -> (r, J)`` (see
+    :func:`residual_jacobian_function`); returns the library and ``double fr(w, p, r, J)``.
+
+    ``J`` is written column-major, ``n_r x n_u``. Keep the library alive while the pointer is used.
+    """
+    lib = _compiled(c_source_residual_jacobian(f), "rj")
+    fn = lib.nmpcbench_residual_jacobian
+    fn.argtypes = [ctypes.c_void_p] * 4
+    fn.restype = ctypes.c_double
+    return lib, fn
+
+
+def _compiled(src: str, prefix: str) -> ctypes.CDLL:
+    """The shared library of C source ``src``, compiled once into the cache (``prefix-HASH.so``)."""
     digest = hashlib.sha256((src + " ".join(CFLAGS)).encode()).hexdigest()[:16]
-    lib_path = cache_dir() / f"fg-{digest}.so"
+    lib_path = cache_dir() / f"{prefix}-{digest}.so"
     if not lib_path.is_file():
         lib_path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory() as tmp:
@@ -89,8 +156,4 @@ def load_cost_grad(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
             if proc.returncode != 0:
                 raise SolverBuildError(f"compiling the generated gradient failed: {proc.stderr}")
             os.replace(out, lib_path)  # atomic: a concurrent build never loads half a file
-    lib = ctypes.CDLL(str(lib_path))
-    fn = lib.nmpcbench_cost_grad
-    fn.argtypes = [ctypes.c_void_p] * 3
-    fn.restype = ctypes.c_double
-    return lib, fn
+    return ctypes.CDLL(str(lib_path))

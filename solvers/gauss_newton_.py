@@ -1,0 +1,236 @@
+"""Gauss-Newton SQP on the shared residual vector, compiled; ``rti``: its one-step preset.
+
+A compiled peer of RCPROP in RCPROP's own call path: the same CasADi-generated C of the shared
+problem (here its residual vector ``r(w, p)`` and dense Jacobian, :func:`solvers.codegen.
+load_residual_jacobian`), the same numba loop machinery (:mod:`solvers.gn_kernel`, calling the C
+through a function pointer), the same timer. The cost is ``J = 1/2 ||r||^2``, its gradient
+``g = J_r' r``. Each iteration first tries the Gauss-Newton step ``d``,
+``(J_r' J_r + reg I) d = -g`` by Cholesky (with no constraints, or penalties only, the solution of
+sqpmethod's QP with the Gauss-Newton Hessian), and takes it as it is (``line_search = "none"``) or
+if it meets Armijo's ``J(w + d) <= J(w) + 1e-4 g'd`` (``"armijo"``; compared within ``10 eps |J|``
+as IPOPT compares, so that rounding noise in ``J`` does not reject the steps that still shrink
+``max|g|`` near the optimum). A rejected trial is followed by another, at most ``max_ls`` times:
+
+- ``lm = 0``: half the last step, along the Gauss-Newton direction (backtracking);
+- ``lm > 0``: the full Levenberg-Marquardt step of ``J_r' J_r + (reg + lam) I`` with
+  ``lam = lm, 2 lm, 4 lm, ..``: shorter and turned towards ``-g``. This is for the penalty phase:
+  the Jacobian of a penalty residual ``max(0, h)`` is zero until its limit is crossed, so the
+  Gauss-Newton model misses the penalties the step is about to activate and overshoots; halving
+  that direction stalls in many tiny steps (and the one-step ``rti`` lost the figure eight on
+  ``eight_constrained``), while the damped steps go round the kink.
+
+Every solve starts from the undamped step, so near the optimum (warm starts in closed loop) the
+method is plain Gauss-Newton. One set of defaults for every scenario.
+
+Iterations: one Gauss-Newton matrix each, each trial point costing one evaluation of ``r`` and its
+Jacobian, after one evaluation at the warm start. ``max_iter = 1`` is the real-time iteration of
+fast NMPC (one Gauss-Newton step from the shifted previous solution per sampling instant): the
+``rti`` preset.
+
+Status mapping: exit 0 ``max|g| <= tol`` (at the warm start or after a step) -> CONVERGED; exit 1
+``max_iter`` steps taken -> BUDGET_EXHAUSTED; exit 2 Armijo not met after ``max_ls`` further trials,
+or not a descent direction -> STALLED (the last accepted point is returned); exit 3 a non-finite
+cost or gradient at the warm start or at a step taken without line search -> NONFINITE (the last
+finite point is returned); exit 4 ``J_r' J_r + reg I`` not positive definite with ``lm = 0``
+(only possible with ``reg = 0`` too) -> FAILED. With Armijo a non-finite trial point is rejected
+like any other.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from solvers.base import SolveResult, Status
+from solvers.errors import ConfigError
+from solvers.model import NX
+from solvers.registry import require
+
+if TYPE_CHECKING:
+    from solvers.problem import OCP
+
+#: Armijo's sufficient-decrease constant.
+C1 = 1e-4
+
+
+def exit_status() -> dict[int, Status]:
+    """The kernel's exit codes as the project's statuses."""
+    from solvers import gn_kernel as k
+
+    return {
+        k.EXIT_CONVERGED: Status.CONVERGED,
+        k.EXIT_BUDGET: Status.BUDGET_EXHAUSTED,
+        k.EXIT_STALLED: Status.STALLED,
+        k.EXIT_NONFINITE: Status.NONFINITE,
+        k.EXIT_SINGULAR: Status.FAILED,
+    }
+
+
+class GaussNewton:
+    """Gauss-Newton SQP on the shared residuals: Cholesky of J_r'J_r + reg I, Armijo, LM damping."""
+
+    name: ClassVar[str] = "gauss_newton"
+    DEFAULTS: ClassVar[Mapping[str, Any]] = {
+        "max_iter": 20,  # the iteration cap (RCPROP's I_max)
+        "tol": 1e-6,  # stop on max |g| <= tol (RCPROP's delta)
+        "line_search": "armijo",  # armijo | none (the full Gauss-Newton step)
+        "max_ls": 40,  # rejected trials per iteration before STALLED
+        "reg": 1e-10,  # fixed regularisation added to the diagonal of J_r' J_r
+        # Levenberg-Marquardt damping of the first retry after a rejected Gauss-Newton step,
+        # doubled at each further retry; 0: halve the step instead
+        "lm": 0.1,
+    }
+    NOTES: ClassVar[str] = (
+        "numba-compiled Gauss-Newton loop calling CasADi-generated C of the shared residual vector "
+        "and its Jacobian through a function pointer (RCPROP's call path); Cholesky of "
+        "J_r'J_r + reg I; Armijo (c1 = 1e-4) on the Gauss-Newton step, then on Levenberg-Marquardt "
+        "steps of growing damping (lm > 0) or halved steps (lm = 0); or full steps"
+    )
+
+    @classmethod
+    def check_options(cls, o: Mapping[str, Any]) -> None:
+        p = cls.name
+        require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
+        require(o["tol"] >= 0.0, f"{p}.tol must be >= 0, got {o['tol']}")
+        require(
+            o["line_search"] in ("armijo", "none"),
+            f"{p}.line_search must be armijo or none, got {o['line_search']!r}",
+        )
+        require(o["max_ls"] >= 0, f"{p}.max_ls must be >= 0, got {o['max_ls']}")
+        require(o["reg"] >= 0.0, f"{p}.reg must be >= 0, got {o['reg']}")
+        require(o["lm"] >= 0.0, f"{p}.lm must be >= 0, got {o['lm']}")
+
+    def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+        if ocp.spec.constraints == "hard":
+            raise ConfigError(
+                f'{self.name} has no hard constraints: use constraints = "penalty" or "none"'
+            )
+        from solvers.codegen import load_residual_jacobian, residual_jacobian_function
+        from solvers.gn_kernel import TRACE_COLS, gn_solve
+        from solvers.rcprop_kernel import function_address
+
+        self._solve = gn_solve
+        self._status = exit_status()
+        self.ocp = ocp
+        self.options = dict(options)
+        o = self.options
+        f = residual_jacobian_function(ocp)
+        self._lib, fn = load_residual_jacobian(f)  # the library stays loaded with self
+        self._fr = function_address(fn)
+        n_r, n_u = f.nnz_out(0), ocp.spec.n_u
+        self._r = np.empty(n_r)
+        self._jac = np.empty(n_r * n_u)  # column-major n_r x n_u
+        self._p = np.zeros(ocp.spec.n_p)
+        self._opt = np.array(
+            [
+                o["max_iter"],
+                o["tol"],
+                1.0 if o["line_search"] == "armijo" else 0.0,
+                o["max_ls"],
+                o["reg"],
+                o["lm"],
+                C1,
+            ]
+        )
+        self._trace = np.full((o["max_iter"] + 1, TRACE_COLS), np.nan)
+        self._zeros = np.zeros(n_u)
+        self._iters = 0
+        # compile (or load from numba's cache) now, so that build time is not charged to step 1
+        p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
+        gn_solve(self._fr, self._zeros, p, self._opt, self._r, self._jac, self._trace)
+
+    def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
+        """The parameter vector, written into one reused buffer (no allocation)."""
+        p = self._p
+        p[:NX] = state
+        p[NX:] = ref_window.reshape(-1)
+        return p
+
+    @property
+    def native_options(self) -> dict[str, Any]:
+        return {}
+
+    def kernel_inputs(
+        self, state: np.ndarray, ref_window: np.ndarray
+    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(fr, p, opt, r, jac, trace)``: what :meth:`solve` hands :func:`~solvers.gn_kernel.
+        gn_solve` after the warm start, for benchmarks that call the kernel with no backend around
+        it (``p`` is a copy)."""
+        p = self._param(state, ref_window).copy()
+        return self._fr, p, self._opt, self._r, self._jac, self._trace
+
+    def solve(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
+    ) -> SolveResult:
+        w0 = self._zeros if warm is None else warm
+        w, J, gmax, it, ls, code = self._solve(
+            self._fr,
+            w0,
+            self._param(state, ref_window),
+            self._opt,
+            self._r,
+            self._jac,
+            self._trace,
+        )
+        self._iters = it
+        return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": ls})
+
+    def iteration_times(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
+    ) -> list[float]:
+        """Seconds from the start of a solve to the end of each iteration ``0..iterations``.
+
+        For a ``--trace`` pass only: the compiled loop has no clock, so iteration ``i`` is timed as
+        the same solve stopped after ``i`` iterations (best of three).
+        """
+        from solvers.gn_kernel import O_MAX_ITER
+
+        w0 = self._zeros if warm is None else warm
+        opt = self._opt.copy()
+        p = self._param(state, ref_window).copy()
+        scratch = np.empty_like(self._trace)
+        r, jac = np.empty_like(self._r), np.empty_like(self._jac)
+        out = []
+        for i in range(iterations + 1):
+            opt[O_MAX_ITER] = i
+            best = np.inf
+            for _ in range(3):
+                t0 = time.perf_counter_ns()
+                self._solve(self._fr, w0, p, opt, r, jac, scratch)
+                best = min(best, time.perf_counter_ns() - t0)
+            out.append(best * 1e-9)
+        return out
+
+    def trace(self) -> list[dict[str, float]]:
+        """Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
+        step taken), ``step`` (its length ``t``), ``damping`` (its Levenberg-Marquardt ``lam``)."""
+        t = self._trace
+        return [
+            {
+                "iteration": i,
+                "cost": t[i, 0],
+                "measure": t[i, 1],
+                "backtrack": t[i, 2],
+                "step": t[i, 3],
+                "damping": t[i, 4],
+            }
+            for i in range(self._iters + 1)
+        ]
+
+
+class Rti(GaussNewton):
+    """The real-time iteration (RTI) preset of fast NMPC: gauss_newton with max_iter = 1.
+
+    One Gauss-Newton step per sampling instant from the shifted previous solution, with the same
+    Armijo line search, regularisation and tolerance as ``gauss_newton``'s defaults.
+    """
+
+    name: ClassVar[str] = "rti"
+    DEFAULTS: ClassVar[Mapping[str, Any]] = {**GaussNewton.DEFAULTS, "max_iter": 1}
+    NOTES: ClassVar[str] = (
+        "real-time iteration preset: gauss_newton with max_iter = 1 (one Gauss-Newton step from "
+        "the shifted previous solution each step), same compiled loop and C"
+    )

@@ -1,0 +1,179 @@
+"""The compiled Gauss-Newton backends: their C, optimum, first iterate, and the RTI preset."""
+
+import ctypes
+
+import numpy as np
+import pytest
+
+from scenarios import load, scenario_names
+from solvers.base import Status
+from solvers.errors import ConfigError
+from solvers.problem import OCP, ProblemSpec
+from solvers.registry import make_solver, resolve_options
+
+TIGHT = {"tol": 1e-10, "max_iter": 200}
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data_as(ctypes.c_void_p)
+
+
+def _random_points(spec, n, seed, scale=1.0):
+    """``(q0, ref window, warm start)`` triples of plausible size."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        q0 = rng.normal(scale=[0.5, 0.5, 0.3, 0.8, 0.8, 1.0])
+        t = np.arange(spec.Np + 1)[:, None] * spec.T
+        ref = np.hstack(
+            [np.sin(t + rng.normal(size=3)), rng.normal(scale=0.3, size=(1, 3)) + 0 * t]
+        )
+        yield q0, ref, rng.normal(scale=scale, size=spec.n_u)
+
+
+@pytest.mark.parametrize("constraints", ["none", "penalty"])
+def test_c_residual_and_jacobian_equal_casadi(constraints):
+    from solvers.codegen import load_residual_jacobian, residual_jacobian_function
+
+    ocp = OCP(ProblemSpec(constraints=constraints))
+    f = residual_jacobian_function(ocp)
+    _lib, fn = load_residual_jacobian(f)
+    n_r, n_u = f.nnz_out(0), ocp.spec.n_u
+    active = 0
+    # scale 3: inputs well past the limits, so that penalties are active at some points
+    for q0, ref, w in _random_points(ocp.spec, 6, seed=11, scale=3.0):
+        p = ocp.param(q0, ref)
+        r, J = np.full(n_r, np.nan), np.full(n_r * n_u, np.nan)
+        cost = fn(_ptr(w), _ptr(p), _ptr(r), _ptr(J))
+        r_ref, J_ref = (m.full() for m in f(w, p))
+        np.testing.assert_allclose(r, r_ref.ravel(), rtol=1e-12, atol=1e-12)
+        # column-major n_r x n_u
+        np.testing.assert_allclose(J.reshape(n_u, n_r).T, J_ref, rtol=1e-12, atol=1e-12)
+        assert cost == pytest.approx(float(ocp.cost(w, p)), rel=1e-12)
+        active += int(np.count_nonzero(r[(6 + 3) * ocp.spec.Np + 6 :]))  # the penalty rows
+    if constraints == "penalty":
+        assert active > 0  # the penalty rows were exercised
+
+
+def _steps(sc, ocp, ip):
+    """About five sampled steps of scenario ``sc``: IPOPT's own first closed-loop steps from the
+    scenario's initial state (nominal plant), then perturbed states further along the reference."""
+    Np = sc.spec.Np
+    refs = sc.reference_trajectory(400 + Np + 1)
+    q, warm = np.array(sc.q0), None
+    for j in range(3):
+        window = refs[j : j + Np + 1]
+        best = ip.solve(q, window, warm)
+        yield q, window, warm, best
+        warm = ocp.shift(best.u)
+        q = ocp.predict(best.u, q)[1]
+    rng = np.random.default_rng(4)
+    for j in (150, 300):
+        window = refs[j : j + Np + 1]
+        q = refs[j] + rng.normal(scale=[0.05, 0.05, 0.05, 0.2, 0.2, 0.2])
+        yield q, window, None, ip.solve(q, window, None)
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_tight_gauss_newton_reaches_the_ipopt_optimum(name):
+    sc = load(name)
+    ocp = OCP(sc.problem())
+    ip = make_solver("ipopt", ocp, {"tol": 1e-12})
+    gn = make_solver("gauss_newton", ocp, TIGHT)
+    for q, window, warm, best in _steps(sc, ocp, ip):
+        assert best.converged
+        r = gn.solve(q, window, warm)
+        assert r.success
+        assert abs(r.cost - best.cost) / best.cost <= 1e-6, (name, r.status, r.cost, best.cost)
+
+
+@pytest.mark.parametrize("constraints", ["none", "penalty"])
+def test_first_iterate_equals_sqpmethod_with_the_gauss_newton_hessian(constraints):
+    """Two implementations, one iterate: the full Gauss-Newton step with no regularisation is the
+    solution of sqpmethod's first QP (max_iter = 1, no line search, hess_lag = J_r' J_r)."""
+    import casadi as ca
+
+    ocp = OCP(ProblemSpec(constraints=constraints))
+    nlp = ocp.nlp_single()
+    sqp = ca.nlpsol(
+        "sqp_one_step",
+        "sqpmethod",
+        {k: nlp[k] for k in ("x", "p", "f", "g")},
+        {
+            "max_iter": 1,
+            "max_iter_ls": 0,
+            "hess_lag": OCP.gauss_newton_hessian(nlp),
+            "qpsol": "qrqp",
+            "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False},
+            "print_header": False,
+            "print_iteration": False,
+            "print_status": False,
+            "print_time": False,
+        },
+    )
+    gn = make_solver(
+        "gauss_newton",
+        ocp,
+        {"max_iter": 1, "line_search": "none", "reg": 0.0, "lm": 0.0, "tol": 0.0},
+    )
+    bounds = {k: nlp[k] for k in ("lbx", "ubx", "lbg", "ubg")}
+    for q0, ref, w0 in _random_points(ocp.spec, 4, seed=2, scale=0.5):
+        x1 = sqp(x0=w0, p=ocp.param(q0, ref), **bounds)["x"].full().ravel()
+        assert np.max(np.abs(x1 - w0)) > 1e-3  # sqpmethod did take its step
+        r = gn.solve(q0, ref, w0)
+        assert r.iterations == 1
+        np.testing.assert_allclose(r.u, x1, rtol=1e-8, atol=1e-8)
+
+
+def test_rti_is_one_gauss_newton_step():
+    sc = load("eight_constrained")
+    ocp = OCP(sc.problem())
+    assert resolve_options("rti", {})["max_iter"] == 1
+    rti = make_solver("rti", ocp, {})
+    gn1 = make_solver("gauss_newton", ocp, {"max_iter": 1})
+    ref = sc.reference_trajectory(sc.spec.Np + 1)
+    q0 = np.array(sc.q0)
+    for warm in (None, np.full(ocp.spec.n_u, 0.3)):
+        r = rti.solve(q0, ref, warm)
+        assert r.iterations == 1 and r.status is Status.BUDGET_EXHAUSTED
+        assert [row["iteration"] for row in rti.trace()] == [0, 1]
+        np.testing.assert_array_equal(r.u, gn1.solve(q0, ref, warm).u)
+        assert r.cost < float(ocp.cost(warm if warm is not None else 0 * r.u, ocp.param(q0, ref)))
+
+
+def test_damped_retries_beat_halving_in_the_penalty_phase():
+    """Where a step activates penalties the Gauss-Newton model did not see, the Levenberg-Marquardt
+    retries (lm > 0) end one iteration lower than halving the Gauss-Newton step (lm = 0)."""
+    spec = ProblemSpec(constraints="penalty")
+    ocp = OCP(spec)
+    rng = np.random.default_rng(1)
+    q0 = np.array([0.1, -0.2, 0.05, 1.8, -1.5, 2.5])
+    ref = rng.normal(scale=0.3, size=(spec.Np + 1, 6))
+    best = make_solver("ipopt", ocp, {"tol": 1e-12}).solve(q0, ref, None)
+    warm = best.u * 0.9
+    halved = make_solver("rti", ocp, {"lm": 0.0}).solve(q0, ref, warm)
+    damped = make_solver("rti", ocp, {}).solve(q0, ref, warm)
+    assert halved.extras["backtracks"] > 0  # the Gauss-Newton step itself was rejected
+    assert damped.cost < halved.cost
+    assert (damped.cost - best.cost) / best.cost < 1e-2
+
+
+def test_stops_and_statuses():
+    ocp = OCP(ProblemSpec(constraints="none"))
+    q0, ref, w0 = next(_random_points(ocp.spec, 1, seed=7, scale=0.5))
+    gn = make_solver("gauss_newton", ocp, TIGHT)
+    best = gn.solve(q0, ref, w0)
+    assert best.status is Status.CONVERGED and best.kkt <= 1e-10
+    # started at its own optimum: converged with no iteration
+    again = make_solver("gauss_newton", ocp, {"tol": 1e-8}).solve(q0, ref, best.u)
+    assert again.status is Status.CONVERGED and again.iterations == 0
+    trace = gn.trace()
+    assert trace[0]["cost"] >= trace[-1]["cost"] and trace[-1]["measure"] <= 1e-10
+
+
+def test_hard_constraints_and_bad_options_are_config_errors():
+    with pytest.raises(ConfigError, match="hard"):
+        make_solver("gauss_newton", OCP(ProblemSpec(constraints="hard")), {})
+    with pytest.raises(ConfigError, match="line_search"):
+        resolve_options("gauss_newton", {"line_search": "wolfe"})
+    with pytest.raises(ConfigError, match="lm"):
+        resolve_options("rti", {"lm": -1.0})
