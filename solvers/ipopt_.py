@@ -70,7 +70,7 @@ class Ipopt(NlpsolBackend):
         if o["hessian"] == "gauss_newton":
             from solvers.problem import OCP
 
-            opts["hess_lag"] = OCP.gauss_newton_hessian(nlp)
+            opts["hess_lag"] = OCP.gauss_newton_hessian(nlp, upper=True)
         elif o["hessian"] == "limited-memory":
             opts["ipopt.hessian_approximation"] = "limited-memory"
         opts.update(jit_options(o["jit"]))

@@ -195,8 +195,10 @@ class OCP:
         return np.array(out)
 
     @staticmethod
-    def gauss_newton_hessian(nlp: dict) -> ca.Function:
-        """``hess_lag`` for CasADi nlpsol: ``lam_f J_r' J_r``, full and symmetric.
+    def gauss_newton_hessian(nlp: dict, upper: bool = False) -> ca.Function:
+        """``hess_lag`` for CasADi nlpsol: ``lam_f J_r' J_r``, full and symmetric, or its upper
+        triangle (``upper``: IPOPT asserts "Hessian must be upper triangular"; sqpmethod wants the
+        full matrix).
 
         Constraint curvature is left out (zero for single shooting, whose limits are linear in the
         inputs; the usual Gauss-Newton choice for multiple shooting's dynamics).
@@ -205,11 +207,11 @@ class OCP:
         lam_f = ca.SX.sym("lam_f")
         lam_g = ca.SX.sym("lam_g", nlp["g"].numel())
         Jr = ca.jacobian(r, x)
-        H = lam_f * ca.mtimes(Jr.T, Jr)
+        H = ca.densify(lam_f * ca.mtimes(Jr.T, Jr))
         return ca.Function(
             "nlp_hess_l",
             [x, p, lam_f, lam_g],
-            [ca.densify(H)],
+            [ca.triu(H) if upper else H],
             ["x", "p", "lam_f", "lam_g"],
             ["hess_gamma_x_x"],
         )

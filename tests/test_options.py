@@ -1,0 +1,48 @@
+"""Every solver option value the README documents builds and solves one step of the shared problem."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scenarios import load
+from solvers.problem import OCP
+from solvers.registry import make_solver
+
+#: (solver, options): each value of each option the README names, one at a time.
+DOCUMENTED = [
+    ("rcprop", {"I_max": 50}),
+    ("rcprop", {"Delta_0": 0.05}),
+    ("rcprop", {"gradient": "codegen"}),
+    ("rcprop", {"gradient": "handwritten"}),
+    *[("ipopt", {"hessian": h}) for h in ("exact", "gauss_newton", "limited-memory")],
+    *[("active_set", {"hessian": h}) for h in ("gauss_newton", "exact")],
+    *[(s, {"shooting": sh}) for s in ("ipopt", "active_set") for sh in ("single", "multiple")],
+    *[(s, {"jit": True}) for s in ("ipopt", "active_set")],
+    ("ipopt", {"native": {"mu_strategy": "adaptive"}}),
+    ("active_set", {"native": {"min_step_size": 1e-12}}),
+    ("gauss_newton", {"max_iter": 50, "tol": 1e-10}),
+    ("rti", {}),
+]
+
+
+@pytest.fixture(scope="module")
+def step():
+    sc = load("eight_constrained")
+    ocp = OCP(sc.problem())
+    ref = sc.reference_trajectory(sc.spec.Np + 1)
+    q0 = np.array(sc.q0)
+    best = make_solver("ipopt", ocp, {"tol": 1e-12}).solve(q0, ref, None)
+    return ocp, q0, ref, best.cost
+
+
+@pytest.mark.parametrize(
+    "solver,options", DOCUMENTED, ids=[f"{s}-{o}" for s, o in DOCUMENTED]
+)
+def test_documented_option_builds_and_solves(solver, options, step):
+    ocp, q0, ref, best = step
+    r = make_solver(solver, ocp, options).solve(q0, ref, None)
+    assert r.success, r.status
+    # converged solvers at the optimum; the early-stopped ones (RCPROP, one RTI step) near it
+    tol = 1e-6 if solver in ("ipopt", "active_set", "gauss_newton") else 0.2
+    assert (r.cost - best) / best < tol
