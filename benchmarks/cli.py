@@ -81,6 +81,12 @@ def build_parser() -> argparse.ArgumentParser:
         "during one (default: one per core; 1: in this process)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check the whole sweep and print its runs; run nothing, write nothing",
+    )
+    _add_limits(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -100,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"seconds of each scenario per repeat (default {CHECK_DURATION_S:g})")
     p.add_argument("--solver", action="append", metavar="NAME", help=solvers_help)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    _add_limits(p)
     p.set_defaults(func=cmd_measure)
 
     p = sub.add_parser(
@@ -120,6 +127,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"narrowest timing band factor (default {MIN_FACTOR:g})")
     p.set_defaults(func=cmd_baseline)
     return parser
+
+
+def _add_limits(p: argparse.ArgumentParser) -> None:
+    """The plan's size limits (a plan beyond one is taken for a typo and refused)."""
+    from benchmarks.harness.plan import PlanLimits
+
+    d = PlanLimits()
+    p.add_argument("--max-runs", type=int, default=d.max_runs, metavar="N",
+                   help=f"refuse a plan of more runs (default {d.max_runs})")
+    p.add_argument("--max-steps", type=int, default=d.max_steps, metavar="N",
+                   help=f"refuse a run of more closed-loop steps (default {d.max_steps})")
+    p.add_argument("--max-horizon", type=int, default=d.max_horizon, metavar="N",
+                   help=f"refuse a prediction horizon Np above N (default {d.max_horizon})")
+
+
+def _limits(args: argparse.Namespace):
+    from benchmarks.harness.plan import PlanLimits
+
+    for name in ("max_runs", "max_steps", "max_horizon"):
+        if getattr(args, name) < 1:
+            raise ConfigError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
+    return PlanLimits(args.max_runs, args.max_steps, args.max_horizon)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -213,7 +242,17 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
-    runs = plan(args.scenarios, args.solver, args.set)
+    cores = os.cpu_count() or 1
+    if args.jobs > cores:
+        print(f"nmpcbench: note: --jobs {args.jobs} capped at the {cores} cores", file=sys.stderr)
+        args.jobs = cores
+    runs = plan(args.scenarios, args.solver, args.set, _limits(args))
+    if args.dry_run:
+        for r in runs:
+            print(f"{r.scenario.name}  {r.settings}  {r.solver}  ({r.scenario.n_steps} steps)")
+        total = sum(r.scenario.n_steps for r in runs)
+        print(f"plan: {len(runs)} runs, {total} closed-loop steps (dry run: nothing run or written)")
+        return 0
     folder = _out_folder(args)  # every check before anything is written; holds the folder's lock
     try:
         with Executor(
@@ -289,6 +328,7 @@ def cmd_measure(args: argparse.Namespace) -> int:
         solvers=args.solver,
         quiet=args.quiet,
         command=args.argv,
+        limits=_limits(args),
     )
     print(f"measurement: {out}")
     return 0

@@ -15,6 +15,7 @@ commented example.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -71,7 +72,10 @@ class Scenario:
     @property
     def n_steps(self) -> int:
         """Closed-loop steps: the controller acts at ``t = 0, T, .., duration - T``."""
-        return max(1, round(self.run_duration / self.spec.T))
+        steps = self.run_duration / self.spec.T
+        if not math.isfinite(steps):
+            raise ConfigError(f"{self.name}: duration / T = {steps} steps")
+        return max(1, round(steps))
 
     @property
     def plant_off_nominal(self) -> bool:
@@ -109,6 +113,7 @@ class Scenario:
     def to_data(self) -> dict[str, Any]:
         """The scenario as a file would hold it: flat keys, a deep copy."""
         d = {f.name: getattr(self, f.name) for f in _own_fields()}
+        d["reference"] = self.reference
         d.update(_problem_data(self.spec))
         d["solvers"] = {s: dict(o) for s, o in self.solvers.items()}
         d["weights"] = {s: dict(w) for s, w in self.weights.items()}
@@ -146,6 +151,11 @@ class Scenario:
             if spec.Nc > spec.Np:
                 raise ConfigError(f"Nc must be in 1..Np (Np = {spec.Np}), got {spec.Nc}")
             sc = cls(name=name, spec=spec, **kw)
+            if not sc.period >= spec.T:
+                raise ConfigError(
+                    f"period must be >= T (at least one sample a period), got {sc.period:g} with "
+                    f"T = {spec.T:g}"
+                )
             for solver, opts in sc.solvers.items():
                 resolve_options(solver, opts)
         except ConfigError as e:

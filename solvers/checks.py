@@ -61,6 +61,8 @@ def _bound_message(c: Check) -> str:
         text = f"> {c.gt:g}"
     elif c.ge == 0 and c.size and c.le is None:
         return "non-negative"
+    elif c.ge == 0 and c.size:
+        text = f"non-negative and <= {c.le:g}"
     elif c.ge is not None and c.le is not None:
         text = f"in {c.ge:g}..{c.le:g}"
     elif c.ge is not None:

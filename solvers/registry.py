@@ -13,9 +13,11 @@ A backend's options are declared in its class (``DEFAULTS``, checked by ``check_
 from __future__ import annotations
 
 import importlib.metadata
+import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
+from solvers.checks import show
 from solvers.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -107,6 +109,8 @@ def _coerce(where: str, value: Any, default: Any) -> Any:
             return value
     elif kind is float:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise ConfigError(f"{where} must be a finite number, got {value!r}")
             return float(value)
     elif kind is str:
         if isinstance(value, str):
@@ -116,7 +120,7 @@ def _coerce(where: str, value: Any, default: Any) -> Any:
             return dict(value)
     else:
         return value
-    raise ConfigError(f"{where} must be {kind.__name__}, got {value!r}")
+    raise ConfigError(f"{where} must be {kind.__name__}, got {show(value)}")
 
 
 def require(cond: bool, message: str) -> None:

@@ -16,6 +16,10 @@ import numpy as np
 from solvers.checks import checked
 from solvers.model import NU, NX
 
+#: The largest weight (entries of Q, Q0, R, and mu): beyond it the cost's squares overflow double
+#: precision long before a weight could mean anything.
+MAX_WEIGHT = 1e12
+
 Constraints = Literal["none", "penalty", "hard"]
 Blocking = Literal["hold", "zero"]
 
@@ -48,11 +52,11 @@ class ProblemSpec:
     T: float = checked(0.05, gt=0)  # sampling time, s
     Np: int = checked(6, ge=1)  # prediction horizon
     Nc: int = checked(3, ge=1)  # control horizon, 1..Np
-    Q: tuple[float, ...] = checked((75.0, 75.0, 75.0, 5.0, 5.0, 5.0), size=NX, ge=0)
-    Q0: tuple[float, ...] = checked((75.0, 75.0, 75.0, 5.0, 5.0, 5.0), size=NX, ge=0)
-    R: tuple[float, ...] = checked((0.01, 0.01, 0.01), size=NU, ge=0)
+    Q: tuple[float, ...] = checked((75.0, 75.0, 75.0, 5.0, 5.0, 5.0), size=NX, ge=0, le=MAX_WEIGHT)
+    Q0: tuple[float, ...] = checked((75.0, 75.0, 75.0, 5.0, 5.0, 5.0), size=NX, ge=0, le=MAX_WEIGHT)
+    R: tuple[float, ...] = checked((0.01, 0.01, 0.01), size=NU, ge=0, le=MAX_WEIGHT)
     constraints: Constraints = checked("none", choices=get_args(Constraints))
-    mu: float = checked(100.0, ge=0)  # penalty weight of every limit
+    mu: float = checked(100.0, ge=0, le=MAX_WEIGHT)  # penalty weight of every limit
     limits: Limits = field(default_factory=Limits)
     blocking: Blocking = checked("hold", choices=get_args(Blocking))
     terminal_penalty: bool = checked(False)  # penalise the terminal state's limits too

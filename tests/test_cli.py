@@ -132,10 +132,25 @@ def test_set_syntax():
 
 def test_sets_form_a_cartesian_product():
     runs = plan(["eight"], ["rcprop"], ["Np:Nc=6:3,20:10", "rcprop.I_max=10,20,50"])
+    # a sweep of RCPROP's own options keeps its base run of each settings (the ratios' base)
     assert [r.settings for r in runs] == [
-        f"Np={a};Nc={b};rcprop.I_max={i}" for a, b in ((6, 3), (20, 10)) for i in (10, 20, 50)
+        s
+        for a, b in ((6, 3), (20, 10))
+        for s in [f"Np={a};Nc={b}"] + [f"Np={a};Nc={b};rcprop.I_max={i}" for i in (10, 20, 50)]
     ]
     assert runs[-1].scenario.spec.Np == 20 and runs[-1].options["I_max"] == 50
+    assert runs[0].options["I_max"] == 20  # the scenario's own
+
+
+def test_a_sweep_of_one_solvers_option_varies_that_solver_alone():
+    runs = plan(["eight"], ["rcprop", "ipopt"], ["ipopt.tol=1e-6,1e-8", "Np=6,8"])
+    got = [(r.solver, r.settings) for r in runs]
+    assert len(got) == len(set(got)) == 6  # RCPROP once per Np, not once per ipopt.tol too
+    assert set(got) == {
+        ("rcprop", "Np=6"),
+        ("rcprop", "Np=8"),
+        *(("ipopt", f"ipopt.tol={t};Np={n}") for t in ("1e-06", "1e-08") for n in (6, 8)),
+    }
 
 
 def test_a_short_run_writes_every_table(tmp_path):

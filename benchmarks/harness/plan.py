@@ -15,12 +15,17 @@ The ``settings`` column of every table is the readable key of one point of the s
 from __future__ import annotations
 
 import itertools
+import json
+import math
+import os
 import tomllib
 from dataclasses import dataclass
 from typing import Any
 
-from benchmarks.store.keys import RunKey
+from benchmarks.store.keys import RunKey, split_top
+from benchmarks.store.summary import RATIO_BASE
 from scenarios import Scenario, load
+from solvers.checks import SHOWN_CHARS
 from solvers.registry import resolve_options, solver_class
 from solvers.errors import ConfigError
 
@@ -41,27 +46,6 @@ class RunSpec:
         return RunKey(self.scenario.name, self.settings, self.solver)
 
 
-def _split_top(text: str, sep: str) -> list[str]:
-    """Split on ``sep`` outside brackets and quotes."""
-    parts, depth, quote, cur = [], 0, "", []
-    for ch in text:
-        if quote:
-            quote = "" if ch == quote else quote
-        elif ch in "\"'":
-            quote = ch
-        elif ch in "[{":
-            depth += 1
-        elif ch in "]}":
-            depth -= 1
-        elif ch == sep and depth == 0:
-            parts.append("".join(cur))
-            cur = []
-            continue
-        cur.append(ch)
-    parts.append("".join(cur))
-    return parts
-
-
 def parse_value(text: str, where: str) -> Any:
     """A TOML value; a bare word is a string."""
     text = text.strip()
@@ -69,6 +53,8 @@ def parse_value(text: str, where: str) -> Any:
         raise ConfigError(f"{where}: empty value")
     try:
         return tomllib.loads(f"v = {text}")["v"]
+    except RecursionError:
+        raise ConfigError(f"{where}: value nested too deeply") from None
     except tomllib.TOMLDecodeError:
         if text.replace("_", "").replace("-", "").isalnum():
             return text
@@ -84,9 +70,12 @@ def parse_set(expr: str) -> list[dict[str, Any]]:
     keys = [k.strip() for k in lhs.split(":")]
     if not all(keys):
         raise ConfigError(f"{where}: empty key")
+    if len(set(keys)) != len(keys):
+        twice = next(k for k in keys if keys.count(k) > 1)
+        raise ConfigError(f"{where}: {twice} is named twice")
     points = []
-    for item in _split_top(rhs, ","):
-        vals = _split_top(item, ":") if len(keys) > 1 else [item]
+    for item in split_top(rhs, ","):
+        vals = split_top(item, ":") if len(keys) > 1 else [item]
         if len(vals) != len(keys):
             raise ConfigError(f"{where}: {item!r} has {len(vals)} values for {len(keys)} keys")
         points.append({k: parse_value(v, where) for k, v in zip(keys, vals)})
@@ -105,46 +94,160 @@ def _fmt(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, (list, tuple)):
         return "[" + ",".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, str) and (not v or any(c in v for c in ';=,[]{}"\'\\') or not v.isprintable()
+                               or v != v.strip()):
+        return json.dumps(v)  # quoted and escaped: a label never reads as another key
     return str(v)
 
 
-def plan(scenarios: list[str], solvers: list[str] | None, sets: list[str]) -> list[RunSpec]:
+@dataclass(frozen=True)
+class PlanLimits:
+    """Sizes beyond which a plan is taken for a typo and refused before anything is written; each
+    is raised by its command-line option (a cluster sweep of many runs is meant, 10^12 steps not)."""
+
+    max_runs: int = 100_000  # --max-runs
+    max_steps: int = 1_000_000  # --max-steps: closed-loop steps of one run
+    max_horizon: int = 1_000  # --max-horizon: Np
+
+
+def _axis_keys(axes: list[list[dict[str, Any]]], sets: list[str]) -> list[list[str]]:
+    """The keys each ``--set`` sweeps; a key swept by two of them is refused."""
+    seen: dict[str, str] = {}
+    out = []
+    for axis, expr in zip(axes, sets):
+        keys = list(axis[0]) if axis else []
+        for k in keys:
+            if k in seen:
+                raise ConfigError(
+                    f"--set {expr}: {k} is already swept by --set {seen[k]}; sweep each key in one "
+                    "--set (K1:K2=A1:B1,A2:B2 to vary keys together)"
+                )
+            seen[k] = expr
+        out.append(keys)
+    return out
+
+
+def _owner(key: str) -> str | None:
+    """The solver whose option ``key`` is (``SOLVER.OPTION``), or None for a scenario key."""
+    return key.split(".", 1)[0] if "." in key else None
+
+
+def plan(
+    scenarios: list[str],
+    solvers: list[str] | None,
+    sets: list[str],
+    limits: PlanLimits = PlanLimits(),
+) -> list[RunSpec]:
     """Every run of the sweep, each fully checked: nothing runs unless all of it is valid.
 
+    A sweep of one solver's option varies that solver alone: each solver's settings are the swept
+    scenario keys and its own options, so the others run once per remaining settings; a sweep of
+    RCPROP's own options keeps its base run (the scenario's own RCPROP options), the one every
+    ratio of those settings is taken against.
+
     Raises:
-        ConfigError: an unknown scenario, solver or key, a bad value, a solver that cannot take the
-            problem (RCPROP with hard constraints).
+        ConfigError: an unknown scenario, solver or key, a bad value, a key swept twice, an option
+            of a solver that is not selected, a solver that cannot take the problem (RCPROP with
+            hard constraints), a plan beyond ``limits``.
     """
+    try:
+        os.getcwd()
+    except FileNotFoundError:
+        raise ConfigError("the working directory no longer exists; cd to one that does") from None
     if not scenarios:
         raise ConfigError("name at least one scenario (nmpcbench list shows them)")
     names = list(dict.fromkeys(solvers or DEFAULT_SOLVERS))
     for name in names:
         solver_class(name)
     axes = [parse_set(s) for s in sets]
+    axis_keys = _axis_keys(axes, sets)
+    for keys, expr in zip(axis_keys, sets):
+        for k in keys:
+            owner = _owner(k)
+            if owner is not None:
+                solver_class(owner)
+                if owner not in names:
+                    raise ConfigError(
+                        f"--set {expr}: {owner} is not among the solvers run ({', '.join(names)})"
+                    )
+    # runs per solver: the product of the axes that sweep a scenario key or its own options
+    count = len(scenarios) * sum(
+        math.prod(
+            len(axis)
+            for axis, keys in zip(axes, axis_keys)
+            if any(_owner(k) in (None, s) for k in keys)
+        )
+        for s in names
+    )
+    if count > limits.max_runs:
+        raise ConfigError(
+            f"the plan has {count} runs, above the limit of {limits.max_runs} (raise it with "
+            "--max-runs)"
+        )
     points = [dict(kv for d in combo for kv in d.items()) for combo in itertools.product(*axes)]
-    runs: list[RunSpec] = []
+    runs: dict[RunKey, RunSpec] = {}
     for name in scenarios:
         base = load(name)
-        for over in points:
+        checked_scenarios: dict[str, Scenario] = {}
+
+        def scenario_at(over: dict[str, Any], base: Scenario = base, name: str = name) -> Scenario:
             key = settings_key(over)
-            where = f"{name} with {key}" if over else name
-            for k in over:
-                if "." in k:
-                    solver_class(k.split(".", 1)[0])
-            sc = base.with_overrides(over, where) if over else base
+            if key not in checked_scenarios:
+                where = _where(name, key)
+                sc = base.with_overrides(over, where) if over else base
+                _check_size(sc, where, limits)
+                checked_scenarios[key] = sc
+            return checked_scenarios[key]
+
+        for over in points:
             for solver in names:
-                cls = solver_class(solver)
-                if sc.spec.constraints == "hard" and not getattr(cls, "HARD_CONSTRAINTS", True):
-                    raise ConfigError(
-                        f'{where}: solver {solver} has no hard constraints (constraints = "hard"); '
-                        'use "penalty" or leave it out with --solver'
-                    )
-                try:
-                    opts = resolve_options(solver, sc.solver_options(solver))
-                except ConfigError as e:
-                    raise ConfigError(f"{where}: {e}") from None
-                runs.append(RunSpec(sc, key, solver, opts))
-    keys = [r.key for r in runs]
-    if len(set(keys)) != len(keys):
-        raise ConfigError("the sweep names the same (scenario, settings, solver) twice")
-    return runs
+                mine = {k: v for k, v in over.items() if _owner(k) in (None, solver)}
+                wanted = [mine]
+                if solver == RATIO_BASE and len(mine) > len(own := _scenario_keys(mine)):
+                    wanted.insert(0, own)  # the base run every ratio of these settings needs
+                for o in wanted:
+                    key = RunKey(name, settings_key(o), solver)
+                    if key not in runs:
+                        runs[key] = _run(scenario_at(o), key.settings, solver)
+    return list(runs.values())
+
+
+def _scenario_keys(over: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in over.items() if _owner(k) is None}
+
+
+def _check_size(sc: Scenario, where: str, limits: PlanLimits) -> None:
+    steps = sc.run_duration / sc.spec.T
+    if not steps <= limits.max_steps:
+        raise ConfigError(
+            f"{where}: {sc.run_duration:g} s at T = {sc.spec.T:g} s is {steps:.3g} steps, above "
+            f"the limit of {limits.max_steps} (raise it with --max-steps)"
+        )
+    if sc.spec.Np > limits.max_horizon:
+        raise ConfigError(
+            f"{where}: Np = {sc.spec.Np} is above the limit of {limits.max_horizon} (raise it with "
+            "--max-horizon)"
+        )
+
+
+def _where(name: str, settings: str) -> str:
+    """Where a message points: the scenario and its settings (cut: a value may be huge)."""
+    if settings == "default":
+        return name
+    cut = settings if len(settings) <= SHOWN_CHARS else settings[: SHOWN_CHARS - 4] + " ..."
+    return f"{name} with {cut}"
+
+
+def _run(sc: Scenario, settings: str, solver: str) -> RunSpec:
+    where = _where(sc.name, settings)
+    cls = solver_class(solver)
+    if sc.spec.constraints == "hard" and not getattr(cls, "HARD_CONSTRAINTS", True):
+        raise ConfigError(
+            f'{where}: solver {solver} has no hard constraints (constraints = "hard"); '
+            'use "penalty" or leave it out with --solver'
+        )
+    try:
+        opts = resolve_options(solver, sc.solver_options(solver))
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}") from None
+    return RunSpec(sc, settings, solver, opts)

@@ -228,23 +228,73 @@ def make_baseline(
 
 
 def load_baseline(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    if not path.is_file():
-        raise ResultsError(f"{path}: no such baseline (make bench-baseline writes one)")
-    data = _read_json(path)
-    if data.get("kind") != BASELINE_KIND or "figures" not in data:
-        raise ResultsError(f"{path}: not an nmpcbench baseline")
-    return data
-
-
-def load_baseline(path: str | Path) -> dict[str, Any]:
+    """The baseline at ``path``, every figure checked; a file that is not one is one ResultsError
+    (exit 2), never taken for a regression (exit 1)."""
     path = Path(path)
     if not path.is_file():
         raise ResultsError(f"{path}: no such baseline (make bench-baseline writes one)")
     data = read_json(path)
-    if not isinstance(data, dict) or data.get("kind") != BASELINE_KIND or "figures" not in data:
-        raise ResultsError(f"{path}: not an nmpcbench baseline")
+    if not isinstance(data, dict) or data.get("kind") != BASELINE_KIND:
+        raise ResultsError(f"{path}: not an nmpcbench baseline (no kind {BASELINE_KIND!r})")
+    if data.get("version") != BASELINE_VERSION:
+        raise ResultsError(
+            f"{path}: baseline version {data.get('version')!r}, this nmpcbench reads "
+            f"{BASELINE_VERSION}; write a new one (make bench-baseline)"
+        )
+    figures = data.get("figures")
+    if not isinstance(figures, list):
+        raise ResultsError(f"{path}: not an nmpcbench baseline (figures is not a list)")
+    if not figures:
+        raise ResultsError(f"{path}: baseline has no figures")
+    seen: set[Figure] = set()
+    for i, entry in enumerate(figures):
+        problem = _figure_problem(entry)
+        if problem is None:
+            key = tuple(entry[k] for k in FIGURE_KEYS)
+            problem = "a second entry for this figure" if key in seen else None
+            seen.add(key)  # type: ignore[arg-type]
+        if problem:
+            raise ResultsError(f"{path}: figures[{i}]{_label(entry)}: {problem}")
     return data
+
+
+FIGURE_KEYS = ("scenario", "settings", "solver", "figure")
+
+
+def _label(entry: Any) -> str:
+    if isinstance(entry, dict) and all(isinstance(entry.get(k), str) for k in FIGURE_KEYS):
+        return " (" + " ".join(entry[k] for k in FIGURE_KEYS) + ")"
+    return ""
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _figure_problem(entry: Any) -> str | None:
+    """What is wrong with one entry of a baseline's figures, or None."""
+    if not isinstance(entry, dict):
+        return "not a table"
+    lacking = [k for k in (*FIGURE_KEYS, "value", "band") if k not in entry]
+    if lacking:
+        return f"no {', '.join(lacking)}"
+    for k in FIGURE_KEYS:
+        if not isinstance(entry[k], str) or not entry[k]:
+            return f"{k} must be a name, got {entry[k]!r}"
+    if entry["figure"] not in TIMING_FIGURES and entry["figure"] not in DETERMINISTIC_BANDS:
+        return f"unknown figure {entry['figure']!r}"
+    v = entry["value"]
+    if v is not None and not (_is_number(v) and math.isfinite(v)):
+        return f"value must be a number or null, got {v!r}"
+    band = entry["band"]
+    if not isinstance(band, dict) or not band or set(band) - {"factor", "atol", "rtol"}:
+        return f"band must hold factor, or atol and rtol, got {band!r}"
+    for k, b in band.items():
+        if not (_is_number(b) and math.isfinite(b) and b >= 0):
+            return f"band {k} must be a number >= 0, got {b!r}"
+    if "factor" in band and not (band["factor"] >= 1 and not set(band) - {"factor"}):
+        return f"band factor must be >= 1 and alone, got {band!r}"
+    return None
 
 
 def print_spread(figures: Iterable[Mapping[str, Any]]) -> None:

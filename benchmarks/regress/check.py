@@ -31,6 +31,7 @@ from benchmarks.regress.baseline import (
 from benchmarks.store import ResultsFolder
 from benchmarks.store.meta import read_json
 from benchmarks.store.schema import DETERMINISTIC_DIR, KEY_COLUMNS, MEASURE_JSON, RUN_JSON
+from benchmarks.store.keys import base_settings
 from benchmarks.store.summary import RATIO_BASE
 from solvers.errors import ResultsError
 
@@ -53,10 +54,11 @@ def timing_ratios(best: pd.Series) -> dict[Figure, float]:
     out: dict[Figure, float] = {}
     stats = {"ratio_median": np.median, "ratio_p95": lambda t: np.percentile(t, 95)}
     for (scenario, settings, solver), t in best.groupby(level=[0, 1, 2], sort=False):
-        if solver == RATIO_BASE:
+        base_key = (scenario, base_settings(settings), RATIO_BASE)
+        if (scenario, settings, solver) == base_key:
             continue
         try:
-            base = best.loc[(scenario, settings, RATIO_BASE)].to_numpy(float)
+            base = best.loc[base_key].to_numpy(float)
         except KeyError:
             base = np.full(1, np.nan)
         for name, stat in stats.items():
@@ -69,10 +71,11 @@ def repeat_ratios(summary: pd.DataFrame) -> dict[Figure, float]:
     out: dict[Figure, float] = {}
     base = summary[summary["solver"] == RATIO_BASE].set_index(["scenario", "settings"])
     for row in summary.itertuples(index=False):
-        if row.solver == RATIO_BASE:
+        key = (row.scenario, base_settings(row.settings))
+        if row.solver == RATIO_BASE and key[1] == row.settings:
             continue
         for name, col in TIMING_FIGURES.items():
-            ref = base[col].get((row.scenario, row.settings), math.nan)
+            ref = base[col].get(key, math.nan)
             out[(row.scenario, row.settings, row.solver, name)] = float(getattr(row, col)) / ref
     return out
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from benchmarks.harness.executor import Executor, now
 from benchmarks.regress import CHECK_DURATION_S, CHECK_REPEATS
-from benchmarks.harness.plan import plan
+from benchmarks.harness.plan import PlanLimits, plan
 from benchmarks.store import ResultsFolder, write_json
 from benchmarks.store.provenance import blas_info, git_commit, machine, packages
 from benchmarks.store.schema import DETERMINISTIC_DIR, MEASURE_JSON, SCHEMA_VERSION, TIMING_PREFIX
@@ -44,6 +44,7 @@ def measure(
     solvers: list[str] | None = None,
     quiet: bool = True,
     jobs: int = 1,
+    limits: PlanLimits = PlanLimits(),
     command: list[str] | None = None,
 ) -> Path:
     """Run the deterministic pass and ``repeats`` timing repeats into the measurement folder ``out``.
@@ -55,9 +56,9 @@ def measure(
         raise ConfigError(f"--repeats must be >= 1, got {repeats}")
     if duration <= 0:
         raise ConfigError(f"--duration must be > 0, got {duration}")
-    if out.exists() and any(out.iterdir()):
-        raise ConfigError(f"--out {out} exists and is not empty")
-    runs = plan(scenarios, solvers, [f"duration={duration:g}"])
+    runs = plan(scenarios, solvers, [f"duration={duration:g}"], limits)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ConfigError(f"--out {out} exists and is not an empty folder")
     names = list(dict.fromkeys(r.solver for r in runs))
     started, t0 = now(), time.perf_counter()
     by_key = {r.key: r for r in runs}

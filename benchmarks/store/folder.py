@@ -7,6 +7,12 @@ each file goes to a temporary name first and is renamed into place. The per-run 
 after each run, rebuilt whole on ``--resume``), and :meth:`ResultsFolder.read`, which the report, the
 check and resume use, builds every table from ``runs/`` alone. A sweep killed at any moment keeps
 every finished run.
+
+One process writes a folder at a time: it holds ``.lock`` (an flock, which the kernel releases when
+the process dies, however it dies) for its whole run; a second writer fails at once. Writing one
+run costs the same however many runs the folder holds: its own files, one appended row per table;
+``run.json`` and ``summary.csv`` are rewritten whole only at the start and end of an invocation.
+Every JSON file is strict (NaN and infinities are ``null``).
 """
 
 from __future__ import annotations
@@ -29,14 +35,15 @@ from benchmarks.store.schema import (
     ITERATION_COLUMNS,
     ITERATIONS_CSV,
     KEY_COLUMNS,
+    LOCK_FILE,
     RUN_JSON,
     RUNS_DIR,
     STEP_COLUMNS,
     STEPS_CSV,
     SUMMARY_CSV,
 )
-from benchmarks.store.summary import add_ratios, summarize_run
-from solvers.errors import ResultsError
+from benchmarks.store.summary import RATIO_BASE, add_ratios, summarize_run
+from solvers.errors import ConfigError, ResultsError
 
 FLOAT_FORMAT = "%.9g"  # enough digits to round-trip timings (ns) and states
 _KEY_CONVERTERS = {c: str for c in KEY_COLUMNS}  # read as text, never as NaN or numbers
@@ -56,19 +63,27 @@ def _atomic_write(path: Path, write: Callable[[Path], Any]) -> None:
 
 
 def write_json(path: Path, data: Any) -> None:
-    """``data`` as indented JSON at ``path``, atomically."""
-    text = json.dumps(data, indent=2, default=_json_default) + "\n"
+    """``data`` as indented, strict JSON at ``path``, atomically (non-finite numbers: ``null``)."""
+    text = json.dumps(strict_json(data), indent=2, allow_nan=False, default=str) + "\n"
     _atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
 
 
-def _json_default(o: Any) -> Any:
+def strict_json(o: Any) -> Any:
+    """``o`` with numpy scalars and arrays as Python numbers and lists, tuples and sets as lists,
+    and every NaN or infinity as None: what ``json.dumps(..., allow_nan=False)`` accepts."""
+    if isinstance(o, dict):
+        return {(k if isinstance(k, str) else str(k)): strict_json(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple, set, frozenset)):
+        return [strict_json(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return strict_json(o.tolist())
+    if isinstance(o, (bool, np.bool_)):
+        return bool(o)
     if isinstance(o, np.integer):
         return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, (tuple, set)):
-        return list(o)
-    return str(o)
+    if isinstance(o, (float, np.floating)):
+        return float(o) if math.isfinite(o) else None
+    return o
 
 
 def write_csv(path: Path, df: pd.DataFrame) -> None:
@@ -87,7 +102,10 @@ def read_table(path: Path, columns: Sequence[str]) -> pd.DataFrame:
         return pd.DataFrame(columns=list(columns))
     lacking = [c for c in columns if c not in df.columns]
     if lacking:
-        raise ResultsError(f"{path}: not a results table (no column {', '.join(lacking)})")
+        more = f" and {len(lacking) - 3} more" if len(lacking) > 3 else ""
+        raise ResultsError(
+            f"{path}: not a results table (no column {', '.join(lacking[:3])}{more})"
+        )
     return df
 
 
@@ -110,6 +128,55 @@ class ResultsFolder:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.runs = self.path / RUNS_DIR
+        self.lock_path = self.path / LOCK_FILE
+        self._lock: Any = None
+        self._base_rows: dict[tuple[str, str], dict[str, Any]] = {}  # RATIO_BASE's summary rows
+
+    # -- the writer's lock ---------------------------------------------------------------------
+    def acquire(self) -> None:
+        """Create the folder if need be and take its lock, without waiting (re-entrant).
+
+        Raises:
+            ConfigError: the folder cannot be created or locked (a file, a path under a file, a
+                read-only place).
+            ResultsError: another process holds the lock.
+        """
+        from filelock import FileLock, Timeout
+
+        if self._lock is None:
+            if self.path.exists() and not self.path.is_dir():
+                raise ConfigError(f"{self.path} is not a folder")
+            try:
+                self.path.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise ConfigError(f"{self.path}: cannot create the folder ({_reason(e)})") from None
+            self._lock = FileLock(
+                self.lock_path, timeout=0, thread_local=False, fallback_to_soft=False
+            )
+        try:
+            self._lock.acquire()
+        except Timeout:
+            raise ResultsError(
+                f"{self.path} is being written by another nmpcbench process "
+                f"(lock {self.lock_path})"
+            ) from None
+        except (OSError, NotImplementedError, RuntimeError) as e:
+            raise ConfigError(f"{self.path}: cannot lock the folder ({_reason(e)})") from None
+
+    def release(self) -> None:
+        """Give the lock back (as often as :meth:`acquire` took it)."""
+        if self._lock is not None and self._lock.is_locked:
+            self._lock.release()
+
+    @property
+    def locked(self) -> bool:
+        return self._lock is not None and self._lock.is_locked
+
+    def is_empty(self) -> bool:
+        """No entry but perhaps the lock file (a missing folder is empty)."""
+        if not self.path.is_dir():
+            return True
+        return all(p.name == LOCK_FILE for p in self.path.iterdir())
 
     # -- run.json ------------------------------------------------------------------------------
     def has_meta(self) -> bool:
@@ -124,6 +191,7 @@ class ResultsFolder:
         return RunMeta.from_json(read_json(f), f)
 
     def write_meta(self, meta: RunMeta) -> None:
+        """Rewrite run.json (at the start and the end of an invocation, never per run)."""
         self.path.mkdir(parents=True, exist_ok=True)
         write_json(self.path / RUN_JSON, meta.to_json())
 
@@ -132,7 +200,15 @@ class ResultsFolder:
         """The marks of every finished run, in run order."""
         if not self.runs.is_dir():
             return []
-        out = [RunRecord.from_json(read_json(f), f) for f in sorted(self.runs.glob("*.json"))]
+        out, seen = [], set()
+        for f in sorted(self.runs.glob("*.json")):
+            r = RunRecord.from_json(read_json(f), f)
+            if f.name != f"{r.id}.json" or r.id != run_id(r.key):
+                raise ResultsError(f"{f}: malformed run mark (its id {r.id!r} is not {r.key}'s)")
+            if r.key in seen:
+                raise ResultsError(f"{f}: a second mark of {r.key}")
+            seen.add(r.key)
+            out.append(r)
         return sorted(out, key=lambda r: r.index)
 
     def done_keys(self) -> set[RunKey]:
@@ -157,12 +233,14 @@ class ResultsFolder:
         problem_build_s: float = math.nan,
         options: dict[str, Any] | None = None,
         native_options: dict[str, Any] | None = None,
+        fingerprint: dict[str, Any] | None = None,
     ) -> RunRecord:
         """Write one finished run and bring the folder's three tables up to date.
 
         The run's own files come first, its mark (holding its summary row) last, so a
-        half-written run does not count; then its rows are appended to steps.csv and
-        iterations.csv, and summary.csv is rewritten from the marks.
+        half-written run does not count; then its rows are appended to steps.csv,
+        iterations.csv and summary.csv (ratios over a RCPROP run written earlier by this object;
+        :meth:`write_summary` at the end of an invocation rewrites summary.csv whole).
         """
         self.runs.mkdir(parents=True, exist_ok=True)
         record = RunRecord(
@@ -175,26 +253,43 @@ class ResultsFolder:
             options=dict(options or {}),
             native_options=dict(native_options or {}),
             summary=summarize_run(steps, key, build_time_s, run_status),
+            fingerprint=dict(fingerprint or {}),
         )
         write_csv(self.runs / f"{record.id}.steps.csv", steps)
         write_csv(self.runs / f"{record.id}.iterations.csv", iters)
         write_json(self.runs / f"{record.id}.json", record.to_json())
-        for name, df in ((STEPS_CSV, steps), (ITERATIONS_CSV, iters)):
+        group = (key.scenario, key.settings)
+        if key.solver == RATIO_BASE:
+            self._base_rows[group] = record.summary
+        rows = [record.summary]
+        if key.solver != RATIO_BASE and group in self._base_rows:
+            rows.append(self._base_rows[group])
+        row = add_ratios(rows).iloc[:1]
+        for name, df in ((STEPS_CSV, steps), (ITERATIONS_CSV, iters), (SUMMARY_CSV, row)):
             f = self.path / name
             df.to_csv(f, mode="a", header=not f.exists(), index=False, float_format=FLOAT_FORMAT)
-        self.write_summary()
         return record
 
-    def write_summary(self) -> pd.DataFrame:
-        summary = add_ratios(r.summary for r in self.records())
+    def write_summary(self, records: Sequence[RunRecord] | None = None) -> pd.DataFrame:
+        """Rewrite summary.csv from the marks (ratios across every run on disk); ``records``: the
+        marks, when the caller holds them already."""
+        summary = add_ratios(r.summary for r in (self.records() if records is None else records))
         write_csv(self.path / SUMMARY_CSV, summary)
         return summary
 
     # -- the folder as a whole -----------------------------------------------------------------
     def read(self) -> Results:
-        """run.json, the marks and every table, built from the per-run files alone."""
+        """run.json, the marks and every table, built from the per-run files alone (``meta.done``
+        too: the planned runs whose marks are on disk)."""
         meta = self.read_meta()
         records = self.records()
+        on_disk = {r.key for r in records}
+        meta.done = [k for k in meta.planned if k in on_disk]
+        self._base_rows = {
+            (r.key.scenario, r.key.settings): r.summary
+            for r in records
+            if r.key.solver == RATIO_BASE
+        }
         steps, iters, rows = [], [], []
         for r in records:
             s, i = self.run_tables(r)
@@ -231,14 +326,21 @@ class ResultsFolder:
                 out.append(f"{name} does not list the same runs as {RUNS_DIR}/")
         return out
 
-    def rebuild(self) -> pd.DataFrame:
+    def rebuild(self, res: Results | None = None) -> pd.DataFrame:
         """Rewrite steps.csv, iterations.csv and summary.csv from ``runs/`` alone (after a kill an
-        append may be torn: ``--resume`` starts here); returns the summary."""
-        res = self.read()
+        append may be torn: ``--resume`` starts here); returns the summary. ``res``: the folder as
+        :meth:`read` returned it, when the caller read it already."""
+        res = self.read() if res is None else res
         write_csv(self.path / STEPS_CSV, res.steps)
         write_csv(self.path / ITERATIONS_CSV, res.iterations)
         write_csv(self.path / SUMMARY_CSV, res.summary)
         return res.summary
+
+
+def _reason(e: BaseException) -> str:
+    if isinstance(e, OSError) and e.strerror:
+        return e.strerror
+    return str(e).splitlines()[0] if str(e) else type(e).__name__
 
 
 def _concat(frames: list[pd.DataFrame], columns: Sequence[str]) -> pd.DataFrame:

@@ -4,6 +4,7 @@
 options, on which machine and commit. :class:`RunRecord` is the mark ``runs/<id>.json`` written last
 for each finished run (its build time, status, options and summary row). Both read only files whose
 ``schema_version`` this code writes; anything else is one :class:`~solvers.errors.ResultsError`.
+The files are strict JSON: a number that was NaN is ``null``, and reads back as NaN.
 """
 
 from __future__ import annotations
@@ -27,6 +28,13 @@ def read_json(path: Path) -> Any:
         raise ResultsError(f"{path}: unreadable: {str(e).splitlines()[0]}") from None
 
 
+def _num(v: Any) -> float:
+    """A number of a JSON file: ``null`` (what NaN is written as) and absent are NaN."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, type(None))):
+        raise ValueError(f"not a number: {v!r}")
+    return math.nan if v is None else float(v)
+
+
 @dataclass
 class RunMeta:
     """The contents of ``run.json`` (see :data:`benchmarks.store.schema.RUN_JSON_KEYS`)."""
@@ -46,6 +54,7 @@ class RunMeta:
     packages: dict[str, str] = field(default_factory=dict)
     git_commit: str = "unknown"
     timing_blas: list[dict[str, Any]] = field(default_factory=list)
+    fingerprints: dict[str, str] = field(default_factory=dict)  # str(RunKey): digest
     schema_version: int = SCHEMA_VERSION
 
     def to_json(self) -> dict[str, Any]:
@@ -69,6 +78,13 @@ class RunMeta:
             kw = {k: v for k, v in data.items() if k in known}
             kw["planned"] = [RunKey.of(p) for p in data.get("planned") or []]
             kw["done"] = [RunKey.of(p) for p in data.get("done") or []]
+            for name in ("scenarios", "solvers", "choices", "timing", "machine", "packages",
+                         "fingerprints"):
+                if not isinstance(kw.get(name, {}), dict):
+                    raise TypeError(f"{name} is not a table")
+            for name in ("invocations", "timing_blas"):
+                if not isinstance(kw.get(name, []), list):
+                    raise TypeError(f"{name} is not a list")
             return cls(**kw)
         except (KeyError, TypeError, AttributeError) as e:
             raise ResultsError(f"{where}: malformed run.json ({type(e).__name__}: {e})") from None
@@ -88,6 +104,7 @@ class RunRecord:
     options: dict[str, Any] = field(default_factory=dict)
     native_options: dict[str, Any] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
+    fingerprint: dict[str, Any] = field(default_factory=dict)  # schema.RUN_FINGERPRINT_KEYS
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -97,16 +114,20 @@ class RunRecord:
     @classmethod
     def from_json(cls, data: Any, where: Path | str) -> RunRecord:
         try:
+            if not isinstance(data, dict):
+                raise TypeError("not a JSON object")
             return cls(
                 key=RunKey.of(data),
                 id=str(data["id"]),
                 index=int(data["index"]),
                 run_status=str(data["run_status"]),
-                build_time_s=float(data.get("build_time_s", math.nan)),
-                problem_build_s=float(data.get("problem_build_s", math.nan)),
+                build_time_s=_num(data.get("build_time_s")),
+                problem_build_s=_num(data.get("problem_build_s")),
                 options=dict(data.get("options") or {}),
                 native_options=dict(data.get("native_options") or {}),
-                summary=dict(data.get("summary") or {}),
+                summary={k: math.nan if v is None else v for k, v in
+                         dict(data.get("summary") or {}).items()},
+                fingerprint=dict(data.get("fingerprint") or {}),
             )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise ResultsError(f"{where}: malformed run mark ({type(e).__name__}: {e})") from None

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib.metadata
+import json
 import os
 import platform
 import subprocess
@@ -96,3 +98,97 @@ def blas_info() -> list[dict[str, Any]]:
     return [
         {k: p.get(k) for k in ("internal_api", "num_threads", "version")} for p in threadpool_info()
     ]
+
+
+# -- fingerprints: what a run solved, so that --resume never mixes two of them ---------------------
+def file_sha256(path: str | Path) -> str:
+    """The SHA-256 of a file's content (a CSV reference)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def invocation_fingerprint() -> dict[str, Any]:
+    """The part of every run's fingerprint that one invocation shares: commit, CPU, versions."""
+    return {"git_commit": git_commit(), "cpu": cpu_model(), "packages": packages()}
+
+
+def run_fingerprint(
+    scenario: dict[str, Any],
+    options: dict[str, Any],
+    reference_file: str | None,
+    suboptimality: bool,
+    shared: dict[str, Any],
+) -> dict[str, Any]:
+    """A run's fingerprint (:data:`~benchmarks.store.schema.RUN_FINGERPRINT_KEYS`), JSON-normal:
+    as it reads back from a mark, so that two fingerprints compare with ``==``."""
+    from benchmarks.store.folder import strict_json
+
+    fp = {
+        "scenario": scenario,
+        "options": options,
+        "reference_sha256": file_sha256(reference_file) if reference_file else None,
+        "suboptimality": bool(suboptimality),
+        **shared,
+    }
+    return json.loads(json.dumps(strict_json(fp), allow_nan=False, sort_keys=True))
+
+
+def fingerprint_digest(fp: dict[str, Any]) -> str:
+    """The SHA-256 of a fingerprint's canonical JSON (run.json keeps this for every planned run)."""
+    return hashlib.sha256(json.dumps(fp, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
+_FIELD_NAMES = {  # in the order a difference is looked for
+    "scenario": "scenario",
+    "options": "option",
+    "reference_sha256": "the reference file's SHA-256",
+    "suboptimality": "the suboptimality reference",
+    "git_commit": "git commit",
+    "cpu": "CPU",
+    "packages": "package",
+}
+
+
+def _short(v: Any, width: int = 40) -> str:
+    """``v`` as JSON (a string as is), long values cut: ``[75.0, 75.0, 75.0, ...]``."""
+    text = v if isinstance(v, str) else json.dumps(v, sort_keys=True)
+    if len(text) <= width:
+        return text
+    close = text[-1] if text[-1] in "]}" else ""
+    return text[:width].rstrip(", ") + ", ..." + close if close else text[:width] + "..."
+
+
+def fingerprint_difference(old: dict[str, Any], new: dict[str, Any]) -> str | None:
+    """The first field in which two fingerprints differ, as words ("scenario Q was [..] and is now
+    [..]"), or None when they are equal."""
+    if old == new:
+        return None
+    keys = list(dict.fromkeys([*_FIELD_NAMES, *old, *new]))
+    for k in keys:
+        a, b = old.get(k), new.get(k)
+        if a == b:
+            continue
+        name = _FIELD_NAMES.get(k, k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            for sub in dict.fromkeys([*a, *b]):
+                if a.get(sub, _MISSING) != b.get(sub, _MISSING):
+                    return (
+                        f"{name} {sub} was {_word(a.get(sub, _MISSING))} "
+                        f"and is now {_word(b.get(sub, _MISSING))}"
+                    )
+        return f"{name} was {_word(a)} and is now {_word(b)}"
+    return "its fingerprint differs"
+
+
+_MISSING = object()
+
+
+def _word(v: Any) -> str:
+    if v is _MISSING:
+        return "absent"
+    if v is None:
+        return "none"
+    return _short(v)

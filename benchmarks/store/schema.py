@@ -7,18 +7,22 @@ A results folder (``--out DIR``) holds:
 - ``iterations.csv``  one row per solver iteration where the backend exposes it (:data:`ITERATION_COLUMNS`);
 - ``summary.csv``     one row per scenario x settings x solver (:data:`SUMMARY_COLUMNS`);
 - ``runs/``           one file set per finished (scenario, settings, solver) run: the truth, from
-                      which every reader builds the three tables above (:mod:`benchmarks.store.folder`).
+                      which every reader builds the three tables above (:mod:`benchmarks.store.folder`);
+- ``.lock``           held (flock) by the one process writing the folder; readers ignore it.
+
+Every JSON file is strict JSON: a number that is not finite (NaN, infinity) is written as ``null``.
 """
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: strict JSON (null for NaN), fingerprints in run.json and each mark
 
 RUN_JSON = "run.json"
 STEPS_CSV = "steps.csv"
 ITERATIONS_CSV = "iterations.csv"
 SUMMARY_CSV = "summary.csv"
 RUNS_DIR = "runs"
+LOCK_FILE = ".lock"
 
 KEY_COLUMNS = ["scenario", "settings", "solver"]
 
@@ -111,7 +115,7 @@ RUN_JSON_KEYS = [
     "finished",  # null while the sweep is unfinished
     "complete",  # true once every planned run is on disk
     "planned",  # [{"scenario", "settings", "solver"}] in sweep order
-    "done",  # the subset that finished (same dicts)
+    "done",  # the subset that finished, as of the end of the last invocation (readers: the marks)
     "scenarios",  # {scenario: {settings: full resolved parameter dict}}
     "solvers",  # {solver: {"options": {...all...}, "non_default": {...}, "notes": str}}
     "choices",  # the paper's open points and their values (sampling time, mu, Delta_0, ...)
@@ -120,6 +124,19 @@ RUN_JSON_KEYS = [
     "packages",  # {name: version}
     "git_commit",
     "timing_blas",  # the BLAS/OpenMP pools during the timed loops (threadpoolctl)
+    "fingerprints",  # {"scenario settings solver": sha256 of that run's RUN_FINGERPRINT_KEYS}
+]
+
+#: What a run's fingerprint holds (its mark ``runs/<id>.json`` has it whole): ``--resume`` refuses
+#: to finish a sweep whose finished runs solved anything else than what the rest would solve now.
+RUN_FINGERPRINT_KEYS = [
+    "scenario",  # the resolved scenario dict (Scenario.as_dict())
+    "options",  # the solver's resolved options
+    "reference_sha256",  # of the reference CSV's content when the reference is a file, else null
+    "suboptimality",  # whether the tight IPOPT reference ran for this run
+    "git_commit",
+    "cpu",
+    "packages",  # {name: version}
 ]
 
 #: A measurement folder (``nmpcbench measure``) holds ordinary results folders, one deterministic

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.store.keys import RunKey
+from benchmarks.store.keys import RunKey, base_settings
 from benchmarks.store.schema import KEY_COLUMNS, SUMMARY_COLUMNS
 
 SHGEOM_SHIFT_S = 1e-6  # shift of the shifted geometric mean of step times (1 microsecond)
@@ -63,15 +63,18 @@ def summarize_run(
 
 
 def add_ratios(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
-    """The summary table: ``ratio_*`` = time over RCPROP's of the same scenario and settings."""
+    """The summary table: ``ratio_*`` = time over RCPROP's of the same scenario and settings (its
+    base run, without the solver's own options: :func:`~benchmarks.store.keys.base_settings`)."""
     out = pd.DataFrame(list(rows))
     if out.empty:
         return pd.DataFrame(columns=SUMMARY_COLUMNS)
+    # each run over RCPROP at the scenario's own RCPROP options in the same scenario and settings
+    # (a sweep of one solver's options varies that solver alone: its base run has none of them)
+    idx = pd.MultiIndex.from_arrays([out["scenario"], out["settings"].map(base_settings)])
     for stat, col in (("mean", "ratio_mean"), ("median", "ratio_median"), ("max", "ratio_max")):
         base = out[out["solver"] == RATIO_BASE].set_index(["scenario", "settings"])[
             f"time_{stat}_s"
         ]
-        idx = pd.MultiIndex.from_frame(out[["scenario", "settings"]])
         out[col] = out[f"time_{stat}_s"].to_numpy() / base.reindex(idx).to_numpy()
     for c in KEY_COLUMNS:
         out[c] = out[c].astype(str)

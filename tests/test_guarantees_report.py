@@ -1,0 +1,200 @@
+"""``nmpcbench report``: the per-run files are the truth, and an interrupted report leaves the
+previous one whole.
+
+Issue "Nothing lost, nothing mixed", cases 3 (the report trusts the top-level tables), 4 (an
+interrupted report destroys the previous one; Ctrl-C prints the run command's message) and 7
+(``report`` on a folder it cannot write: one line, not a traceback).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from guarantees_helpers import (
+    ERROR_PREFIX,
+    TINY_RUN,
+    Child,
+    assert_one_line_error,
+    assert_unchanged,
+    cli,
+    figure_links,
+    snapshot,
+    tree_state,
+    wait_for,
+)
+
+#: The previous report of a folder: 18 figures, as the issue's sweep had.
+OLD_FIGURES = [f"figures/old-{i:02d}.png" for i in range(1, 19)]
+OLD_MD = "# the previous report\n\n" + "".join(
+    f"![Figure {i}]({f})\n\n" for i, f in enumerate(OLD_FIGURES, 1)
+)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory) -> Path:
+    """A finished results folder: one run of RCPROP on ``eight``, four steps, none failed."""
+    out = tmp_path_factory.mktemp("tiny") / "out"
+    res = cli([*TINY_RUN, "--out", out])
+    assert res.code == 0, res.err
+    return out
+
+
+def _copy(tiny: Path, dest: Path) -> Path:
+    shutil.copytree(tiny, dest)
+    return dest
+
+
+def _with_previous_report(folder: Path) -> dict[str, bytes | None]:
+    (folder / "figures").mkdir(exist_ok=True)
+    for i, f in enumerate(OLD_FIGURES, 1):
+        (folder / f).write_bytes(b"\x89PNG previous figure %d\n" % i)
+    (folder / "report.md").write_text(OLD_MD, encoding="utf-8")
+    (folder / "report.pdf").write_bytes(b"%PDF-1.4 the previous report\n")
+    return snapshot(folder)
+
+
+def _assert_a_whole_report(folder: Path, old: dict[str, bytes | None]) -> None:
+    """Either the previous report, every file of it as it was, or a new one whose every figure
+    exists: never the previous text pointing at figures that are gone."""
+    md = (folder / "report.md").read_text(encoding="utf-8")
+    if md == OLD_MD:
+        for rel in [*OLD_FIGURES, "report.pdf"]:
+            assert (folder / rel).is_file(), f"the previous report.md is kept, but {rel} is gone"
+            assert (folder / rel).read_bytes() == old[rel], f"{rel} of the previous report changed"
+    else:
+        links = figure_links(md)
+        missing = [rel for rel in links if not (folder / rel).is_file()]
+        assert not missing, f"the new report.md embeds missing figures: {missing[:5]}"
+        assert (folder / "report.pdf").is_file()
+
+
+# -- 3. the per-run files are the truth ----------------------------------------------------------
+@pytest.fixture(scope="module")
+def torn(tiny, tmp_path_factory):
+    """The tiny folder with the last row of steps.csv cut mid-line and summary.csv deleted (both
+    left as a killed writer or a careless hand leaves them), and its report."""
+    folder = _copy(tiny, tmp_path_factory.mktemp("torn") / "out")
+    lines = (folder / "steps.csv").read_text().rstrip("\n").split("\n")
+    lines[-1] = lines[-1][: len(lines[-1]) // 2]
+    (folder / "steps.csv").write_text("\n".join(lines))
+    (folder / "summary.csv").unlink()
+    before = snapshot(folder)
+    res = cli(["report", folder], timeout=300)
+    return res, folder, before
+
+
+def _report_or_refusal(torn) -> str | None:
+    res, folder, before = torn
+    if res.code == 2:  # refusing the disagreeing tables is allowed: one line, nothing written
+        assert_one_line_error(res)
+        assert_unchanged(before, folder, "the refused folder")
+        return None
+    assert res.code == 0 and "Traceback" not in res.err, res.err[-3000:]
+    return (folder / "report.md").read_text(encoding="utf-8")
+
+
+def test_a_torn_steps_row_is_no_failed_step(torn):
+    md = _report_or_refusal(torn)
+    if md is not None:
+        invented = re.findall(r"(?im)^.*fail\w*.*\b[1-9]\d* of \d+.*$", md)
+        assert not invented, f"the report counts a failed step that never happened: {invented}"
+
+
+def test_a_deleted_summary_loses_no_finished_run(torn):
+    md = _report_or_refusal(torn)
+    if md is not None:
+        lost = re.findall(r"(?im)^.*\bno runs?\b.*\bfinished.*$", md)
+        assert not lost, f"the report says no run finished, with one on disk: {lost}"
+
+
+# -- 4. an interrupted report leaves the previous one whole --------------------------------------
+def test_a_killed_report_leaves_the_previous_one_whole(tiny, tmp_path):
+    """SIGKILL shortly after the report starts changing the folder (today: after it deleted the
+    previous figures, whose report.md then points at nothing)."""
+    folder = _copy(tiny, tmp_path / "out")
+    old = _with_previous_report(folder)
+    start = tree_state(folder)
+    child = Child(["report", folder], tmp_path / "report.err")
+    try:
+        changed = wait_for(lambda: tree_state(folder) != start or child.poll() is not None, 20)
+        if changed and child.poll() is None:
+            time.sleep(0.3)  # into the middle of writing
+    finally:
+        child.kill()
+    assert child.code in (-signal.SIGKILL, 0), child.err[-3000:]
+    _assert_a_whole_report(folder, old)
+
+
+def test_ctrl_c_during_report_says_what_it_means_for_a_report(tiny, tmp_path):
+    """Ctrl-C (SIGINT) half a second in, or as soon as the folder changes: one line about the
+    report (not the run command's "use --resume"), and the previous report whole."""
+    folder = _copy(tiny, tmp_path / "out")
+    old = _with_previous_report(folder)
+    start = tree_state(folder)
+    armed = threading.Event()
+    done = threading.Event()
+
+    def on_sigint(signum, frame):
+        if armed.is_set():
+            armed.clear()
+            raise KeyboardInterrupt
+
+    def press_ctrl_c():
+        t0 = time.monotonic()
+        while not done.is_set():
+            if armed.is_set() and (tree_state(folder) != start or time.monotonic() - t0 > 0.5):
+                os.kill(os.getpid(), signal.SIGINT)
+                return
+            time.sleep(0.005)
+
+    old_handler = signal.signal(signal.SIGINT, on_sigint)
+    presser = threading.Thread(target=press_ctrl_c, daemon=True)
+    try:
+        armed.set()
+        presser.start()
+        try:
+            res = cli(["report", folder], timeout=300)
+        except KeyboardInterrupt:
+            pytest.fail("Ctrl-C escaped nmpcbench report as a KeyboardInterrupt")
+    finally:
+        armed.clear()
+        done.set()
+        presser.join()
+        signal.signal(signal.SIGINT, old_handler)
+    assert res.code != 0, "the report ran to its end before Ctrl-C could reach it"
+    assert "Traceback" not in res.err, res.err[-3000:]
+    assert len(res.lines) == 1 and res.lines[0].startswith("nmpcbench:"), res.err[-3000:]
+    line = res.lines[0]
+    assert "--resume" not in line and "report" in line.lower(), f"Ctrl-C during report: {line}"
+    _assert_a_whole_report(folder, old)
+
+
+# -- 7. a folder the report cannot write ---------------------------------------------------------
+def test_report_on_a_read_only_folder_is_one_line(tiny, tmp_path):
+    """Read-only even for root: the folder is made immutable (chattr +i); where the file system has
+    no such attribute, report.md is a folder and figures a file instead."""
+    folder = _copy(tiny, tmp_path / "out")
+    immutable = shutil.which("chattr") and subprocess.run(
+        ["chattr", "+i", str(folder)], capture_output=True, check=False
+    ).returncode == 0
+    if not immutable:
+        (folder / "report.md").mkdir()
+        (folder / "figures").write_text("not a folder\n")
+    before = snapshot(folder)
+    try:
+        res = cli(["report", folder], timeout=300)
+    finally:
+        if immutable:
+            subprocess.run(["chattr", "-i", str(folder)], check=False)
+    assert_one_line_error(res, (str(folder), folder.name))
+    assert res.lines[0].startswith(ERROR_PREFIX)
+    assert_unchanged(before, folder, "the read-only folder")
