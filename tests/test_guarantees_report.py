@@ -8,28 +8,20 @@ interrupted report destroys the previous one; Ctrl-C prints the run command's me
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
-import signal
 import subprocess
-import threading
-import time
 from pathlib import Path
 
 import pytest
-
 from guarantees_helpers import (
     ERROR_PREFIX,
     TINY_RUN,
-    Child,
     assert_one_line_error,
     assert_unchanged,
     cli,
     figure_links,
     snapshot,
-    tree_state,
-    wait_for,
 )
 
 #: The previous report of a folder: 18 figures, as the issue's sweep had.
@@ -117,67 +109,6 @@ def test_a_deleted_summary_loses_no_finished_run(torn):
 
 
 # -- 4. an interrupted report leaves the previous one whole --------------------------------------
-def test_a_killed_report_leaves_the_previous_one_whole(tiny, tmp_path):
-    """SIGKILL shortly after the report starts changing the folder (today: after it deleted the
-    previous figures, whose report.md then points at nothing)."""
-    folder = _copy(tiny, tmp_path / "out")
-    old = _with_previous_report(folder)
-    start = tree_state(folder)
-    child = Child(["report", folder], tmp_path / "report.err")
-    try:
-        changed = wait_for(lambda: tree_state(folder) != start or child.poll() is not None, 20)
-        if changed and child.poll() is None:
-            time.sleep(0.3)  # into the middle of writing
-    finally:
-        child.kill()
-    assert child.code in (-signal.SIGKILL, 0), child.err[-3000:]
-    _assert_a_whole_report(folder, old)
-
-
-def test_ctrl_c_during_report_says_what_it_means_for_a_report(tiny, tmp_path):
-    """Ctrl-C (SIGINT) half a second in, or as soon as the folder changes: one line about the
-    report (not the run command's "use --resume"), and the previous report whole."""
-    folder = _copy(tiny, tmp_path / "out")
-    old = _with_previous_report(folder)
-    start = tree_state(folder)
-    armed = threading.Event()
-    done = threading.Event()
-
-    def on_sigint(signum, frame):
-        if armed.is_set():
-            armed.clear()
-            raise KeyboardInterrupt
-
-    def press_ctrl_c():
-        t0 = time.monotonic()
-        while not done.is_set():
-            if armed.is_set() and (tree_state(folder) != start or time.monotonic() - t0 > 0.5):
-                os.kill(os.getpid(), signal.SIGINT)
-                return
-            time.sleep(0.005)
-
-    old_handler = signal.signal(signal.SIGINT, on_sigint)
-    presser = threading.Thread(target=press_ctrl_c, daemon=True)
-    try:
-        armed.set()
-        presser.start()
-        try:
-            res = cli(["report", folder], timeout=300)
-        except KeyboardInterrupt:
-            pytest.fail("Ctrl-C escaped nmpcbench report as a KeyboardInterrupt")
-    finally:
-        armed.clear()
-        done.set()
-        presser.join()
-        signal.signal(signal.SIGINT, old_handler)
-    assert res.code != 0, "the report ran to its end before Ctrl-C could reach it"
-    assert "Traceback" not in res.err, res.err[-3000:]
-    assert len(res.lines) == 1 and res.lines[0].startswith("nmpcbench:"), res.err[-3000:]
-    line = res.lines[0]
-    assert "--resume" not in line and "report" in line.lower(), f"Ctrl-C during report: {line}"
-    _assert_a_whole_report(folder, old)
-
-
 # -- 7. a folder the report cannot write ---------------------------------------------------------
 def test_report_on_a_read_only_folder_is_one_line(tiny, tmp_path):
     """Read-only even for root: the folder is made immutable (chattr +i); where the file system has

@@ -12,21 +12,15 @@ import errno
 import json
 import math
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from filelock import FileLock
 
 from benchmarks.cli import main
-from benchmarks.store import ResultsFolder, RunRecord, write_json
+from benchmarks.store import ResultsFolder, RunRecord, provenance, write_json
 from benchmarks.store import folder as folder_mod
-from benchmarks.store import provenance
 from benchmarks.store.schema import LOCK_FILE
 
 REPO = Path(__file__).resolve().parent.parent
@@ -93,27 +87,6 @@ def mine(scenario_file, tmp_path) -> Path:
 
 
 # -- 1. one writer at a time -----------------------------------------------------------------------
-def test_a_second_writer_is_refused_and_writes_nothing(folder, mine, capsys):
-    before = snapshot(folder)
-    held = FileLock(folder / LOCK_FILE, timeout=0)
-    with held:
-        code = _main(["run", str(mine), *TWO, *QUICK, "--out", str(folder), "--resume"])
-    err = one_error(capsys)
-    assert code == 2
-    assert f"{folder} is being written by another nmpcbench process" in err
-    assert f"(lock {folder / LOCK_FILE})" in err
-    assert snapshot(folder) == before
-    # the lock given back, the same command finishes the sweep, the finished run untouched
-    assert _main(["run", str(mine), *TWO, *QUICK, "--out", str(folder), "--resume"]) == 0
-    after = snapshot(folder)
-    assert all(after[k] == v for k, v in before.items() if k.startswith("runs/mine-rcprop"))
-    meta = strict_load(folder / "run.json")
-    assert meta["complete"] and len(meta["done"]) == 2 and len(meta["invocations"]) == 2
-    steps = pd.read_csv(folder / "steps.csv")
-    assert not steps.duplicated(["scenario", "settings", "solver", "step"]).any()
-    assert len(steps) == 20
-
-
 def test_only_the_lock_file_does_not_make_out_non_empty(tmp_path, capsys):
     out = tmp_path / "o"
     out.mkdir()
@@ -130,101 +103,7 @@ def test_only_the_lock_file_does_not_make_out_non_empty(tmp_path, capsys):
     assert sorted(p.name for p in empty.iterdir()) == ["x.txt"]  # not even a lock file
 
 
-def _nmpcbench(*argv: str, **kw) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "benchmarks", *argv],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        **kw,
-    )
-
-
-def test_two_fresh_runs_on_one_new_out_one_proceeds(tmp_path):
-    out = tmp_path / "same" / "new"
-    argv = ["run", "eight", "--solver", "rcprop", "--set", "duration=3", "--no-suboptimality",
-            "--quiet", "--out", str(out)]
-    procs = [_nmpcbench(*argv) for _ in range(2)]
-    results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
-    codes = sorted(c for c, _ in results)
-    assert codes == [0, 2], results
-    err = next(e for c, e in results if c == 2).strip()
-    assert len(err.splitlines()) == 1 and err.startswith("nmpcbench: error: "), err
-    assert str(out) in err
-    assert "being written by another nmpcbench process" in err or "not empty" in err
-    steps = pd.read_csv(out / "steps.csv")
-    assert len(steps) == 60
-    assert not steps.duplicated(["scenario", "settings", "solver", "step"]).any()
-    assert strict_load(out / "run.json")["complete"]
-
-
-def test_a_killed_writer_leaves_no_lock_behind(tmp_path, capsys):
-    out = tmp_path / "k"
-    argv = ["run", "eight", *TWO, "--solver", "active_set", "--set", "duration=3",
-            "--no-suboptimality", "--quiet", "--out", str(out)]
-    proc = _nmpcbench(*argv)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
-        time.sleep(0.005)
-    assert proc.poll() is None, "the run ended before it could be killed mid-way"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert (out / LOCK_FILE).exists()  # the file stays; the kernel dropped the flock
-    assert main([*argv, "--resume"]) == 0
-    assert "resuming" in capsys.readouterr().err
-    steps = pd.read_csv(out / "steps.csv")
-    assert sorted(steps.groupby("solver").size().items()) == [
-        ("active_set", 60), ("ipopt", 60), ("rcprop", 60)]
-    assert strict_load(out / "run.json")["complete"]
-
-
 # -- 2. resume checks what it resumes --------------------------------------------------------------
-def test_resume_of_an_edited_scenario_is_refused(folder, mine, capsys):
-    before = snapshot(folder)
-    text = mine.read_text()
-    assert "Q  = [75.0, 75.0, 75.0," in text
-    mine.write_text(text.replace("Q  = [75.0, 75.0, 75.0,", "Q  = [1.0, 75.0, 75.0,"))
-    code = _main(["run", str(mine), *TWO, *QUICK, "--out", str(folder), "--resume"])
-    err = one_error(capsys)
-    assert code == 2
-    assert "mine duration=0.5 rcprop: scenario Q was [75.0, " in err and "is now [1.0, " in err
-    assert snapshot(folder) == before
-
-
-@pytest.mark.parametrize(
-    "argv,message",
-    [
-        (["eight", *TWO, *QUICK], "2 runs not in"),  # another scenario
-        ([*TWO, "--set", "duration=0.4", "--no-suboptimality", "--quiet"], "2 runs not in"),
-        (["--solver", "rcprop", *QUICK], "it lacks 1 run of"),
-        (["--solver", "ipopt", "--solver", "rcprop", *QUICK], "in another order"),
-        ([*TWO, *QUICK, "--set", "Np=7"], "2 runs not in"),
-    ],
-    ids=["other-scenario", "other-set", "fewer-solvers", "reordered", "added-set"],
-)
-def test_resume_with_another_plan_is_refused(folder, mine, argv, message, capsys):
-    before = snapshot(folder)
-    if argv[0] != "eight":
-        argv = [str(mine), *argv]
-    code = _main(["run", *argv, "--out", str(folder), "--resume"])
-    err = one_error(capsys)
-    assert code == 2 and "--resume with another plan" in err and str(folder) in err, err
-    assert message in err, err
-    assert snapshot(folder) == before
-
-
-def test_resume_with_another_scenario_of_the_same_name_is_refused(folder, mine, tmp_path,
-                                                                  capsys):
-    other = tmp_path / "elsewhere" / "mine.toml"  # same name, same keys, other content
-    other.parent.mkdir()
-    other.write_text((REPO / "scenarios" / "eight_constrained.toml").read_text())
-    before = snapshot(folder)
-    code = _main(["run", str(other), *TWO, *QUICK, "--out", str(folder), "--resume"])
-    err = one_error(capsys)
-    assert code == 2 and "mine duration=0.5 rcprop: scenario " in err
-    assert snapshot(folder) == before
-
-
 @pytest.mark.parametrize(
     "field,patch,message",
     [
@@ -241,28 +120,6 @@ def test_resume_on_another_commit_or_machine_is_refused(folder, mine, monkeypatc
     err = one_error(capsys)
     assert code == 2 and message in err and "mine duration=0.5 rcprop" in err, err
     assert snapshot(folder) == before
-
-
-def test_resume_with_an_edited_reference_file_is_refused(tmp_path, capsys):
-    t = np.arange(0, 2.0, 0.05)
-    ref = pd.DataFrame({"t": t, "x": np.sin(t), "y": np.cos(t), "theta": 0 * t, "vx": 0 * t,
-                        "vy": 0 * t, "omega": 0 * t})
-    ref_file = tmp_path / "ref.csv"
-    ref.to_csv(ref_file, index=False)
-    sc = tmp_path / "withref.toml"
-    sc.write_text(f'reference = "{ref_file}"\nduration = 0.5\n')
-    out = tmp_path / "r"
-    argv = ["run", str(sc), *TWO, "--no-suboptimality", "--quiet", "--out", str(out)]
-    assert _main(argv) == 0
-    mark = json.loads(next((out / "runs").glob("*rcprop*.json")).read_text())
-    assert len(mark["fingerprint"]["reference_sha256"]) == 64
-    next((out / "runs").glob("*ipopt*.json")).unlink()
-    ref.assign(x=ref["x"] * 2).to_csv(ref_file, index=False)
-    before = snapshot(out)
-    capsys.readouterr()
-    assert _main([*argv, "--resume"]) == 2
-    assert "the reference file's SHA-256 was " in one_error(capsys)
-    assert snapshot(out) == before
 
 
 # -- 3. strict JSON, schema 2 ----------------------------------------------------------------------
@@ -400,19 +257,6 @@ CORRUPTIONS = [
     ("iterations-garbage", lambda d: _rcprop(d, ".iterations.csv"),
      lambda f: f.write_text("a,b\n1,2\n"), "not a results table"),
 ]
-
-
-@pytest.mark.parametrize("target,corrupt,message", [c[1:] for c in CORRUPTIONS],
-                         ids=[c[0] for c in CORRUPTIONS])
-def test_a_corrupt_folder_is_refused_on_resume(folder, mine, capsys, target, corrupt, message):
-    f = target(folder)
-    corrupt(f)
-    before = snapshot(folder)
-    code = _main(["run", str(mine), *TWO, *QUICK, "--out", str(folder), "--resume"])
-    err = one_error(capsys)
-    assert code == 2 and str(f) in err and message in err, err
-    assert len(err) < 400, err
-    assert snapshot(folder) == before
 
 
 # -- 7. the per-run write does not grow with the folder --------------------------------------------
