@@ -23,9 +23,10 @@ bench: $(STAMP)
 	$(NMPC) run $(BENCH_SCENARIOS) --out $(BENCH_OUT)
 	$(NMPC) report $(BENCH_OUT)
 
-## test: the correctness suite (no timing assertions)
+## test: the correctness suite (no timing assertions), one pytest worker per core (pytest-xdist;
+## each test file stays on one worker, so its module fixtures are built once)
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 ## bench-micro: pytest-benchmark suites of single solves, builds, cost evaluations, runner overhead
 BENCH_MICRO_JSON ?= results/bench-micro.json

@@ -93,6 +93,13 @@ def build_parser() -> argparse.ArgumentParser:
         "report", help="write DIR/report.md, DIR/report.pdf and DIR/figures/ from a results folder"
     )
     p.add_argument("dir", metavar="DIR", help="a results folder (made by nmpcbench run --out DIR)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="worker processes drawing the figures (default: one per core; 1: in this process)",
+    )
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("measure", help="the short repeated measurement compared by 'check'")
@@ -312,6 +319,8 @@ def _print_summary(summary) -> None:
 def cmd_report(args: argparse.Namespace) -> int:
     from benchmarks.report import command  # Ctrl-C says what it means for a report
 
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     return command(args)
 
 

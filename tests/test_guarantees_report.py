@@ -80,7 +80,7 @@ def torn(tiny, tmp_path_factory):
     (folder / "steps.csv").write_text("\n".join(lines))
     (folder / "summary.csv").unlink()
     before = snapshot(folder)
-    res = cli(["report", folder], timeout=300)
+    res = cli(["report", folder, "--jobs", "1"], timeout=300)
     return res, folder, before
 
 

@@ -28,7 +28,9 @@ DOCUMENTED = [
 
 @pytest.fixture(scope="module")
 def step():
-    sc = load("eight_constrained")
+    # the unconstrained problem: IPOPT's limited-memory Hessian needs about 1,250 iterations (1 s)
+    # on the penalised one's first step, which the other tests cover
+    sc = load("eight")
     ocp = OCP(sc.problem())
     ref = sc.reference_trajectory(sc.spec.Np + 1)
     q0 = np.array(sc.q0)

@@ -31,7 +31,7 @@ from benchmarks.report.publish import TMP_PREFIX
 from benchmarks.store import ResultsFolder, schema
 
 FAILED_STEP = 7
-SHORT = ["--set", "duration=1.0", "--quiet"]
+SHORT = ["--set", "duration=1.0", "--quiet", "--jobs", "1"]
 
 
 def _run(folder: Path, *extra: str) -> Path:
@@ -73,7 +73,7 @@ def reported(results: Path, tmp_path_factory) -> Path:
     """The same run, reported once, whole, through the command line."""
     folder = tmp_path_factory.mktemp("reported") / "run"
     shutil.copytree(results, folder)
-    assert main(["report", str(folder)]) == 0
+    assert main(["report", str(folder), "--jobs", "1"]) == 0
     return folder
 
 
@@ -224,8 +224,8 @@ def _failing_after(n: int, error: BaseException):
     """A drawing step that draws the first ``n`` figures, then raises ``error``."""
     real = draw.draw_figures
 
-    def draw_figures(figures, folder):
-        real(figures[:n], folder)
+    def draw_figures(figures, folder, workers=None):
+        real(figures[:n], folder, 1)
         raise error
 
     return draw_figures

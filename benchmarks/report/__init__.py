@@ -25,7 +25,9 @@ REPORT_PDF = "report.pdf"
 FIGURES_DIR = "figures"
 
 
-def write_report(folder: Path, now: dt.datetime | None = None) -> tuple[Path, Path]:
+def write_report(
+    folder: Path, now: dt.datetime | None = None, jobs: int | None = None
+) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.pdf`` and ``figures/`` into ``folder``; return both paths.
 
     Raises :class:`~solvers.errors.ResultsError` (one line) if ``folder`` is not a results folder.
@@ -42,7 +44,7 @@ def write_report(folder: Path, now: dt.datetime | None = None) -> tuple[Path, Pa
     doc = build(results, now.strftime("%Y-%m-%d %H:%M %Z").strip())
     try:
         with publish.aside(results.path) as tmp:
-            draw.draw_figures(doc.figures, tmp)
+            draw.draw_figures(doc.figures, tmp, jobs)
             (tmp / REPORT_MD).write_text(doc.markdown, encoding="utf-8")
             title = f"nmpcbench report: {results.path.name}"
             markdown_to_pdf(doc.markdown, tmp, tmp / REPORT_PDF, title=title)
@@ -57,7 +59,7 @@ def command(args: argparse.Namespace) -> int:
     """``nmpcbench report DIR``; Ctrl-C leaves the previous report and exits with status 130."""
     folder = Path(args.dir)
     try:
-        md_path, pdf_path = write_report(folder)
+        md_path, pdf_path = write_report(folder, jobs=getattr(args, "jobs", None))
     except KeyboardInterrupt:
         if (folder / REPORT_MD).exists():
             print(

@@ -17,11 +17,12 @@ from benchmarks.report.figures import Figure
 _POOL_FROM = 4
 
 
-def draw_figures(figures: list[Figure], folder: Path) -> None:
-    """Draw ``figures`` into ``folder`` (each to ``folder / figure.rel``)."""
+def draw_figures(figures: list[Figure], folder: Path, workers: int | None = None) -> None:
+    """Draw ``figures`` into ``folder`` (each to ``folder / figure.rel``), in ``workers`` processes
+    (default: one per core; 1: in this process)."""
     (folder / FIGURES_DIR).mkdir(parents=True, exist_ok=True)
     jobs = [(f, folder / f.rel) for f in figures]
-    workers = min(os.cpu_count() or 1, len(jobs))
+    workers = min(workers or os.cpu_count() or 1, len(jobs))
     if workers <= 1 or len(jobs) < _POOL_FROM:
         for job in jobs:
             draw_one(job)
