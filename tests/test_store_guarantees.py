@@ -211,22 +211,23 @@ def test_an_out_that_cannot_be_a_folder(tmp_path, capsys, monkeypatch, out):
 
 
 def test_a_full_disk_is_one_line_and_keeps_finished_runs(tmp_path, capsys, monkeypatch):
-    real = folder_mod.write_csv
+    real = folder_mod.write_text
     calls = []
 
-    def full(path, df):
-        calls.append(path)
-        if len(calls) > 2:  # the second run's first file
+    def full(path, text):
+        if path.name.endswith(".steps.csv"):
+            calls.append(path)
+        if len(calls) > 1:  # the second run's first file
             raise OSError(errno.ENOSPC, "No space left on device", str(path))
-        real(path, df)
+        real(path, text)
 
-    monkeypatch.setattr(folder_mod, "write_csv", full)
+    monkeypatch.setattr(folder_mod, "write_text", full)
     out = tmp_path / "full"
     code = _main(["run", "eight", *TWO, *QUICK, "--out", str(out)])
     err = one_error(capsys)
     assert code == 2 and "No space left on device" in err and str(out) in err, err
     assert [r.key.solver for r in ResultsFolder(out).records()] == ["rcprop"]
-    monkeypatch.setattr(folder_mod, "write_csv", real)
+    monkeypatch.setattr(folder_mod, "write_text", real)
     assert _main(["run", "eight", *TWO, *QUICK, "--out", str(out), "--resume"]) == 0
     assert len(ResultsFolder(out).records()) == 2
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.store.keys import RunKey
+from benchmarks.store.keys import RunKey, base_settings
 from benchmarks.store.meta import RunMeta, RunRecord, read_json
 from benchmarks.store.schema import (
     ITERATION_COLUMNS,
@@ -86,8 +86,18 @@ def strict_json(o: Any) -> Any:
     return o
 
 
+def csv_text(df: pd.DataFrame) -> str:
+    """A table as the folder's CSV text."""
+    return df.to_csv(index=False, float_format=FLOAT_FORMAT)
+
+
+def write_text(path: Path, text: str) -> None:
+    """``text`` at ``path``, atomically."""
+    _atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
+
+
 def write_csv(path: Path, df: pd.DataFrame) -> None:
-    _atomic_write(path, lambda p: df.to_csv(p, index=False, float_format=FLOAT_FORMAT))
+    write_text(path, csv_text(df))
 
 
 def read_table(path: Path, columns: Sequence[str]) -> pd.DataFrame:
@@ -255,19 +265,25 @@ class ResultsFolder:
             summary=summarize_run(steps, key, build_time_s, run_status),
             fingerprint=dict(fingerprint or {}),
         )
-        write_csv(self.runs / f"{record.id}.steps.csv", steps)
-        write_csv(self.runs / f"{record.id}.iterations.csv", iters)
+        # each table is formatted once: the same text is the run's file and its rows in the folder's
+        # table (formatting floats is most of the cost of writing a run)
+        texts = {STEPS_CSV: csv_text(steps), ITERATIONS_CSV: csv_text(iters)}
+        for name, suffix in ((STEPS_CSV, "steps.csv"), (ITERATIONS_CSV, "iterations.csv")):
+            write_text(self.runs / f"{record.id}.{suffix}", texts[name])
         write_json(self.runs / f"{record.id}.json", record.to_json())
-        group = (key.scenario, key.settings)
-        if key.solver == RATIO_BASE:
-            self._base_rows[group] = record.summary
+        base = (key.scenario, base_settings(key.settings))
+        if key.solver == RATIO_BASE and key.settings == base[1]:
+            self._base_rows[base] = record.summary
         rows = [record.summary]
-        if key.solver != RATIO_BASE and group in self._base_rows:
-            rows.append(self._base_rows[group])
-        row = add_ratios(rows).iloc[:1]
-        for name, df in ((STEPS_CSV, steps), (ITERATIONS_CSV, iters), (SUMMARY_CSV, row)):
+        if key.solver != RATIO_BASE or key.settings != base[1]:
+            rows += [self._base_rows[base]] if base in self._base_rows else []
+        texts[SUMMARY_CSV] = csv_text(add_ratios(rows).iloc[:1])
+        for name, text in texts.items():
             f = self.path / name
-            df.to_csv(f, mode="a", header=not f.exists(), index=False, float_format=FLOAT_FORMAT)
+            if f.exists():
+                text = text.split("\n", 1)[1]  # the header is there already
+            with open(f, "a", encoding="utf-8") as out:
+                out.write(text)
         return record
 
     def write_summary(self, records: Sequence[RunRecord] | None = None) -> pd.DataFrame:
