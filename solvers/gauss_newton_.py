@@ -38,7 +38,6 @@ like any other.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -181,11 +180,8 @@ class GaussNewton:
     def iteration_times(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
     ) -> list[float]:
-        """Seconds from the start of a solve to the end of each iteration ``0..iterations``.
-
-        For a ``--trace`` pass only: the compiled loop has no clock, so iteration ``i`` is timed as
-        the same solve stopped after ``i`` iterations (best of three).
-        """
+        """Seconds from the start of a solve to the end of each iteration (``--trace`` only)."""
+        from solvers.compiled import truncated_solve_times
         from solvers.gn_kernel import O_MAX_ITER
 
         w0 = self._zeros if warm is None else warm
@@ -193,16 +189,12 @@ class GaussNewton:
         p = self._param(state, ref_window).copy()
         scratch = np.empty_like(self._trace)
         r, jac = np.empty_like(self._r), np.empty_like(self._jac)
-        out = []
-        for i in range(iterations + 1):
+
+        def capped(i: int) -> None:
             opt[O_MAX_ITER] = i
-            best = np.inf
-            for _ in range(3):
-                t0 = time.perf_counter_ns()
-                self._solve(self._fr, w0, p, opt, r, jac, scratch)
-                best = min(best, time.perf_counter_ns() - t0)
-            out.append(best * 1e-9)
-        return out
+            self._solve(self._fr, w0, p, opt, r, jac, scratch)
+
+        return truncated_solve_times(capped, iterations)
 
     def trace(self) -> list[dict[str, float]]:
         """Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the

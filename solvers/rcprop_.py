@@ -25,7 +25,6 @@ non-finite cost or gradient -> NONFINITE.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -173,27 +172,20 @@ class Rprop:
     def iteration_times(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
     ) -> list[float]:
-        """Seconds from the start of a solve to the end of each iteration ``0..iterations``.
-
-        For a ``--trace`` pass only: the compiled loop has no clock, so iteration ``i`` is timed as
-        the same solve stopped after ``i`` iterations (best of three).
-        """
+        """Seconds from the start of a solve to the end of each iteration (``--trace`` only)."""
+        from solvers.compiled import truncated_solve_times
         from solvers.rcprop_kernel import O_IMAX
 
         w0 = self._zeros if warm is None else warm
         opt = self._opt.copy()
         p = self._param(state, ref_window).copy()
         scratch = np.empty_like(self._trace)
-        out = []
-        for i in range(iterations + 1):
+
+        def capped(i: int) -> None:
             opt[O_IMAX] = i
-            best = np.inf
-            for _ in range(3):
-                t0 = time.perf_counter_ns()
-                self._solve(self._fg, w0, p, opt, scratch)
-                best = min(best, time.perf_counter_ns() - t0)
-            out.append(best * 1e-9)
-        return out
+            self._solve(self._fg, w0, p, opt, scratch)
+
+        return truncated_solve_times(capped, iterations)
 
     def trace(self) -> list[dict[str, float]]:
         t = self._trace
