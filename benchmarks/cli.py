@@ -202,6 +202,8 @@ def _out_folder(args: argparse.Namespace):
         folder.read_meta()  # raises when it is not a results folder
         folder.acquire()
         return folder
+    if args.out is not None and not args.out.strip():
+        raise ConfigError("--out needs a folder name, got an empty one")
     if args.out:
         out = Path(args.out)
         not_empty = ConfigError(

@@ -20,6 +20,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -57,7 +58,27 @@ double nmpcbench_residual_jacobian(const double* w, const double* p, double* r, 
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("NMPCBENCH_CACHE", Path.home() / ".cache" / "nmpcbench"))
+    """Where compiled libraries are cached: ``$NMPCBENCH_CACHE``, else ``~/.cache/nmpcbench`` when the
+    home folder exists, else a folder under the system's temporary directory (said once on stderr:
+    a cache is never created beneath a home folder that does not exist)."""
+    if "NMPCBENCH_CACHE" in os.environ:
+        return Path(os.environ["NMPCBENCH_CACHE"])
+    home = Path.home()
+    if home.is_dir():
+        return home / ".cache" / "nmpcbench"
+    tmp = Path(tempfile.gettempdir()) / f"nmpcbench-cache-{os.getuid()}"
+    global _TEMP_CACHE_SAID
+    if not _TEMP_CACHE_SAID:
+        print(
+            f"nmpcbench: note: the home folder {home} does not exist; caching compiled code in "
+            f"{tmp} (set NMPCBENCH_CACHE to choose)",
+            file=sys.stderr,
+        )
+        _TEMP_CACHE_SAID = True
+    return tmp
+
+
+_TEMP_CACHE_SAID = False
 
 
 def compiler() -> str:
@@ -147,13 +168,18 @@ def _compiled(src: str, prefix: str) -> ctypes.CDLL:
             c_file = Path(tmp) / "fg.c"
             c_file.write_text(src)
             out = lib_path.with_name(f"{lib_path.name}.{os.getpid()}.tmp")  # same filesystem
+            cc = compiler()
             proc = subprocess.run(
-                [compiler(), *CFLAGS, str(c_file), "-o", str(out), "-lm"],
+                [cc, *CFLAGS, str(c_file), "-o", str(out), "-lm"],
                 capture_output=True,
                 text=True,
                 check=False,
             )
             if proc.returncode != 0:
-                raise SolverBuildError(f"compiling the generated gradient failed: {proc.stderr}")
+                said = (proc.stderr or proc.stdout).strip().splitlines()
+                raise SolverBuildError(
+                    f"compiling the generated code with {cc} failed (exit status "
+                    f"{proc.returncode}): {said[0] if said else 'no output'}"
+                )
             os.replace(out, lib_path)  # atomic: a concurrent build never loads half a file
     return ctypes.CDLL(str(lib_path))

@@ -27,6 +27,8 @@ BAD = [
     (["run", "eight", "--set", "Np:Nc=6:3,20"], "has 1 values for 2 keys"),
     (["run", "eight", "--set", "Np"], "expected KEY=V1,V2"),
     (["run", "/no/such/file.toml"], "does not exist"),
+    (["run", "eight", "eight"], "scenario eight is named twice"),
+    (["run", "eight", "--set", "reference=x.csv"], "needs quotes"),
     (["run", "eight", "--resume"], "--resume needs --out"),
     (["run"], "the following arguments are required"),
     (["frobnicate"], "invalid choice"),
@@ -49,6 +51,12 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, capsys, tmp_path):
     assert message in err and len(err.splitlines()) == 1, err
     assert "Traceback" not in err
     assert not out.exists()  # nothing written
+
+
+def test_an_empty_out_is_refused(capsys):
+    assert _main(["run", "eight", "--solver", "rcprop", "--out", ""]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "nmpcbench: error: --out needs a folder name, got an empty one"
 
 
 def _main(argv):

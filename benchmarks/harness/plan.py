@@ -58,7 +58,10 @@ def parse_value(text: str, where: str) -> Any:
     except tomllib.TOMLDecodeError:
         if text.replace("_", "").replace("-", "").isalnum():
             return text
-        raise ConfigError(f"{where}: cannot read value {text!r}") from None
+        hint = ""
+        if "." in text or "/" in text:
+            hint = f" (text with other characters than letters, digits, - and _ needs quotes: '\"{text}\"')"
+        raise ConfigError(f"{where}: cannot read value {text!r}{hint}") from None
 
 
 def parse_set(expr: str) -> list[dict[str, Any]]:
@@ -156,6 +159,9 @@ def plan(
         raise ConfigError("the working directory no longer exists; cd to one that does") from None
     if not scenarios:
         raise ConfigError("name at least one scenario (nmpcbench list shows them)")
+    twice = [s for i, s in enumerate(scenarios) if s in scenarios[:i]]
+    if twice:
+        raise ConfigError(f"scenario {twice[0]} is named twice")
     names = list(dict.fromkeys(solvers or DEFAULT_SOLVERS))
     for name in names:
         solver_class(name)
