@@ -97,8 +97,14 @@ def fmt_value(value: Any) -> str:
     return str(value)
 
 
+def escaped(text: Any) -> str:
+    """Text as one printable line: a newline or other control character is shown escaped
+    (``\\n``), so a value from a scenario file can never break or fake the report's lines."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in str(text))
+
+
 def _cell(text: Any) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
+    return escaped(text).replace("|", "\\|")
 
 
 def md_table(title: str, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> list[str]:

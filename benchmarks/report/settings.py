@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from benchmarks.report.fmt import DASH, NOT_RECORDED, bullets, fmt_value, md_table
+from benchmarks.report.fmt import DASH, NOT_RECORDED, bullets, escaped, fmt_value, md_table
 from benchmarks.report.model import Run, flatten, parse_settings
 
 #: Parameters printed as text above the scenario table rather than in a cell of it.
@@ -86,7 +86,8 @@ def scenario_settings(run: Run) -> list[str]:
     for scenario in run.scenarios:
         shared[scenario], varying[scenario] = _shared(run, scenario)
     lines = bullets(
-        f"{s}: {shared[s]['title']} ({shared[s]['description']})" for s in run.scenarios
+        f"{s}: {escaped(shared[s]['title'])} ({escaped(shared[s]['description'])})"
+        for s in run.scenarios
     )
     keys = list(dict.fromkeys(k for c in shared.values() for k in c if k not in _PROSE_KEYS))
     if keys:
