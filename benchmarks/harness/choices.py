@@ -79,6 +79,9 @@ TIMING = {
     "cold_step": "the first step (cold caches) is kept in every statistic and reported alone",
     "failed_steps": "failed steps count in the time statistics and in failures",
     "build_time": "building/compiling a solver is timed apart (build_time_s), never in a step",
+    "ratios": "ratio_* is a run's time over RCPROP's at the scenario's own RCPROP options in the "
+    "same scenario and swept scenario keys; a sweep of one solver's option varies that solver "
+    "alone (the others run once per remaining settings, RCPROP's base run is kept)",
     "suboptimality": "a tight IPOPT reference (tol 1e-10, best of warm and cold start) re-solves "
     "each step after its loop has finished, in worker processes that are idle while a loop is timed",
 }
