@@ -103,14 +103,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("measure", help="the short repeated measurement compared by 'check'")
-    p.add_argument("scenarios", nargs="*", metavar="SCENARIO",
-                   help=f"scenarios (default: {' '.join(CHECK_SCENARIOS)})")
-    p.add_argument("--out", required=True, metavar="DIR",
-                   help="measurement folder (must not exist or be empty)")
-    p.add_argument("--repeats", type=int, default=CHECK_REPEATS,
-                   help=f"timing repeats (default {CHECK_REPEATS})")
-    p.add_argument("--duration", type=float, default=CHECK_DURATION_S,
-                   help=f"seconds of each scenario per repeat (default {CHECK_DURATION_S:g})")
+    p.add_argument(
+        "scenarios",
+        nargs="*",
+        metavar="SCENARIO",
+        help=f"scenarios (default: {' '.join(CHECK_SCENARIOS)})",
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="measurement folder (must not exist or be empty)",
+    )
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=CHECK_REPEATS,
+        help=f"timing repeats (default {CHECK_REPEATS})",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=CHECK_DURATION_S,
+        help=f"seconds of each scenario per repeat (default {CHECK_DURATION_S:g})",
+    )
     p.add_argument("--solver", action="append", metavar="NAME", help=solvers_help)
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_limits(p)
@@ -119,19 +135,34 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "check", help="compare a measurement with the baseline; exit 1 on regression"
     )
-    p.add_argument("results", metavar="RESULTS",
-                   help="a measurement folder (nmpcbench measure) or a results folder")
-    p.add_argument("--baseline", default=str(BASELINE_PATH), metavar="FILE",
-                   help="the baseline (default: benchmarks/baseline.json)")
+    p.add_argument(
+        "results",
+        metavar="RESULTS",
+        help="a measurement folder (nmpcbench measure) or a results folder",
+    )
+    p.add_argument(
+        "--baseline",
+        default=str(BASELINE_PATH),
+        metavar="FILE",
+        help="the baseline (default: benchmarks/baseline.json)",
+    )
     p.add_argument("--all", action="store_true", help="also print the figures within their bands")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("baseline", help="write a baseline from measurements of an unchanged tree")
-    p.add_argument("measurements", nargs="+", metavar="MEASUREMENT",
-                   help="measurement folders (nmpcbench measure), ideally ten or more")
+    p.add_argument(
+        "measurements",
+        nargs="+",
+        metavar="MEASUREMENT",
+        help="measurement folders (nmpcbench measure), ideally ten or more",
+    )
     p.add_argument("--out", required=True, metavar="FILE", help="the baseline file to write")
-    p.add_argument("--min-factor", type=float, default=MIN_FACTOR,
-                   help=f"narrowest timing band factor (default {MIN_FACTOR:g})")
+    p.add_argument(
+        "--min-factor",
+        type=float,
+        default=MIN_FACTOR,
+        help=f"narrowest timing band factor (default {MIN_FACTOR:g})",
+    )
     p.set_defaults(func=cmd_baseline)
     return parser
 
@@ -141,12 +172,27 @@ def _add_limits(p: argparse.ArgumentParser) -> None:
     from benchmarks.harness.plan import PlanLimits
 
     d = PlanLimits()
-    p.add_argument("--max-runs", type=int, default=d.max_runs, metavar="N",
-                   help=f"refuse a plan of more runs (default {d.max_runs})")
-    p.add_argument("--max-steps", type=int, default=d.max_steps, metavar="N",
-                   help=f"refuse a run of more closed-loop steps (default {d.max_steps})")
-    p.add_argument("--max-horizon", type=int, default=d.max_horizon, metavar="N",
-                   help=f"refuse a prediction horizon Np above N (default {d.max_horizon})")
+    p.add_argument(
+        "--max-runs",
+        type=int,
+        default=d.max_runs,
+        metavar="N",
+        help=f"refuse a plan of more runs (default {d.max_runs})",
+    )
+    p.add_argument(
+        "--max-steps",
+        type=int,
+        default=d.max_steps,
+        metavar="N",
+        help=f"refuse a run of more closed-loop steps (default {d.max_steps})",
+    )
+    p.add_argument(
+        "--max-horizon",
+        type=int,
+        default=d.max_horizon,
+        metavar="N",
+        help=f"refuse a prediction horizon Np above N (default {d.max_horizon})",
+    )
 
 
 def _limits(args: argparse.Namespace):
@@ -260,7 +306,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         for r in runs:
             print(f"{r.scenario.name}  {r.settings}  {r.solver}  ({r.scenario.n_steps} steps)")
         total = sum(r.scenario.n_steps for r in runs)
-        print(f"plan: {len(runs)} runs, {total} closed-loop steps (dry run: nothing run or written)")
+        print(
+            f"plan: {len(runs)} runs, {total} closed-loop steps (dry run: nothing run or written)"
+        )
         return 0
     folder = _out_folder(args)  # every check before anything is written; holds the folder's lock
     try:

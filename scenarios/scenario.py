@@ -201,7 +201,9 @@ def _check_reference(where: str, value: Any) -> str:
         from_csv(path, np.zeros(1))  # exists, has the columns, parses: raises otherwise
         return path
     if value not in REFERENCES:
-        raise ConfigError(f"reference must be {' | '.join(REFERENCES)} | a .csv file, got {value!r}")
+        raise ConfigError(
+            f"reference must be {' | '.join(REFERENCES)} | a .csv file, got {value!r}"
+        )
     return value
 
 

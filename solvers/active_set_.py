@@ -17,8 +17,8 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from solvers.base import Status
-from solvers.registry import require
 from solvers.nlpsol_ import NlpsolBackend, jit_options
+from solvers.registry import require
 
 
 class ActiveSet(NlpsolBackend):

@@ -90,8 +90,11 @@ def check_value(key: str, value: Any, f: Field) -> Any:
     default = f.default
     got = f", got {show(value)}"
     if c.size:
-        if not (isinstance(value, (list, tuple)) and len(value) == c.size
-                and all(_is_num(v) for v in value)):
+        if not (
+            isinstance(value, (list, tuple))
+            and len(value) == c.size
+            and all(_is_num(v) for v in value)
+        ):
             raise ConfigError(f"{key} must be a list of {c.size} numbers{got}")
         out = tuple(float(v) for v in value)
         if not all(math.isfinite(v) for v in out):

@@ -165,7 +165,6 @@ def _stamp_callback(stamps: list[int], solver: Any) -> Any:
     import casadi as ca
 
     class _Stamp(ca.Callback):
-
         def __init__(self, stamps: list[int], solver: ca.Function) -> None:
             ca.Callback.__init__(self)
             self._stamps = stamps

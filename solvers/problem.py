@@ -26,6 +26,7 @@ from solvers.spec import Blocking, Constraints, Limits, ProblemSpec
 
 __all__ = ["OCP", "Blocking", "Constraints", "Limits", "ProblemSpec"]
 
+
 class OCP:
     """The CasADi construction of one :class:`ProblemSpec`, shared by every backend.
 

@@ -210,9 +210,10 @@ class Child:
                 signal.signal(signal.SIGALRM, signal.SIG_DFL)
                 if gate is not None:
                     os.read(gate, 1)
-                with open(self.err_path, "w", encoding="utf-8") as f, open(
-                    os.devnull, "w", encoding="utf-8"
-                ) as null:
+                with (
+                    open(self.err_path, "w", encoding="utf-8") as f,
+                    open(os.devnull, "w", encoding="utf-8") as null,
+                ):
                     sys.stdout, sys.stderr = null, f
                     try:
                         code = main(self.argv)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from solvers.registry import make_solver
 from solvers.problem import OCP, ProblemSpec
+from solvers.registry import make_solver
 
 TIGHT = {"ipopt": {"tol": 1e-10}, "active_set": {"tol_pr": 1e-10, "tol_du": 1e-10, "max_iter": 200}}
 

@@ -119,7 +119,11 @@ def test_list_names_every_scenario_and_solver(capsys):
             listed.setdefault(section, []).append(line.split()[0])
     assert listed["scenarios"] == scenario_names()
     assert set(scenario_names()) >= {
-        "eight", "eight_constrained", "eight_robot", "eight_heading", "eight_robot_paper_weights"
+        "eight",
+        "eight_constrained",
+        "eight_robot",
+        "eight_heading",
+        "eight_robot_paper_weights",
     }
     assert listed["solvers"] == available_solvers()
     assert {"rcprop", "rprop", "ipopt", "active_set"} <= set(listed["solvers"])

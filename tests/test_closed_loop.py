@@ -10,8 +10,8 @@ from benchmarks.harness.closed_loop import run_closed_loop
 from benchmarks.harness.reference import Reference
 from scenarios import load
 from solvers.base import SolveResult, Status
-from solvers.registry import SOLVERS, register
 from solvers.problem import OCP
+from solvers.registry import SOLVERS, register
 
 
 def rms(d, c):
@@ -71,9 +71,16 @@ def independent_loop(name: str) -> tuple[float, float]:
         w = minimize(fg, w, jac=True, method="L-BFGS-B", options={"gtol": 1e-10}).x
         ax, ay, at = w[:3]
         x, y, th, vx, vy, om = q
-        q = np.array([x + T * (vx * np.cos(th) - vy * np.sin(th)),
-                      y + T * (vx * np.sin(th) + vy * np.cos(th)),
-                      th + T * om, vx + T * ax, vy + T * ay, om + T * at])
+        q = np.array(
+            [
+                x + T * (vx * np.cos(th) - vy * np.sin(th)),
+                y + T * (vx * np.sin(th) + vy * np.cos(th)),
+                th + T * om,
+                vx + T * ax,
+                vy + T * ay,
+                om + T * at,
+            ]
+        )
         w = np.concatenate([w[3:], w[-3:]])  # shifted warm start, the last input held
     e = np.array(err)
     return tuple(float(v) for v in np.sqrt(np.mean(e**2, axis=0)))

@@ -5,9 +5,9 @@ import pytest
 
 from scenarios import load
 from solvers.base import SolveResult, Status
-from solvers.registry import available_solvers, make_solver, resolve_options
 from solvers.errors import ConfigError
 from solvers.problem import OCP, ProblemSpec
+from solvers.registry import available_solvers, make_solver, resolve_options
 
 SOLVERS = available_solvers()
 

@@ -8,7 +8,6 @@ import json
 from pathlib import Path
 
 import pytest
-
 from guarantees_helpers import TINY_RUN, assert_one_line_error, cli
 
 KIND = "nmpcbench-baseline"

@@ -8,8 +8,16 @@ import pandas as pd
 
 from benchmarks.cli import main
 
-TINY = ["run", "eight", "--solver", "rcprop", "--no-suboptimality", "--quiet", "--set",
-        "duration=0.2"]
+TINY = [
+    "run",
+    "eight",
+    "--solver",
+    "rcprop",
+    "--no-suboptimality",
+    "--quiet",
+    "--set",
+    "duration=0.2",
+]
 
 
 def test_no_home_folder_caches_in_a_temporary_folder_and_says_so(tmp_path, monkeypatch, capsys):

@@ -16,10 +16,9 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from guarantees_helpers import ERROR_PREFIX, cli, snapshot
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
-
-from guarantees_helpers import ERROR_PREFIX, cli, snapshot
 
 SCENARIOS = ["eight", "eight_constrained", "eight_heading", "nosuch"]
 SOLVERS = ["rcprop", "rprop", "ipopt", "active_set", "nosuch"]
@@ -148,8 +147,18 @@ def non_finite(v) -> bool:
 
 #: Every key that holds numbers that must be finite.
 NUMERIC = sorted(VECTORS) + [
-    "period", "duration", "T", "mu", "vmax", "wmax", "atmax", "anmax",
-    "rcprop.eta_plus", "rcprop.eta_minus", "rcprop.Delta_0", "ipopt.tol",
+    "period",
+    "duration",
+    "T",
+    "mu",
+    "vmax",
+    "wmax",
+    "atmax",
+    "anmax",
+    "rcprop.eta_plus",
+    "rcprop.eta_minus",
+    "rcprop.Delta_0",
+    "ipopt.tol",
 ]
 
 
@@ -175,11 +184,15 @@ def scenario_files(draw):
         return draw(st.text(st.characters(min_codepoint=9, max_codepoint=126), max_size=80)), None
     top, tables = [], {}
     bad = False
-    items = [(k, draw(value_for(k))) for k in draw(st.lists(st.sampled_from(KEYS), max_size=4,
-                                                            unique=True))]
+    items = [
+        (k, draw(value_for(k)))
+        for k in draw(st.lists(st.sampled_from(KEYS), max_size=4, unique=True))
+    ]
     if draw(st.booleans()):  # plausible but for one NaN or infinity
-        items = [(k, draw(PLAUSIBLE[k] if k in PLAUSIBLE else OPTIONS.get(k, anything)))
-                 for k, _ in items]
+        items = [
+            (k, draw(PLAUSIBLE[k] if k in PLAUSIBLE else OPTIONS.get(k, anything)))
+            for k, _ in items
+        ]
         key, spoiled = draw(one_non_finite())
         items = [(k, v) for k, v in items if k != key] + [(key, spoiled)]
     for key, v in items:
@@ -205,8 +218,9 @@ def set_options(draw):
     sets, bad = [], False
     for _ in range(draw(st.integers(0, 3))):
         if rarely(draw, 20):  # garbage
-            sets.append(draw(st.text(st.characters(min_codepoint=32, max_codepoint=126),
-                                     max_size=30)))
+            sets.append(
+                draw(st.text(st.characters(min_codepoint=32, max_codepoint=126), max_size=30))
+            )
             continue
         if rarely(draw, 5):  # one NaN or infinity where a number is wanted
             key, v = draw(one_non_finite())
@@ -214,8 +228,9 @@ def set_options(draw):
             bad = True
             continue
         if rarely(draw, 6):  # keys in step
-            pairs = draw(st.lists(st.tuples(st.integers(1, 30), st.integers(1, 30)),
-                                  min_size=1, max_size=3))
+            pairs = draw(
+                st.lists(st.tuples(st.integers(1, 30), st.integers(1, 30)), min_size=1, max_size=3)
+            )
             sets.append("Np:Nc=" + ",".join(f"{a}:{b}" for a, b in pairs))
             continue
         key = draw(st.sampled_from(KEYS))

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
 from guarantees_helpers import (
     QUICK_RUN,
     TINY,
@@ -141,17 +140,20 @@ def _immutable_folder(cwd: Path) -> Path:
     has no such attribute, a path that cannot be created either."""
     d = cwd / "readonly"
     d.mkdir()
-    ok = shutil.which("chattr") and subprocess.run(
-        ["chattr", "+i", str(d)], capture_output=True, check=False
-    ).returncode == 0
+    ok = (
+        shutil.which("chattr")
+        and subprocess.run(["chattr", "+i", str(d)], capture_output=True, check=False).returncode
+        == 0
+    )
     if ok:
         return d
     d.rmdir()
     return Path("/proc/self/readonly")
 
 
-@pytest.mark.parametrize("kind", ["a file", "/dev/null", "below a file", "/proc/self/foo",
-                                  "a read-only folder"])
+@pytest.mark.parametrize(
+    "kind", ["a file", "/dev/null", "below a file", "/proc/self/foo", "a read-only folder"]
+)
 def test_an_out_that_cannot_be_written_is_one_line(kind, cwd):
     (cwd / "afile").write_text("mine\n")
     out = {
@@ -219,7 +221,15 @@ OVERSIZED = {
     "horizon: Np=100000": [*TINY_RUN, "--set", "Np=100000"],
     # measure: 2e13 steps; a traceback today, a partial folder left behind
     "measure --duration 1e12": [
-        "measure", "eight", "--solver", "rcprop", "--repeats", "1", "--duration", "1e12", "--quiet",
+        "measure",
+        "eight",
+        "--solver",
+        "rcprop",
+        "--repeats",
+        "1",
+        "--duration",
+        "1e12",
+        "--quiet",
     ],
 }
 

@@ -114,9 +114,13 @@ def test_report_on_a_read_only_folder_is_one_line(tiny, tmp_path):
     """Read-only even for root: the folder is made immutable (chattr +i); where the file system has
     no such attribute, report.md is a folder and figures a file instead."""
     folder = _copy(tiny, tmp_path / "out")
-    immutable = shutil.which("chattr") and subprocess.run(
-        ["chattr", "+i", str(folder)], capture_output=True, check=False
-    ).returncode == 0
+    immutable = (
+        shutil.which("chattr")
+        and subprocess.run(
+            ["chattr", "+i", str(folder)], capture_output=True, check=False
+        ).returncode
+        == 0
+    )
     if not immutable:
         (folder / "report.md").mkdir()
         (folder / "figures").write_text("not a folder\n")

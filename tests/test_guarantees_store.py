@@ -16,7 +16,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
 from guarantees_helpers import (
     ERROR_PREFIX,
     QUICK,
@@ -106,7 +105,7 @@ def test_a_second_writer_is_refused_while_the_first_runs(cwd):
     out = cwd / "out"
     a = Child([*SWEEP, "--out", out], cwd.parent / f"{cwd.name}-a.err")
     try:
-        started = lambda: out.is_dir() and any(out.iterdir())  # noqa: E731
+        started = lambda: out.is_dir() and any(out.iterdir())
         assert wait_for(lambda: started() or a.poll() is not None, 90)
         assert a.poll() is None, f"the first writer ended before the test could start:\n{a.err}"
         res = cli([*SWEEP, "--out", out, "--resume"])
@@ -154,8 +153,16 @@ OTHER_PLANS = {
     "another --set key": ([*TINY_RUN, "--set", "Np=8"], "Np"),
     "another solver option": ([*TINY_RUN, "--set", "rcprop.I_max=10"], "I_max"),
     "other solvers": (
-        ["run", "eight", "--solver", "rprop", "--no-suboptimality", "--quiet", "--set",
-         "duration=0.2"],
+        [
+            "run",
+            "eight",
+            "--solver",
+            "rprop",
+            "--no-suboptimality",
+            "--quiet",
+            "--set",
+            "duration=0.2",
+        ],
         ("rprop", "solver"),
     ),
 }
@@ -280,8 +287,21 @@ def written(tmp_path_factory):
     """A tiny run, a tiny measurement and a baseline made from it."""
     d = tmp_path_factory.mktemp("json")
     _run([*TINY_RUN, "--out", d / "run"])
-    _run(["measure", "eight", "--solver", "rcprop", "--repeats", "1", "--duration", "0.2",
-          "--quiet", "--out", d / "measure"])
+    _run(
+        [
+            "measure",
+            "eight",
+            "--solver",
+            "rcprop",
+            "--repeats",
+            "1",
+            "--duration",
+            "0.2",
+            "--quiet",
+            "--out",
+            d / "measure",
+        ]
+    )
     _run(["baseline", d / "measure", "--out", d / "baseline.json"])
     return d
 

@@ -38,9 +38,7 @@ def step():
     return ocp, q0, ref, best.cost
 
 
-@pytest.mark.parametrize(
-    "solver,options", DOCUMENTED, ids=[f"{s}-{o}" for s, o in DOCUMENTED]
-)
+@pytest.mark.parametrize("solver,options", DOCUMENTED, ids=[f"{s}-{o}" for s, o in DOCUMENTED])
 def test_documented_option_builds_and_solves(solver, options, step):
     ocp, q0, ref, best = step
     r = make_solver(solver, ocp, options).solve(q0, ref, None)

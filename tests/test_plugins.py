@@ -43,9 +43,23 @@ def test_in_tree_backends_are_entry_points_and_the_plugin_is_found() -> None:
 def test_out_of_tree_solver_runs_a_sweep(tmp_path, capsys) -> None:
     out = tmp_path / "plugin"
     code = main(
-        ["run", "eight", "--solver", "rcprop", "--solver", "toy_lbfgs", "--set",
-         "duration=0.5", "--set", "toy_lbfgs.max_iter=5,50", "--out", str(out), "--quiet",
-         "--jobs", "1"]
+        [
+            "run",
+            "eight",
+            "--solver",
+            "rcprop",
+            "--solver",
+            "toy_lbfgs",
+            "--set",
+            "duration=0.5",
+            "--set",
+            "toy_lbfgs.max_iter=5,50",
+            "--out",
+            str(out),
+            "--quiet",
+            "--jobs",
+            "1",
+        ]
     )
     assert code == 0, capsys.readouterr().err
     s = pd.read_csv(out / "summary.csv")
@@ -54,7 +68,5 @@ def test_out_of_tree_solver_runs_a_sweep(tmp_path, capsys) -> None:
     assert list(toy.index) == [lo, hi]
     assert (toy["steps"] == 10).all() and (toy["failures"] == 0).all()
     # a tighter budget is never closer to the tight reference
-    assert toy.loc[hi, "subopt_max"] <= toy.loc[
-        lo, "subopt_max"
-    ]
+    assert toy.loc[hi, "subopt_max"] <= toy.loc[lo, "subopt_max"]
     assert toy.loc[hi, "subopt_max"] < 1e-6

@@ -5,8 +5,8 @@ import pytest
 
 from solvers.adjoint import cost_grad, pack
 from solvers.base import Status
-from solvers.registry import make_solver
 from solvers.problem import OCP, ProblemSpec
+from solvers.registry import make_solver
 
 OPTS = {
     "eta_plus": 1.6,

@@ -286,8 +286,22 @@ def test_a_killed_report_leaves_the_previous_one(reported: Path, tmp_path: Path)
 
 def test_text_values_are_shown_escaped_and_cannot_fake_a_key(tmp_path: Path) -> None:
     folder = tmp_path / "labels"
-    argv = ["run", "eight", "--solver", "rcprop", "--no-suboptimality", "--quiet", "--jobs", "1",
-            "--set", 'description="x;Np=99\\ny,z"', "--set", "duration=0.2", "--out", str(folder)]
+    argv = [
+        "run",
+        "eight",
+        "--solver",
+        "rcprop",
+        "--no-suboptimality",
+        "--quiet",
+        "--jobs",
+        "1",
+        "--set",
+        'description="x;Np=99\\ny,z"',
+        "--set",
+        "duration=0.2",
+        "--out",
+        str(folder),
+    ]
     assert main(argv) == 0
     md = _markdown(folder)
     assert not [ln for ln in md.splitlines() if ln.startswith("y,z")]  # no line broken by it

@@ -112,8 +112,9 @@ def test_only_the_lock_file_does_not_make_out_non_empty(tmp_path, capsys):
         ("packages", lambda: {"numpy": "0.1"}, "package casadi was "),
     ],
 )
-def test_resume_on_another_commit_or_machine_is_refused(folder, mine, monkeypatch, capsys,
-                                                       field, patch, message):
+def test_resume_on_another_commit_or_machine_is_refused(
+    folder, mine, monkeypatch, capsys, field, patch, message
+):
     before = snapshot(folder)
     monkeypatch.setattr(provenance, field, patch)
     code = _main(["run", str(mine), *TWO, *QUICK, "--out", str(folder), "--resume"])
@@ -132,8 +133,15 @@ def test_every_json_file_is_strict_and_null_reads_as_nan(finished, tmp_path):
     assert mark["summary"]["subopt_median"] is None
     assert RunRecord.from_json({**mark, "build_time_s": None}, "x").build_time_s != 0
     f = tmp_path / "x.json"
-    write_json(f, {"a": math.nan, "b": [np.float32(np.inf), -math.inf, np.int64(3)],
-                   "c": (1.5, np.nan), "d": np.array([1.0, np.nan])})
+    write_json(
+        f,
+        {
+            "a": math.nan,
+            "b": [np.float32(np.inf), -math.inf, np.int64(3)],
+            "c": (1.5, np.nan),
+            "d": np.array([1.0, np.nan]),
+        },
+    )
     assert strict_load(f) == {"a": None, "b": [None, None, 3], "c": [1.5, None], "d": [1.0, None]}
 
 
@@ -148,9 +156,15 @@ def test_a_schema_1_folder_is_refused(folder, mine, capsys):
 
 
 # -- 4. a broken baseline is not a regression ------------------------------------------------------
-GOOD_FIGURE = {"scenario": "eight", "settings": "duration=6", "solver": "ipopt",
-               "figure": "steps", "kind": "deterministic", "value": 120.0,
-               "band": {"atol": 0.0, "rtol": 0.0}}
+GOOD_FIGURE = {
+    "scenario": "eight",
+    "settings": "duration=6",
+    "solver": "ipopt",
+    "figure": "steps",
+    "kind": "deterministic",
+    "value": 120.0,
+    "band": {"atol": 0.0, "rtol": 0.0},
+}
 
 
 def _baseline(**figure):
@@ -162,10 +176,16 @@ BROKEN_BASELINES = [
     ("string", "baseline", "not an nmpcbench baseline"),
     ("no-kind", {"figures": []}, "not an nmpcbench baseline"),
     ("no-figures", {"kind": "nmpcbench-baseline", "version": 1}, "figures is not a list"),
-    ("figures-dict", {"kind": "nmpcbench-baseline", "version": 1, "figures": {}},
-     "figures is not a list"),
-    ("empty", {"kind": "nmpcbench-baseline", "version": 1, "figures": []},
-     "baseline has no figures"),
+    (
+        "figures-dict",
+        {"kind": "nmpcbench-baseline", "version": 1, "figures": {}},
+        "figures is not a list",
+    ),
+    (
+        "empty",
+        {"kind": "nmpcbench-baseline", "version": 1, "figures": []},
+        "baseline has no figures",
+    ),
     ("version", {**_baseline(), "version": 7}, "baseline version 7"),
     ("entry-not-table", {**_baseline(), "figures": ["steps"]}, "figures[0]: not a table"),
     ("missing-key", {**_baseline(), "figures": [{"scenario": "eight"}]}, "figures[0]: no settings"),
@@ -176,13 +196,17 @@ BROKEN_BASELINES = [
     ("band-negative", _baseline(band={"atol": -1}), "band atol must be a number >= 0"),
     ("band-factor", _baseline(band={"factor": 0.5}), "band factor must be >= 1"),
     ("unknown-figure", _baseline(figure="speed"), "unknown figure 'speed'"),
-    ("duplicate", {**_baseline(), "figures": [GOOD_FIGURE, GOOD_FIGURE]},
-     "a second entry for this figure"),
+    (
+        "duplicate",
+        {**_baseline(), "figures": [GOOD_FIGURE, GOOD_FIGURE]},
+        "a second entry for this figure",
+    ),
 ]
 
 
-@pytest.mark.parametrize("data,message", [b[1:] for b in BROKEN_BASELINES],
-                         ids=[b[0] for b in BROKEN_BASELINES])
+@pytest.mark.parametrize(
+    "data,message", [b[1:] for b in BROKEN_BASELINES], ids=[b[0] for b in BROKEN_BASELINES]
+)
 def test_a_broken_baseline_is_exit_2(finished, tmp_path, capsys, data, message):
     f = tmp_path / "baseline.json"
     f.write_text(json.dumps(data))
@@ -240,23 +264,49 @@ def _rcprop(d: Path, suffix: str) -> Path:
 CORRUPTIONS = [
     ("run-json-list", lambda d: d / "run.json", lambda f: f.write_text("[1, 2]"), "run.json"),
     ("run-json-garbage", lambda d: d / "run.json", lambda f: f.write_text("{oops"), "unreadable"),
-    ("planned-not-list", lambda d: d / "run.json",
-     lambda f: f.write_text(json.dumps({**json.loads(f.read_text()), "planned": 3})),
-     "malformed run.json"),
-    ("mark-lacks-keys", lambda d: _rcprop(d, ".json"),
-     lambda f: f.write_text(json.dumps({"scenario": "mine"})), "malformed run mark"),
-    ("mark-list", lambda d: _rcprop(d, ".json"), lambda f: f.write_text("[]"),
-     "malformed run mark"),
-    ("mark-bad-number", lambda d: _rcprop(d, ".json"),
-     lambda f: f.write_text(json.dumps({**json.loads(f.read_text()), "build_time_s": "fast"})),
-     "malformed run mark"),
+    (
+        "planned-not-list",
+        lambda d: d / "run.json",
+        lambda f: f.write_text(json.dumps({**json.loads(f.read_text()), "planned": 3})),
+        "malformed run.json",
+    ),
+    (
+        "mark-lacks-keys",
+        lambda d: _rcprop(d, ".json"),
+        lambda f: f.write_text(json.dumps({"scenario": "mine"})),
+        "malformed run mark",
+    ),
+    (
+        "mark-list",
+        lambda d: _rcprop(d, ".json"),
+        lambda f: f.write_text("[]"),
+        "malformed run mark",
+    ),
+    (
+        "mark-bad-number",
+        lambda d: _rcprop(d, ".json"),
+        lambda f: f.write_text(json.dumps({**json.loads(f.read_text()), "build_time_s": "fast"})),
+        "malformed run mark",
+    ),
     ("steps-missing", lambda d: _rcprop(d, ".steps.csv"), lambda f: f.unlink(), "missing"),
-    ("steps-garbage", lambda d: _rcprop(d, ".steps.csv"),
-     lambda f: f.write_text("garbage\n\x00\x01,,\n"), ".steps.csv"),
-    ("steps-binary", lambda d: _rcprop(d, ".steps.csv"), lambda f: f.write_bytes(b"\xff\xfe\x00"),
-     "unreadable"),
-    ("iterations-garbage", lambda d: _rcprop(d, ".iterations.csv"),
-     lambda f: f.write_text("a,b\n1,2\n"), "not a results table"),
+    (
+        "steps-garbage",
+        lambda d: _rcprop(d, ".steps.csv"),
+        lambda f: f.write_text("garbage\n\x00\x01,,\n"),
+        ".steps.csv",
+    ),
+    (
+        "steps-binary",
+        lambda d: _rcprop(d, ".steps.csv"),
+        lambda f: f.write_bytes(b"\xff\xfe\x00"),
+        "unreadable",
+    ),
+    (
+        "iterations-garbage",
+        lambda d: _rcprop(d, ".iterations.csv"),
+        lambda f: f.write_text("a,b\n1,2\n"),
+        "not a results table",
+    ),
 ]
 
 
@@ -276,8 +326,19 @@ def test_run_json_is_written_once_per_invocation_end(tmp_path, monkeypatch):
     monkeypatch.setattr(ResultsFolder, "write_meta", write_meta)
     monkeypatch.setattr(RunRecord, "from_json", classmethod(from_json))
     out = tmp_path / "s"
-    argv = ["run", "eight", *TWO, "--set", "duration=0.2", "--set", "Np=6,7",
-            "--no-suboptimality", "--quiet", "--out", str(out)]
+    argv = [
+        "run",
+        "eight",
+        *TWO,
+        "--set",
+        "duration=0.2",
+        "--set",
+        "Np=6,7",
+        "--no-suboptimality",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     assert _main(argv) == 0
     assert [len(d) for d in metas] == [0, 4]  # at the start and at the end, never per run
     assert reads == []  # no mark is read back while the sweep runs

@@ -28,9 +28,9 @@ from benchmarks.harness.reference import References
 from benchmarks.store.schema import ITERATION_COLUMNS, MEAS_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
 from solvers.base import SolveResult
-from solvers.registry import make_solver
 from solvers.model import NU, NX, plant_step
 from solvers.problem import OCP
+from solvers.registry import make_solver
 
 #: The smallest reference cost a suboptimality is divided by: suboptimality = (J - J_ref) /
 #: max(J_ref, REF_COST_FLOOR), so that a step whose optimum costs nothing stays finite.

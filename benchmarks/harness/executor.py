@@ -31,8 +31,8 @@ from benchmarks.store.provenance import (
 )
 from scenarios.references import is_file_reference
 from solvers.errors import ConfigError, ResultsError
-from solvers.registry import non_default, solver_class
 from solvers.problem import OCP, ProblemSpec
+from solvers.registry import non_default, solver_class
 
 REFERENCE_OFF = "off in this folder"
 
@@ -145,9 +145,15 @@ class Executor:
         except OSError as e:
             raise ConfigError(f"reference file {ref}: cannot read: {e.strerror or e}") from None
 
-    def _meta(self, meta: RunMeta, runs: list[RunSpec], command: list[str] | None,
-              records: list[RunRecord], fps: dict[RunKey, dict[str, Any]],
-              shared: dict[str, Any]) -> RunMeta:
+    def _meta(
+        self,
+        meta: RunMeta,
+        runs: list[RunSpec],
+        command: list[str] | None,
+        records: list[RunRecord],
+        fps: dict[RunKey, dict[str, Any]],
+        shared: dict[str, Any],
+    ) -> RunMeta:
         started = now()
         for r in runs:
             meta.scenarios.setdefault(r.scenario.name, {})[r.settings] = r.scenario.as_dict()
@@ -281,8 +287,16 @@ class Executor:
         try:
             for i, r in enumerate(todo):
                 records.append(
-                    self._one(r, index0 + i, folder, bar.update, bar.set_description, tqdm.write,
-                              natives, fps[r.key])
+                    self._one(
+                        r,
+                        index0 + i,
+                        folder,
+                        bar.update,
+                        bar.set_description,
+                        tqdm.write,
+                        natives,
+                        fps[r.key],
+                    )
                 )
         finally:
             bar.close()

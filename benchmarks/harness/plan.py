@@ -26,8 +26,8 @@ from benchmarks.store.keys import RunKey, split_top
 from benchmarks.store.summary import RATIO_BASE
 from scenarios import Scenario, load
 from solvers.checks import SHOWN_CHARS
-from solvers.registry import resolve_options, solver_class
 from solvers.errors import ConfigError
+from solvers.registry import resolve_options, solver_class
 
 DEFAULT_SOLVERS = ("rcprop", "ipopt", "active_set")
 
@@ -97,8 +97,9 @@ def _fmt(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, (list, tuple)):
         return "[" + ",".join(_fmt(x) for x in v) + "]"
-    if isinstance(v, str) and (not v or any(c in v for c in ';=,[]{}"\'\\') or not v.isprintable()
-                               or v != v.strip()):
+    if isinstance(v, str) and (
+        not v or any(c in v for c in ";=,[]{}\"'\\") or not v.isprintable() or v != v.strip()
+    ):
         return json.dumps(v)  # quoted and escaped: a label never reads as another key
     return str(v)
 
@@ -196,15 +197,6 @@ def plan(
         base = load(name)
         checked_scenarios: dict[str, Scenario] = {}
 
-        def scenario_at(over: dict[str, Any], base: Scenario = base, name: str = name) -> Scenario:
-            key = settings_key(over)
-            if key not in checked_scenarios:
-                where = _where(name, key)
-                sc = base.with_overrides(over, where) if over else base
-                _check_size(sc, where, limits)
-                checked_scenarios[key] = sc
-            return checked_scenarios[key]
-
         for over in points:
             for solver in names:
                 mine = {k: v for k, v in over.items() if _owner(k) in (None, solver)}
@@ -214,7 +206,12 @@ def plan(
                 for o in wanted:
                     key = RunKey(name, settings_key(o), solver)
                     if key not in runs:
-                        runs[key] = _run(scenario_at(o), key.settings, solver)
+                        if key.settings not in checked_scenarios:  # once per scenario settings
+                            where = _where(name, key.settings)
+                            sc = base.with_overrides(o, where) if o else base
+                            _check_size(sc, where, limits)
+                            checked_scenarios[key.settings] = sc
+                        runs[key] = _run(checked_scenarios[key.settings], key.settings, solver)
     return list(runs.values())
 
 

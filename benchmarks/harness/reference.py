@@ -17,8 +17,8 @@ from typing import Protocol
 import numpy as np
 
 from benchmarks.workers import spawn_pool
-from solvers.registry import make_solver
 from solvers.problem import OCP, ProblemSpec
+from solvers.registry import make_solver
 
 REFERENCE_TOL = 1e-10  # the tight IPOPT reference's tolerance
 REFERENCE_MAX_ITER = 500

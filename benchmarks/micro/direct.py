@@ -37,11 +37,11 @@ from numba import njit
 from benchmarks.harness.closed_loop import run_closed_loop
 from scenarios import Scenario, load
 from solvers.base import SolveResult, Status
-from solvers.registry import SOLVERS, make_solver, register
 from solvers.model import plant_step
 from solvers.nlpsol_ import quiet_stdout
 from solvers.problem import OCP
 from solvers.rcprop_kernel import call_fg, rprop_solve
+from solvers.registry import SOLVERS, make_solver, register
 
 AIM_NLPSOL = 1.2  # harness / direct loop, IPOPT and active set
 AIM_RCPROP = 2.0  # RCPROP through the harness / 21 bare cost-and-gradient evaluations

@@ -14,9 +14,9 @@ from functools import cache
 import numpy as np
 
 from scenarios import Scenario, load
-from solvers.registry import make_solver
 from solvers.model import plant_step
 from solvers.problem import OCP
+from solvers.registry import make_solver
 
 SCENARIOS = ("eight", "eight_constrained")
 STATES = {"startup": 1, "steady": 100}

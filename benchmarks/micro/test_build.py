@@ -7,8 +7,8 @@ from numba import njit
 
 from benchmarks.micro.points import SCENARIOS, SOLVERS, point, problem
 from solvers import adjoint, rcprop_kernel
-from solvers.registry import make_solver
 from solvers.problem import OCP
+from solvers.registry import make_solver
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)

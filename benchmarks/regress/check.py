@@ -29,9 +29,9 @@ from benchmarks.regress.baseline import (
     _num,
 )
 from benchmarks.store import ResultsFolder
+from benchmarks.store.keys import base_settings
 from benchmarks.store.meta import read_json
 from benchmarks.store.schema import DETERMINISTIC_DIR, KEY_COLUMNS, MEASURE_JSON, RUN_JSON
-from benchmarks.store.keys import base_settings
 from benchmarks.store.summary import RATIO_BASE
 from solvers.errors import ResultsError
 
@@ -179,5 +179,3 @@ def machine_notes(baseline: Mapping[str, Any], measured: Measured) -> list[str]:
         if k != "nmpcbench" and bp[k] != npk[k]:
             notes.append(f"{k}: baseline {bp[k]}, new {npk[k]}")
     return notes
-
-

@@ -22,12 +22,13 @@ import time
 from pathlib import Path
 
 from benchmarks.harness.executor import Executor, now
-from benchmarks.regress import CHECK_DURATION_S, CHECK_REPEATS
 from benchmarks.harness.plan import PlanLimits, plan
+from benchmarks.regress import CHECK_DURATION_S, CHECK_REPEATS
 from benchmarks.store import ResultsFolder, write_json
 from benchmarks.store.provenance import blas_info, git_commit, machine, packages
 from benchmarks.store.schema import DETERMINISTIC_DIR, MEASURE_JSON, SCHEMA_VERSION, TIMING_PREFIX
 from solvers.errors import ConfigError
+
 
 def rotated(names: list[str], k: int) -> list[str]:
     """``names`` rotated left by ``k``: the solver order of repeat ``k``."""
@@ -68,11 +69,17 @@ def measure(
     with Executor(jobs=jobs) as ex:  # one executor: the problems are built once for every folder
         for label, order in orders.items():
             todo = [by_key[(s, st, n)] for s, st in groups for n in order]
-            ex.run(todo, ResultsFolder(out / label), command=command,
-                   reference=label == DETERMINISTIC_DIR)
+            ex.run(
+                todo,
+                ResultsFolder(out / label),
+                command=command,
+                reference=label == DETERMINISTIC_DIR,
+            )
             if not quiet:
-                print(f"  {label}: {', '.join(order)} ({time.perf_counter() - t0:.1f} s)",
-                      file=sys.stderr)
+                print(
+                    f"  {label}: {', '.join(order)} ({time.perf_counter() - t0:.1f} s)",
+                    file=sys.stderr,
+                )
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):

@@ -167,8 +167,7 @@ class ResultsFolder:
             self._lock.acquire()
         except Timeout:
             raise ResultsError(
-                f"{self.path} is being written by another nmpcbench process "
-                f"(lock {self.lock_path})"
+                f"{self.path} is being written by another nmpcbench process (lock {self.lock_path})"
             ) from None
         except (OSError, NotImplementedError, RuntimeError) as e:
             raise ConfigError(f"{self.path}: cannot lock the folder ({_reason(e)})") from None
@@ -333,8 +332,12 @@ class ResultsFolder:
                 out.append(f"{name} is missing")
                 continue
             try:
-                keys = set(map(RunKey._make, read_table(f, KEY_COLUMNS)[KEY_COLUMNS].itertuples(
-                    index=False, name=None)))
+                keys = set(
+                    map(
+                        RunKey._make,
+                        read_table(f, KEY_COLUMNS)[KEY_COLUMNS].itertuples(index=False, name=None),
+                    )
+                )
             except ResultsError:
                 out.append(f"{name} is unreadable")
                 continue

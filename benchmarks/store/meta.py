@@ -78,8 +78,15 @@ class RunMeta:
             kw = {k: v for k, v in data.items() if k in known}
             kw["planned"] = [RunKey.of(p) for p in data.get("planned") or []]
             kw["done"] = [RunKey.of(p) for p in data.get("done") or []]
-            for name in ("scenarios", "solvers", "choices", "timing", "machine", "packages",
-                         "fingerprints"):
+            for name in (
+                "scenarios",
+                "solvers",
+                "choices",
+                "timing",
+                "machine",
+                "packages",
+                "fingerprints",
+            ):
                 if not isinstance(kw.get(name, {}), dict):
                     raise TypeError(f"{name} is not a table")
             for name in ("invocations", "timing_blas"):
@@ -125,8 +132,10 @@ class RunRecord:
                 problem_build_s=_num(data.get("problem_build_s")),
                 options=dict(data.get("options") or {}),
                 native_options=dict(data.get("native_options") or {}),
-                summary={k: math.nan if v is None else v for k, v in
-                         dict(data.get("summary") or {}).items()},
+                summary={
+                    k: math.nan if v is None else v
+                    for k, v in dict(data.get("summary") or {}).items()
+                },
                 fingerprint=dict(data.get("fingerprint") or {}),
             )
         except (KeyError, TypeError, ValueError, AttributeError) as e:

@@ -39,7 +39,11 @@ class ToyLbfgs:
 
     @property
     def native_options(self) -> dict[str, Any]:
-        return {"method": "L-BFGS-B", "maxiter": self.options["max_iter"], "gtol": self.options["gtol"]}
+        return {
+            "method": "L-BFGS-B",
+            "maxiter": self.options["max_iter"],
+            "gtol": self.options["gtol"],
+        }
 
     def solve(self, state, ref_window, warm) -> SolveResult:
         from scipy.optimize import minimize
@@ -50,14 +54,27 @@ class ToyLbfgs:
         def fg(w):
             J, g = self.ocp.cost_grad(w, p)
             g = np.asarray(g, float).ravel()
-            rows.append({"iteration": len(rows), "cost": float(J), "measure": float(np.abs(g).max())})
+            rows.append(
+                {"iteration": len(rows), "cost": float(J), "measure": float(np.abs(g).max())}
+            )
             return float(J), g
 
         w0 = self._zeros if warm is None else warm
-        r = minimize(fg, w0, jac=True, method="L-BFGS-B",
-                     options={"maxiter": self.options["max_iter"], "gtol": self.options["gtol"]})
+        r = minimize(
+            fg,
+            w0,
+            jac=True,
+            method="L-BFGS-B",
+            options={"maxiter": self.options["max_iter"], "gtol": self.options["gtol"]},
+        )
         self._rows = rows
-        status = Status.CONVERGED if r.success else Status.BUDGET_EXHAUSTED if r.status == 1 else Status.FAILED
+        status = (
+            Status.CONVERGED
+            if r.success
+            else Status.BUDGET_EXHAUSTED
+            if r.status == 1
+            else Status.FAILED
+        )
         return SolveResult(np.asarray(r.x, float), float(r.fun), status, int(r.nit))
 
     def trace(self) -> list[dict[str, float]]:
