@@ -100,6 +100,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="worker processes drawing the figures (default: one per core; 1: in this process)",
     )
+    p.add_argument(
+        "--print-markdown",
+        action="store_true",
+        help="print the report's Markdown on stdout and write nothing (no figures, no PDF): "
+        "seconds, for reading or diffing two reports",
+    )
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("measure", help="the short repeated measurement compared by 'check'")

@@ -73,14 +73,15 @@ def _assert_a_whole_report(folder: Path, old: dict[str, bytes | None]) -> None:
 @pytest.fixture(scope="module")
 def torn(tiny, tmp_path_factory):
     """The tiny folder with the last row of steps.csv cut mid-line and summary.csv deleted (both
-    left as a killed writer or a careless hand leaves them), and its report."""
+    left as a killed writer or a careless hand leaves them), and its report's Markdown (printed:
+    the figures and the PDF have nothing to say about the tables)."""
     folder = _copy(tiny, tmp_path_factory.mktemp("torn") / "out")
     lines = (folder / "steps.csv").read_text().rstrip("\n").split("\n")
     lines[-1] = lines[-1][: len(lines[-1]) // 2]
     (folder / "steps.csv").write_text("\n".join(lines))
     (folder / "summary.csv").unlink()
     before = snapshot(folder)
-    res = cli(["report", folder, "--jobs", "1"], timeout=300)
+    res = cli(["report", folder, "--print-markdown"], timeout=300)
     return res, folder, before
 
 
@@ -91,7 +92,8 @@ def _report_or_refusal(torn) -> str | None:
         assert_unchanged(before, folder, "the refused folder")
         return None
     assert res.code == 0 and "Traceback" not in res.err, res.err[-3000:]
-    return (folder / "report.md").read_text(encoding="utf-8")
+    assert_unchanged(before, folder, "a folder whose Markdown was printed")
+    return res.out
 
 
 def test_a_torn_steps_row_is_no_failed_step(torn):

@@ -307,3 +307,14 @@ def test_text_values_are_shown_escaped_and_cannot_fake_a_key(tmp_path: Path) -> 
     assert not [ln for ln in md.splitlines() if ln.startswith("y,z")]  # no line broken by it
     assert "(x;Np=99\\ny,z)" in md  # the description, escaped
     assert 'settings description="x;Np=99\\ny,z";duration=0.2' in md  # the label, quoted
+
+
+def test_print_markdown_is_the_report_and_writes_nothing(reported: Path, capsys) -> None:
+    before = _snapshot(reported)
+    assert main(["report", str(reported), "--print-markdown"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    written = (reported / report.REPORT_MD).read_text(encoding="utf-8").splitlines()
+    assert len(printed) == len(written)
+    differ = [a for a, b in zip(printed, written) if a != b]
+    assert all(a.startswith("- Report generated:") for a in differ)  # the date line at most
+    assert _snapshot(reported) == before

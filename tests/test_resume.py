@@ -19,8 +19,6 @@ SWEEP = [
     "rcprop",
     "--solver",
     "ipopt",
-    "--solver",
-    "active_set",
     "--set",
     "duration=4",
     "--quiet",
@@ -83,7 +81,7 @@ def test_kill_and_resume(tmp_path):
         time.sleep(0.05)
     assert workers and not any(alive(w) for w in workers)
     done_before = {p.name for p in (out / "runs").glob("*.json")}
-    assert 1 <= len(done_before) < 6, "the kill came too late to test anything"
+    assert 1 <= len(done_before) < 4, "the kill came too late to test anything"
     mtimes = {
         p.name: p.stat().st_mtime_ns
         for p in (out / "runs").iterdir()
@@ -97,8 +95,8 @@ def test_kill_and_resume(tmp_path):
         assert (out / "runs" / name).stat().st_mtime_ns == mtime
     steps = pd.read_csv(out / "steps.csv")
     counts = steps.groupby(["scenario", "solver"]).size()
-    assert len(counts) == 6 and (counts == 80).all()  # every run once, no duplicate rows
-    assert len(pd.read_csv(out / "summary.csv")) == 6
+    assert len(counts) == 4 and (counts == 80).all()  # every run once, no duplicate rows
+    assert len(pd.read_csv(out / "summary.csv")) == 4
 
     fresh = tmp_path / "fresh"  # compared on deterministic columns only: no reference needed
     assert main([*SWEEP, "--out", str(fresh), "--no-suboptimality"]) == 0

@@ -58,6 +58,13 @@ def write_report(
 def command(args: argparse.Namespace) -> int:
     """``nmpcbench report DIR``; Ctrl-C leaves the previous report and exits with status 130."""
     folder = Path(args.dir)
+    if getattr(args, "print_markdown", False):
+        from benchmarks.report.document import build
+        from benchmarks.store import ResultsFolder
+
+        now = dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z").strip()
+        print(build(ResultsFolder(folder).read(), now).markdown, end="")
+        return 0
     try:
         md_path, pdf_path = write_report(folder, jobs=getattr(args, "jobs", None))
     except KeyboardInterrupt:
