@@ -21,3 +21,12 @@ def truncated_solve_times(solve_capped: Callable[[int], object], iterations: int
             best = min(best, time.perf_counter_ns() - t0)
         out.append(best * 1e-9)
     return out
+
+
+def trace_rows(trace, iterations: int, columns: tuple[str, ...]) -> list[dict[str, float]]:
+    """The per-iteration rows of a compiled loop's trace array: row ``i`` (``0..iterations``) holds
+    ``columns`` in order."""
+    return [
+        {"iteration": i, **{c: trace[i, j] for j, c in enumerate(columns)}}
+        for i in range(iterations + 1)
+    ]

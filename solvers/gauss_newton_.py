@@ -199,18 +199,11 @@ class GaussNewton:
     def trace(self) -> list[dict[str, float]]:
         """Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
         step taken), ``step`` (its length ``t``), ``damping`` (its Levenberg-Marquardt ``lam``)."""
-        t = self._trace
-        return [
-            {
-                "iteration": i,
-                "cost": t[i, 0],
-                "measure": t[i, 1],
-                "backtrack": t[i, 2],
-                "step": t[i, 3],
-                "damping": t[i, 4],
-            }
-            for i in range(self._iters + 1)
-        ]
+        from solvers.compiled import trace_rows
+
+        return trace_rows(
+            self._trace, self._iters, ("cost", "measure", "backtrack", "step", "damping")
+        )
 
 
 class Rti(GaussNewton):

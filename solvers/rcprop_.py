@@ -188,18 +188,11 @@ class Rprop:
         return truncated_solve_times(capped, iterations)
 
     def trace(self) -> list[dict[str, float]]:
-        t = self._trace
-        return [
-            {
-                "iteration": i,
-                "cost": t[i, 0],
-                "measure": t[i, 1],
-                "delta_min": t[i, 2],
-                "delta_max": t[i, 3],
-                "backtrack": t[i, 4],
-            }
-            for i in range(self._iters + 1)
-        ]
+        from solvers.compiled import trace_rows
+
+        return trace_rows(
+            self._trace, self._iters, ("cost", "measure", "delta_min", "delta_max", "backtrack")
+        )
 
 
 class Rcprop(Rprop):
