@@ -26,14 +26,23 @@ if TYPE_CHECKING:
 
 @contextmanager
 def quiet_stdout():
-    """Swallow what C code prints on file descriptor 1 (qpOASES' banner, IPOPT's header)."""
+    """Swallow what C code prints on file descriptor 1 (qpOASES' banner, IPOPT's header).
+
+    C's own stdout buffer is flushed into the sink before file descriptor 1 is restored: left in the
+    buffer, the banner would reach the real output at the next flush, long after.
+    """
+    import ctypes
+
+    libc = ctypes.CDLL(None)
     sys.stdout.flush()
+    libc.fflush(None)
     saved = os.dup(1)
     with tempfile.TemporaryFile(mode="w+b") as sink:
         os.dup2(sink.fileno(), 1)
         try:
             yield
         finally:
+            libc.fflush(None)
             os.dup2(saved, 1)
             os.close(saved)
 

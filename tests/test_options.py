@@ -21,6 +21,7 @@ DOCUMENTED = [
     *[(s, {"jit": True}) for s in ("ipopt", "active_set")],
     ("ipopt", {"native": {"mu_strategy": "adaptive"}}),
     ("active_set", {"native": {"min_step_size": 1e-12}}),
+    *[("sqp", {"qpsol": q}) for q in ("qpoases", "daqp", "qrqp", "piqp", "osqp")],
     ("gauss_newton", {"max_iter": 50, "tol": 1e-10}),
     ("rti", {}),
 ]
@@ -44,5 +45,20 @@ def test_documented_option_builds_and_solves(solver, options, step):
     r = make_solver(solver, ocp, options).solve(q0, ref, None)
     assert r.success, r.status
     # converged solvers at the optimum; the early-stopped ones (RCPROP, one RTI step) near it
-    tol = 1e-6 if solver in ("ipopt", "active_set", "gauss_newton") else 0.2
+    tol = 1e-6 if solver in ("ipopt", "active_set", "sqp", "gauss_newton") else 0.2
     assert (r.cost - best) / best < tol
+
+
+def test_the_sqp_family_is_silent_and_refuses_other_qp_solvers(step, capfd) -> None:
+    from solvers.errors import ConfigError
+
+    ocp, q0, ref, _ = step
+    capfd.readouterr()
+    for q in ("daqp", "qrqp", "piqp", "osqp"):  # the plugins this backend adds to qpOASES
+        s = make_solver("sqp", ocp, {"qpsol": q})
+        s.solve(q0, ref, None)
+        s.solve(q0, ref, None)
+    assert capfd.readouterr().out == ""  # none of them prints
+    for solver, q in (("sqp", "hpipm"), ("active_set", "daqp")):
+        with pytest.raises(ConfigError, match="qpsol"):
+            make_solver(solver, ocp, {"qpsol": q})
