@@ -7,9 +7,9 @@ switch for it; with the exact Hessian sqpmethod diverged from ``Np = 20`` in pro
 docs/paper.md#prototype-measurements-behind-the-choices). ``active_set`` (:mod:`solvers.active_set_`)
 is this backend's preset with qpOASES, the paper's NMPCAS.
 
-QP plugins of the casadi wheel left out, as measured on ``eight_constrained``: ``proxqp`` and
-``highs`` stall on many steps (``highs`` ends Search_Direction_Becomes_Too_Small at the first), and
-``hpipm`` crashes the process on this dense QP.
+QP plugins of the casadi wheel left out: ``proxqp`` and ``highs`` stalled on many closed-loop steps
+in a survey on this machine (``highs`` ends Search_Direction_Becomes_Too_Small on the first step of
+``eight_constrained``), and ``hpipm`` crashed the process on this dense QP.
 
 Status mapping (sqpmethod ``return_status``): Solve_Succeeded -> CONVERGED;
 Maximum_Iterations_Exceeded -> BUDGET_EXHAUSTED; Search_Direction_Becomes_Too_Small -> STALLED;
