@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
+
+from solvers.errors import ConfigError
 
 
 def truncated_solve_times(solve_capped: Callable[[int], object], iterations: int) -> list[float]:
@@ -30,3 +33,10 @@ def trace_rows(trace, iterations: int, columns: tuple[str, ...]) -> list[dict[st
         {"iteration": i, **{c: trace[i, j] for j, c in enumerate(columns)}}
         for i in range(iterations + 1)
     ]
+
+
+def require_penalties(name: str, ocp: Any) -> None:
+    """A compiled loop minimises the penalised cost only: hard constraints are a ConfigError (the
+    planner refuses them earlier through the backend's ``HARD_CONSTRAINTS = False``)."""
+    if ocp.spec.constraints == "hard":
+        raise ConfigError(f'{name} has no hard constraints: use constraints = "penalty" or "none"')

@@ -44,7 +44,6 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import SolveResult, Status
-from solvers.errors import ConfigError
 from solvers.model import NX
 from solvers.registry import require
 
@@ -72,6 +71,7 @@ class GaussNewton:
     """Gauss-Newton SQP on the shared residuals: Cholesky of J_r'J_r + reg I, Armijo, LM damping."""
 
     name: ClassVar[str] = "gauss_newton"
+    HARD_CONSTRAINTS: ClassVar[bool] = False  # penalties only: asking for hard limits is an error
     DEFAULTS: ClassVar[Mapping[str, Any]] = {
         "max_iter": 20,  # the iteration cap (RCPROP's I_max)
         "tol": 1e-6,  # stop on max |g| <= tol (RCPROP's delta)
@@ -103,10 +103,9 @@ class GaussNewton:
         require(o["lm"] >= 0.0, f"{p}.lm must be >= 0, got {o['lm']}")
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
-        if ocp.spec.constraints == "hard":
-            raise ConfigError(
-                f'{self.name} has no hard constraints: use constraints = "penalty" or "none"'
-            )
+        from solvers.compiled import require_penalties
+
+        require_penalties(self.name, ocp)
         from solvers.codegen import load_residual_jacobian, residual_jacobian_function
         from solvers.gn_kernel import TRACE_COLS, gn_solve
         from solvers.rcprop_kernel import function_address

@@ -31,7 +31,6 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import SolveResult, Status
-from solvers.errors import ConfigError
 from solvers.model import NX
 from solvers.registry import require
 
@@ -95,10 +94,9 @@ class Rprop:
         )
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
-        if ocp.spec.constraints == "hard":
-            raise ConfigError(
-                f'{self.name} has no hard constraints: use constraints = "penalty" or "none"'
-            )
+        from solvers.compiled import require_penalties
+
+        require_penalties(self.name, ocp)
         from solvers.adjoint import cost_grad_ptr, handwritten_param, pack
         from solvers.rcprop_kernel import TRACE_COLS, function_address, rprop_solve
 

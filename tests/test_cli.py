@@ -23,6 +23,10 @@ BAD = [
     (["run", "eight", "--set", "rcprop.bogus=1"], "unknown option rcprop.bogus"),
     (["run", "eight", "--set", "nosolver.x=1"], "unknown solver 'nosolver'"),
     (["run", "eight", "--set", "constraints=hard"], "rcprop has no hard constraints"),
+    (
+        ["run", "eight", "--solver", "gauss_newton", "--set", "constraints=hard"],
+        "gauss_newton has no hard constraints",
+    ),
     (["run", "eight", "--set", "constraints=soft"], "constraints must be none | penalty | hard"),
     (["run", "eight", "--set", "Np:Nc=6:3,20"], "has 1 values for 2 keys"),
     (["run", "eight", "--set", "Np"], "expected KEY=V1,V2"),
