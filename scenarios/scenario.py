@@ -45,7 +45,9 @@ class Scenario:
     again with a tight IPOPT reference; off for long sweeps), and what makes the plant differ from
     the controller's model: ``noise_std`` (Gaussian noise on the state the controller measures,
     drawn from ``seed``, the same for every solver) and ``actuator_gain`` (the plant applies this
-    times the commanded input).
+    times the commanded input). ``replay``: empty for a closed loop; a solver's name to solve, instead,
+    the recorded (state, reference window) sequence of that solver's closed loop on the same scenario
+    (:mod:`benchmarks.harness.replay`): every solver then solves the same problems.
     """
 
     name: str
@@ -61,6 +63,7 @@ class Scenario:
     noise_std: tuple[float, ...] = checked((0.0,) * NX, size=NX, ge=0, plant=True)
     actuator_gain: tuple[float, ...] = checked((1.0,) * NU, size=NU, plant=True)
     seed: int = checked(0, ge=0)  # of the noise: the same sequence for every solver
+    replay: str = checked("")  # "": closed loop; a solver's name: replay its closed loop's states
     solvers: dict[str, dict[str, Any]] = field(default_factory=dict)
     weights: dict[str, dict[str, tuple[float, ...]]] = field(default_factory=dict)
 
@@ -151,6 +154,8 @@ class Scenario:
             if spec.Nc > spec.Np:
                 raise ConfigError(f"Nc must be in 1..Np (Np = {spec.Np}), got {spec.Nc}")
             sc = cls(name=name, spec=spec, **kw)
+            if sc.replay:
+                solver_class(sc.replay)  # an unknown solver: one line naming the known ones
             if not sc.period >= spec.T:
                 raise ConfigError(
                     f"period must be >= T (at least one sample a period), got {sc.period:g} with "

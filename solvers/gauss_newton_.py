@@ -82,6 +82,18 @@ class GaussNewton:
         # doubled at each further retry; 0: halve the step instead
         "lm": 0.1,
     }
+    #: What the harness's timer holds for this call path (the report prints it per solver).
+    TIMED_REGION: ClassVar[str] = (
+        "the parameter vector (numpy) and one call of the numba-compiled loop, which calls the "
+        "generated C of the residuals and their Jacobian through a function pointer and returns "
+        "the input, cost, max|g|, iteration count and exit code; the trace array is read after "
+        "the timer"
+    )
+    #: The accuracy knobs a work-precision study sweeps (``run --precision``): max_iter = 1 is RTI.
+    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {
+        "max_iter": (1, 2, 3, 5, 10),
+        "tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10),
+    }
     NOTES: ClassVar[str] = (
         "numba-compiled Gauss-Newton loop calling CasADi-generated C of the shared residual vector "
         "and its Jacobian through a function pointer (RCPROP's call path); Cholesky of "
@@ -214,6 +226,7 @@ class Rti(GaussNewton):
 
     name: ClassVar[str] = "rti"
     DEFAULTS: ClassVar[Mapping[str, Any]] = {**GaussNewton.DEFAULTS, "max_iter": 1}
+    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {}  # one point: gauss_newton's max_iter = 1
     NOTES: ClassVar[str] = (
         "real-time iteration preset: gauss_newton with max_iter = 1 (one Gauss-Newton step from "
         "the shifted previous solution each step), same compiled loop and C"

@@ -33,6 +33,8 @@ class Ipopt(NlpsolBackend):
         "native": {},  # further ipopt.* options, passed verbatim
     }
     NOTES: ClassVar[str] = "CasADi nlpsol('ipopt'); primal warm start; output silenced"
+    #: The accuracy knob a work-precision study sweeps (``run --precision``).
+    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"tol": (1e-2, 1e-3, 1e-4, 1e-6, 1e-8, 1e-10)}
     STATUS_MAP: ClassVar[Mapping[str, Status]] = {
         "Solve_Succeeded": Status.CONVERGED,
         "Solved_To_Acceptable_Level": Status.ACCEPTABLE,

@@ -151,7 +151,7 @@ def test_a_schema_1_folder_is_refused(folder, mine, capsys):
     (folder / "run.json").write_text(json.dumps(meta))
     before = snapshot(folder)
     assert _main(["run", str(mine), *TWO, *QUICK, "--out", str(folder), "--resume"]) == 2
-    assert "schema_version 1, this nmpcbench reads 2; start a new folder" in one_error(capsys)
+    assert "schema_version 1, this nmpcbench reads 3; start a new folder" in one_error(capsys)
     assert snapshot(folder) == before
 
 

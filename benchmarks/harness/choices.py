@@ -73,7 +73,12 @@ CHOICES: dict[str, dict[str, str]] = {
 TIMING = {
     "timer": "time.perf_counter_ns() around solver.solve(state, reference window, warm start) "
     "alone, the same for every solver; ratios use this wall time",
-    "solver_time": "the solver's own t_wall_total (CasADi record_time) stored beside it",
+    "solver_time": "the solver's own t_wall_total (CasADi record_time) stored beside it; "
+    "ratio_solver_median is the ratio on the solvers' own clocks (a compiled loop, which has no "
+    "clock of its own, counts its wall time)",
+    "call_cost": "each run's fixed per-call cost: the median of 51 timed solves of a trivial step "
+    "(at rest on a reference at rest, zero warm start, J = 0 at the start), after its loop",
+    "timed_region": "per solver, what the timed call holds (the report's settings section)",
     "gc": "garbage collection off inside the timed region",
     "blas_threads": "BLAS/OpenMP pools limited to 1 thread (threadpoolctl) for the whole sweep",
     "cold_step": "the first step (cold caches) is kept in every statistic and reported alone",
@@ -82,6 +87,9 @@ TIMING = {
     "ratios": "ratio_* is a run's time over RCPROP's at the scenario's own RCPROP options in the "
     "same scenario and swept scenario keys; a sweep of one solver's option varies that solver "
     "alone (the others run once per remaining settings, RCPROP's base run is kept)",
+    "replay": "a scenario with replay = SOLVER solves that solver's recorded closed-loop states "
+    "(each step warm-started from its shifted plan of the step before) instead of a plant: every "
+    "solver solves the same problems; rows say mode = replay",
     "suboptimality": "a tight IPOPT reference (tol 1e-10, best of warm and cold start) re-solves "
     "each step after its loop has finished, in worker processes that are idle while a loop is timed",
 }

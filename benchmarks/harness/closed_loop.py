@@ -11,6 +11,9 @@ A step whose solve raises or returns an unusable input is recorded as a failure 
 status says why) and the plant gets the first input of the warm start, i.e. the previous plan
 shifted (the usual fallback of a real controller). A run whose plant state becomes non-finite stops
 there and is marked aborted; the steps before are kept.
+
+A scenario with ``replay`` set runs the same loop over another solver's recorded states instead of
+a plant (:mod:`benchmarks.harness.replay`); its rows say ``mode = replay``.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from benchmarks.harness.reference import References
+from benchmarks.harness.replay import recording, reference_costs
 from benchmarks.store.schema import ITERATION_COLUMNS, MEAS_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
 from solvers.base import SolveResult
@@ -47,6 +51,37 @@ class RunOutput:
     run_status: str  # "done" or "aborted: <why>"
     options: dict[str, Any] = field(default_factory=dict)
     native_options: dict[str, Any] = field(default_factory=dict)
+    returned: list[np.ndarray] = field(default_factory=list)  # each step's returned input
+    call_cost_s: float = math.nan  # the fixed per-call cost: :func:`call_cost`
+
+
+#: Solves of the trivial step behind one run's fixed per-call cost (their median).
+CALL_COST_REPEATS = 51
+
+
+def call_cost(solver: Any, ocp: OCP, repeats: int = CALL_COST_REPEATS) -> float:
+    """The fixed cost of one call of ``solver``'s path, in seconds: the median time of a trivial
+    step, timed as every closed-loop step is (the robot at rest on a reference at rest, from a zero
+    warm start: the optimum is the start itself, ``J = 0``, so a solver returns after its first
+    optimality test). What a step costs beyond this is the solver's work on that step."""
+    state = np.zeros(NX)
+    window = np.zeros((ocp.spec.Np + 1, NX))
+    times = np.empty(repeats)
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for i in range(repeats):
+            start = time.perf_counter_ns()
+            res = solver.solve(state, window, None)
+            times[i] = (time.perf_counter_ns() - start) * 1e-9
+            if not res.success:
+                return math.nan  # never a fast figure from a failed solve
+    except Exception:  # noqa: BLE001 -- a solver that fails here has no figure, the run stands
+        return math.nan
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    return float(np.median(times))
 
 
 def violation(state: np.ndarray, u: np.ndarray, sc: Scenario) -> float:
@@ -94,7 +129,18 @@ def run_closed_loop(
         )
     build_time_s = time.perf_counter() - t0
 
-    n, Np, T = sc.n_steps, sc.spec.Np, sc.spec.T
+    try:  # a replay: the source's recorded states (made once, before any timed step of this run)
+        rec = recording(sc) if sc.replay else None
+    except Exception as e:  # noqa: BLE001 -- a source that cannot run fails this run, not the sweep
+        return RunOutput(
+            pd.DataFrame(columns=STEP_COLUMNS),
+            pd.DataFrame(columns=ITERATION_COLUMNS),
+            build_time_s,
+            f"replay failed: {type(e).__name__}: {e}".splitlines()[0],
+            dict(options),
+        )
+    n, Np, T = (rec.n_steps if rec else sc.n_steps), sc.spec.Np, sc.spec.T
+    mode = "replay" if rec else "closed_loop"
     refs = sc.reference_trajectory(n + Np + 1)
     hard = sc.spec.constraints == "hard"
     q = np.array(sc.q0, dtype=float)
@@ -111,7 +157,10 @@ def run_closed_loop(
     try:
         for j in range(n):
             window = refs[j : j + Np + 1]
-            meas = q + noise[j]
+            if rec is not None:
+                q, meas, warm = rec.states[j], rec.meas[j], rec.warm(ocp, j)
+            else:
+                meas = q + noise[j]
             gc.disable()
             start = time.perf_counter_ns()
             try:
@@ -172,56 +221,72 @@ def run_closed_loop(
                     res.success,
                     res.converged,
                     res.status.value,
+                    mode,
                 ]
             )
-            warm = ocp.shift(plan)
-            q = plant_step(q, gain * u_apply, T)
             if on_step is not None:
                 on_step()
+            if rec is not None:
+                continue
+            warm = ocp.shift(plan)
+            q = plant_step(q, gain * u_apply, T)
             if not np.all(np.isfinite(q)):
                 run_status = f"aborted: the plant state became non-finite after step {j}"
                 break
     finally:
         if gc_was_enabled:
             gc.enable()
+    cost_s = call_cost(solver, ocp) if run_status == "done" and not traced else math.nan
     steps = pd.DataFrame(rows, columns=STEP_COLUMNS)
-    _assess(steps, returned, refs, ocp, reference, hard)
+    windows = [refs[j : j + Np + 1] for j in range(len(returned))]
+    ref_cost = None
+    if rec is not None and reference is not None:
+        ref_cost = reference_costs(sc, rec, ocp, windows, reference)[: len(returned)]
+    _assess(steps, returned, windows, ocp, reference, hard, ref_cost)
     iters = pd.DataFrame(trace_rows, columns=ITERATION_COLUMNS)
     return RunOutput(
-        steps, iters, build_time_s, run_status, dict(solver.options), solver.native_options
+        steps,
+        iters,
+        build_time_s,
+        run_status,
+        dict(solver.options),
+        solver.native_options,
+        returned,
+        cost_s,
     )
 
 
 def _assess(
     steps: pd.DataFrame,
     returned: list[np.ndarray],
-    refs: np.ndarray,
+    windows: list[np.ndarray],
     ocp: OCP,
     reference: References | None,
     hard: bool,
+    ref_cost: np.ndarray | None = None,
 ) -> None:
     """Cost, gradient and suboptimality of every step's returned input, after the loop.
 
     Done once the timed loop is over, so that neither the reference solves nor the shared problem's
     evaluations run between two timed steps (they would evict the solver's data from the caches
-    and bill it to the next step).
+    and bill it to the next step). ``ref_cost``: the reference costs already known (a replay's,
+    solved once for every solver).
     """
-    Np = ocp.spec.Np
     states = steps[list(MEAS_COLUMNS)].to_numpy(float)  # the states the solver solved from
     cost = np.full(len(steps), np.nan)
     grad_inf = np.full(len(steps), np.nan)
-    windows = [refs[j : j + Np + 1] for j in range(len(returned))]
     for j, u in enumerate(returned):
         if np.all(np.isfinite(u)):
             J, g = ocp.cost_grad(u, ocp.param(states[j], windows[j]))
             cost[j] = float(J)
             if not hard:
                 grad_inf[j] = float(np.max(np.abs(np.asarray(g))))
-    ref_cost = (
-        reference.costs(states, windows, returned)
-        if reference is not None
-        else np.full(len(steps), np.nan)
-    )
+    if ref_cost is None:
+        ref_cost = (
+            reference.costs(states, windows, returned)
+            if reference is not None
+            else np.full(len(steps), np.nan)
+        )
     ok = steps["success"].to_numpy(bool)
     steps["cost"] = cost
     steps["grad_inf"] = grad_inf

@@ -19,7 +19,7 @@ import json
 import math
 import os
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from benchmarks.store.keys import RunKey, split_top
@@ -64,9 +64,9 @@ def parse_value(text: str, where: str) -> Any:
         raise ConfigError(f"{where}: cannot read value {text!r}{hint}") from None
 
 
-def parse_set(expr: str) -> list[dict[str, Any]]:
-    """One ``--set`` expression as the list of override dicts it sweeps over."""
-    where = f"--set {expr}"
+def parse_set(expr: str, flag: str = "--set") -> list[dict[str, Any]]:
+    """One ``--set`` expression (or another ``flag``'s) as the list of override dicts it sweeps."""
+    where = f"{flag} {expr}"
     if "=" not in expr:
         raise ConfigError(f"{where}: expected KEY=V1,V2,... or K1:K2=A1:B1,A2:B2")
     lhs, rhs = expr.split("=", 1)
@@ -136,18 +136,68 @@ def _owner(key: str) -> str | None:
     return key.split(".", 1)[0] if "." in key else None
 
 
+@dataclass(frozen=True)
+class Precision:
+    """A work-precision study (``run --precision``): every solver swept over its accuracy ladder.
+
+    ``source``: the solver whose closed loop is replayed. ``ladders``: ``{solver: {option:
+    values}}`` replacing the solvers' declared ladders (``LADDER`` of each backend) option by option.
+    """
+
+    source: str = "ipopt"
+    ladders: dict[str, dict[str, tuple[Any, ...]]] = field(default_factory=dict)
+
+    def ladder(self, solver: str) -> dict[str, tuple[Any, ...]]:
+        """``solver``'s accuracy ladder: its declared one, with this study's replacements."""
+        out = {k: tuple(v) for k, v in getattr(solver_class(solver), "LADDER", {}).items()}
+        out.update(self.ladders.get(solver, {}))
+        return out
+
+
+def parse_ladder(expr: str) -> tuple[str, str, tuple[Any, ...]]:
+    """``--ladder SOLVER.OPTION=V1,V2,..`` as (solver, option, values)."""
+    points = parse_set(expr, "--ladder")
+    keys = list(points[0]) if points else []
+    if len(keys) != 1 or _owner(keys[0]) is None:
+        raise ConfigError(f"--ladder {expr}: expected SOLVER.OPTION=V1,V2,...")
+    solver, option = keys[0].split(".", 1)
+    return solver, option, tuple(p[keys[0]] for p in points)
+
+
+def _precision_entries(
+    points: list[dict[str, Any]], names: list[str], precision: Precision
+) -> list[tuple[dict[str, Any], list[str]]]:
+    """The runs of a work-precision study, per point of the scenario sweep: every solver at its
+    own options in closed loop (``default``: the report's tables), replayed (``replay``), and in
+    closed loop without the reference (the closed-loop panel's base); then each rung of each
+    solver's ladder, replayed and in closed loop without the reference, for that solver alone."""
+    replay = {"replay": precision.source}
+    loop = {"suboptimality": False}
+    out: list[tuple[dict[str, Any], list[str]]] = []
+    for p in points:
+        out += [(p, names), ({**p, **replay}, names), ({**p, **loop}, names)]
+        for solver in names:
+            for option, values in precision.ladder(solver).items():
+                for v in values:
+                    rung = {f"{solver}.{option}": v}
+                    out += [({**p, **replay, **rung}, [solver]), ({**p, **loop, **rung}, [solver])]
+    return out
+
+
 def plan(
     scenarios: list[str],
     solvers: list[str] | None,
     sets: list[str],
     limits: PlanLimits = PlanLimits(),
+    precision: Precision | None = None,
 ) -> list[RunSpec]:
     """Every run of the sweep, each fully checked: nothing runs unless all of it is valid.
 
     A sweep of one solver's option varies that solver alone: each solver's settings are the swept
     scenario keys and its own options, so the others run once per remaining settings; a sweep of
     RCPROP's own options keeps its base run (the scenario's own RCPROP options), the one every
-    ratio of those settings is taken against.
+    ratio of those settings is taken against. With ``precision`` the plan is a work-precision study
+    (:func:`_precision_entries`) at each point of the scenario keys ``sets`` sweeps.
 
     Raises:
         ConfigError: an unknown scenario, solver or key, a bad value, a key swept twice, an option
@@ -177,28 +227,41 @@ def plan(
                     raise ConfigError(
                         f"--set {expr}: {owner} is not among the solvers run ({', '.join(names)})"
                     )
-    # runs per solver: the product of the axes that sweep a scenario key or its own options
-    count = len(scenarios) * sum(
-        math.prod(
-            len(axis)
-            for axis, keys in zip(axes, axis_keys)
-            if any(_owner(k) in (None, s) for k in keys)
+                if precision is not None:
+                    raise ConfigError(
+                        f"--set {expr}: a --precision study sweeps solver options by their "
+                        "ladders; change one with --ladder SOLVER.OPTION=V1,V2,..."
+                    )
+            elif precision is not None and k in ("replay", "suboptimality"):
+                raise ConfigError(f"--set {expr}: a --precision study sets {k} itself")
+    points = [dict(kv for d in combo for kv in d.items()) for combo in itertools.product(*axes)]
+    if precision is not None:
+        _check_precision(precision, names)
+        entries = _precision_entries(points, names, precision)
+        count = len(scenarios) * sum(len(who) for _, who in entries)
+    else:
+        entries = [(over, names) for over in points]
+        # runs per solver: the product of the axes that sweep a scenario key or its own options
+        count = len(scenarios) * sum(
+            math.prod(
+                len(axis)
+                for axis, keys in zip(axes, axis_keys)
+                if any(_owner(k) in (None, s) for k in keys)
+            )
+            for s in names
         )
-        for s in names
-    )
     if count > limits.max_runs:
         raise ConfigError(
             f"the plan has {count} runs, above the limit of {limits.max_runs} (raise it with "
             "--max-runs)"
         )
-    points = [dict(kv for d in combo for kv in d.items()) for combo in itertools.product(*axes)]
     runs: dict[RunKey, RunSpec] = {}
     for name in scenarios:
         base = load(name)
         checked_scenarios: dict[str, Scenario] = {}
 
-        for over in points:
-            for solver in names:
+        for over, who in entries:
+            for solver in who:
                 mine = {k: v for k, v in over.items() if _owner(k) in (None, solver)}
                 wanted = [mine]
                 if solver == RATIO_BASE and len(mine) > len(own := _scenario_keys(mine)):
@@ -213,6 +276,22 @@ def plan(
                             checked_scenarios[key.settings] = sc
                         runs[key] = _run(checked_scenarios[key.settings], key.settings, solver)
     return list(runs.values())
+
+
+def _check_precision(precision: Precision, names: list[str]) -> None:
+    try:
+        solver_class(precision.source)
+    except ConfigError as e:
+        raise ConfigError(f"--replay-source {precision.source}: {e}") from None
+    for solver, ladder in precision.ladders.items():
+        if solver not in names:
+            raise ConfigError(
+                f"--ladder {solver}.{next(iter(ladder))}: {solver} is not among the solvers run "
+                f"({', '.join(names)})"
+            )
+        for option in ladder:
+            if option not in solver_class(solver).DEFAULTS:
+                raise ConfigError(f"--ladder {solver}.{option}: {solver} has no option {option}")
 
 
 def _scenario_keys(over: dict[str, Any]) -> dict[str, Any]:

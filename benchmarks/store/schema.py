@@ -15,7 +15,8 @@ Every JSON file is strict JSON: a number that is not finite (NaN, infinity) is w
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 2  # 2: strict JSON (null for NaN), fingerprints in run.json and each mark
+#: 2: strict JSON (null for NaN), fingerprints in run.json and each mark; 3: steps carry ``mode``
+SCHEMA_VERSION = 3
 
 RUN_JSON = "run.json"
 STEPS_CSV = "steps.csv"
@@ -41,6 +42,7 @@ INPUT_COLUMNS = ["ax", "ay", "atheta"]
 #: ``grad_inf``: max |dJ/du| of the shared problem at the returned input (NaN for hard constraints).
 #: ``kkt``: the solver's own final optimality measure (RCPROP: max|g|; IPOPT/SQP: max(inf_pr, inf_du)).
 #: ``violation``: largest breach of the eq. 13 limits by this step's state and applied input (>= 0).
+#: ``mode``: ``closed_loop`` or ``replay`` (:data:`MODES`).
 STEP_COLUMNS = (
     KEY_COLUMNS
     + ["step", "t"]
@@ -61,8 +63,13 @@ STEP_COLUMNS = (
         "success",
         "converged",
         "status",
+        "mode",
     ]
 )
+
+#: ``mode`` of a step row: the solver's own closed loop, or a replay of another solver's recorded
+#: states (the scenario's ``replay``), where every solver solves the same problems.
+MODES = ("closed_loop", "replay")
 
 #: Per solver iteration (where the backend exposes it). ``measure`` is max|g| for RCPROP/RPROP and
 #: max(inf_pr, inf_du) for IPOPT; ``delta_min``/``delta_max`` and ``backtrack`` are RCPROP's step-size
@@ -80,7 +87,11 @@ ITERATION_COLUMNS = KEY_COLUMNS + [
 
 #: Per scenario x settings x solver. Times in seconds over every step (failed steps included);
 #: ``time_cold_s`` is the first step alone; ratios are this solver's time over RCPROP's in the same
-#: scenario and settings of the same run (NaN when RCPROP did not run).
+#: scenario and settings of the same run (NaN when RCPROP did not run). Two clocks: ``time_*`` and
+#: ``ratio_*`` are the harness's wall time of ``solve()``; ``solver_time_median_s`` the median of the
+#: solver's own clock (CasADi's ``t_wall_total``; NaN for a backend without one), and
+#: ``ratio_solver_median`` the ratio on the solvers' own clocks, where a backend without one (the
+#: compiled loops, whose timed region is one call of the compiled loop) counts its wall time.
 SUMMARY_COLUMNS = KEY_COLUMNS + [
     "steps",
     "failures",
@@ -95,6 +106,8 @@ SUMMARY_COLUMNS = KEY_COLUMNS + [
     "ratio_mean",
     "ratio_median",
     "ratio_max",
+    "solver_time_median_s",
+    "ratio_solver_median",
     "iterations_mean",
     "rms_x",
     "rms_y",

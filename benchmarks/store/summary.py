@@ -38,6 +38,8 @@ def summarize_run(
     ok = d["success"].astype(bool).to_numpy()
     sub = d.loc[ok, "suboptimality"].to_numpy(float)
     sub = sub[np.isfinite(sub)]
+    own = d["solver_time_s"].to_numpy(float)
+    own = own[np.isfinite(own)] if np.isfinite(own).all() else own[:0]  # a clock on every step
     row.update(
         {
             "steps": len(d),
@@ -50,6 +52,7 @@ def summarize_run(
             "time_max_s": float(t.max()),
             "time_cold_s": float(t[0]),
             "time_shgeom_s": float(np.exp(np.mean(np.log(t + SHGEOM_SHIFT_S))) - SHGEOM_SHIFT_S),
+            "solver_time_median_s": float(np.median(own)) if len(own) else math.nan,
             "iterations_mean": float(d["iterations"].mean()),
             "rms_x": _rms(d["x"], d["x_ref"]),
             "rms_y": _rms(d["y"], d["y_ref"]),
@@ -76,6 +79,13 @@ def add_ratios(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
             f"time_{stat}_s"
         ]
         out[col] = out[f"time_{stat}_s"].to_numpy() / base.reindex(idx).to_numpy()
+    # on the solvers' own clocks: a backend without one counts the harness's wall time
+    own = out["solver_time_median_s"].where(out["solver_time_median_s"].notna(), out["time_median_s"])
+    base_own = own[(out["solver"] == RATIO_BASE).to_numpy()]
+    base_own.index = pd.MultiIndex.from_arrays(
+        [out.loc[base_own.index, "scenario"], out.loc[base_own.index, "settings"]]
+    )
+    out["ratio_solver_median"] = own.to_numpy() / base_own.reindex(idx).to_numpy()
     for c in KEY_COLUMNS:
         out[c] = out[c].astype(str)
     return out[SUMMARY_COLUMNS]
