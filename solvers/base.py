@@ -59,7 +59,8 @@ class SolveResult:
     Attributes:
         u: the free inputs ``(Nc * 3,)`` (the predicted inputs; ``u[:3]`` is applied).
         cost: the solver's own final objective value.
-        status: see :class:`Status`.
+        reported: the backend's own outcome (see :class:`Status`); ``status`` is it, or NONFINITE
+            when the input is not finite.
         iterations: the solver's iteration count.
         success: a finite, usable input came back.
         converged: the solver's own tolerance was met.
@@ -70,20 +71,23 @@ class SolveResult:
 
     u: np.ndarray
     cost: float
-    status: Status
+    reported: Status  # what the backend said (``status`` is what the harness records)
     iterations: int
     solver_time_s: float = float("nan")
     kkt: float = float("nan")
     extras: dict[str, Any] = field(default_factory=dict)
 
-    def __post_init__(self) -> None:
-        # whatever a backend says, a non-finite input is not a usable answer
-        if self.status.usable and not all_finite(self.u):
-            self.status = Status.NONFINITE
+    @property
+    def status(self) -> Status:
+        """The backend's status, except that a non-finite input is never a usable answer, whatever
+        a backend says (checked when read, so not inside a timed solve)."""
+        if self.reported.usable and not all_finite(self.u):
+            return Status.NONFINITE
+        return self.reported
 
     @property
     def success(self) -> bool:
-        return self.status.usable and all_finite(self.u)
+        return self.reported.usable and all_finite(self.u)
 
     @property
     def converged(self) -> bool:

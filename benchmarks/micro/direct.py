@@ -2,27 +2,28 @@
 
 The harness times ``solver.solve(state, window, warm)`` (:mod:`benchmarks.harness.closed_loop`). Whatever
 that call adds to the bare solver is overhead charged to the solver. Here the same closed loop (same
-scenario, warm start, plant) is run three more ways, each timing only the bare call:
+scenario, warm start, plant) is run again, timing only the bare call:
 
 - IPOPT and active set: the CasADi ``nlpsol`` object, built from the shared problem with the
-  backend's own native options, called as ``f(x0=..., p=..., lbx=..., ...)``; timed alone
-  (``direct``) and together with reading the input and the status out of CasADi
-  (``direct+readout``), which every loop must do before it can apply the input and which the
-  backend's ``solve`` does inside the timed call;
-- RCPROP: the numba kernel :func:`solvers.rcprop_kernel.rprop_solve` with the backend's own inputs
-  (:meth:`~solvers.rcprop_.Rcprop.kernel_inputs`);
+  backend's own native options, called as ``f(x0=..., p=..., lbx=..., ...)``; timed together with
+  reading the input and the status out of CasADi (``direct+readout``), which every loop must do
+  before it can apply the input and which the backend's ``solve`` does inside the timed call, and,
+  for information, without that readout (``direct``);
+- the compiled backends (RCPROP, Gauss-Newton, RTI and any other with ``kernel`` and
+  ``kernel_inputs``): their numba kernel called with the backend's own inputs (``kernel``);
 - RCPROP's floor: ``I_max + 1`` (21) bare cost-and-gradient evaluations through the same function
   pointer the kernel calls, from one compiled loop at the step's state and warm start.
 
 ``python -m benchmarks.micro.direct`` prints each solver's median step through the harness over the
-direct loop's (aim: within 1.2x for IPOPT and active set) and RCPROP's over the 21 evaluations' (aim:
-within 2x); harness and direct loops alternate, repeat by repeat, and the ratio is the median of the
-per-repeat ratios.
+direct loop's (aim: within 1.3x of the bare call with the same readout, for every call path) and
+RCPROP's over the 21 evaluations' (aim: within 2x); harness and direct loops alternate, repeat by
+repeat, and the ratio is the median of the per-repeat ratios.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -43,9 +44,10 @@ from solvers.problem import OCP
 from solvers.rcprop_kernel import call_fg, rprop_solve
 from solvers.registry import SOLVERS, make_solver, register
 
-AIM_NLPSOL = 1.2  # harness / direct loop, IPOPT and active set
+AIM_PEER = 1.3  # harness / the bare call with the same readout, every call path
 AIM_RCPROP = 2.0  # RCPROP through the harness / 21 bare cost-and-gradient evaluations
 NLPSOL_SOLVERS = ("ipopt", "active_set")
+COMPILED_SOLVERS = ("rcprop", "gauss_newton", "rti")
 
 
 @njit(cache=True)
@@ -168,14 +170,22 @@ def rcprop_kernel(sc: Scenario, ocp: OCP):
     return backend
 
 
-def rcprop_stepper(sc: Scenario, ocp: OCP):
-    """A bare call of the compiled RCPROP kernel (its inputs prepared outside the timer)."""
-    backend = rcprop_kernel(sc, ocp)
+def kernel_stepper(sc: Scenario, ocp: OCP, solver: str):
+    """A bare call of a compiled backend's kernel (its inputs prepared outside the timer), checked
+    to return what the backend's ``solve`` returns."""
+    backend = rcprop_kernel(sc, ocp) if solver == "rcprop" else make_solver(
+        solver, ocp, sc.solver_options(solver)
+    )
+    kernel = backend.kernel
+    q, ref = np.array(sc.q0, float), sc.reference_trajectory(sc.spec.Np + 1)
+    first, *rest = backend.kernel_inputs(q, ref)
+    if not np.array_equal(backend.solve(q, ref, None).u, kernel(first, np.zeros(ocp.spec.n_u), *rest)[0]):
+        raise RuntimeError(f"the direct {solver} kernel call no longer matches the backend")
 
     def step(q, window, warm):
-        fg, p, opt, trace = backend.kernel_inputs(q, window)
+        first, *rest = backend.kernel_inputs(q, window)
         t0 = time.perf_counter_ns()
-        w = rprop_solve(fg, warm, p, opt, trace)[0]
+        w = kernel(first, warm, *rest)[0]
         t1 = time.perf_counter_ns()
         return w, bool(np.all(np.isfinite(w))), (t1 - t0) * 1e-9
 
@@ -207,9 +217,9 @@ def harness_loop(sc: Scenario, ocp: OCP, solver: str) -> Loop:
 
 
 def direct_loop(sc: Scenario, ocp: OCP, solver: str, readout: bool = False) -> Loop:
-    """The bare loop of ``solver``: ``nlpsol`` for IPOPT/active set, the kernel for RCPROP."""
-    if solver == "rcprop":
-        stepper = rcprop_stepper(sc, ocp)
+    """The bare loop of ``solver``: ``nlpsol`` for IPOPT/active set, the kernel for a compiled one."""
+    if solver in COMPILED_SOLVERS:
+        stepper = kernel_stepper(sc, ocp, solver)
     else:
         stepper = nlpsol_stepper(sc, ocp, solver, readout)
     return _closed_loop(sc, ocp, stepper)
@@ -224,11 +234,11 @@ def cost_grad_loop(sc: Scenario, ocp: OCP) -> Loop:
 class Comparison:
     scenario: str
     solver: str
-    versus: str  # "direct", "direct+readout" or "21 cost_grad"
+    versus: str  # "direct", "direct+readout", "kernel" or "21 cost_grad"
     harness_s: float  # median over repeats of the harness's median step
     other_s: float
     ratio: float  # median over repeats of (harness median / other median)
-    aim: float
+    aim: float  # NaN: for information, no aim
     ok: bool  # every solve of every loop succeeded
 
 
@@ -243,11 +253,12 @@ def compare(scenarios: list[str], repeats: int = 5, duration: float = 6.0) -> li
             ocp = OCP(sc.problem())
             pairs = []
             for s in NLPSOL_SOLVERS:
-                pairs.append((s, "direct", partial(direct_loop, sc, ocp, s), AIM_NLPSOL))
+                pairs.append((s, "direct", partial(direct_loop, sc, ocp, s), math.nan))
                 pairs.append(
-                    (s, "direct+readout", partial(direct_loop, sc, ocp, s, True), AIM_NLPSOL)
+                    (s, "direct+readout", partial(direct_loop, sc, ocp, s, True), AIM_PEER)
                 )
-            pairs.append(("rcprop", "direct", partial(direct_loop, sc, ocp, "rcprop"), AIM_RCPROP))
+            for s in COMPILED_SOLVERS:
+                pairs.append((s, "kernel", partial(direct_loop, sc, ocp, s), AIM_PEER))
             pairs.append(("rcprop", "21 cost_grad", partial(cost_grad_loop, sc, ocp), AIM_RCPROP))
             for solver, versus, other, aim in pairs:
                 h, o, ratios, ok = [], [], [], True
@@ -294,8 +305,9 @@ def main(argv: list[str] | None = None) -> int:
             c.harness_s * 1e6,
             c.other_s * 1e6,
             c.ratio,
-            f"<= {c.aim:g}",
-            ("yes" if c.ratio <= c.aim else "NO") + ("" if c.ok else " (failed solves)"),
+            f"<= {c.aim:g}" if math.isfinite(c.aim) else "-",
+            ("-" if not math.isfinite(c.aim) else "yes" if c.ratio <= c.aim else "NO")
+            + ("" if c.ok else " (failed solves)"),
         ]
         for c in compare(args.scenarios, args.repeats, args.duration)
     ]

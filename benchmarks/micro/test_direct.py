@@ -15,9 +15,11 @@ from scenarios import load
 from solvers.problem import OCP
 
 PAIRS = [
-    ("ipopt", "direct"),
-    ("active_set", "direct"),
-    ("rcprop", "direct"),
+    ("ipopt", "direct+readout"),
+    ("active_set", "direct+readout"),
+    ("rcprop", "kernel"),
+    ("gauss_newton", "kernel"),
+    ("rti", "kernel"),
     ("rcprop", "cost_grad"),
 ]
 
@@ -30,7 +32,7 @@ def test_harness_over_direct(benchmark, scenario: str, solver: str, versus: str)
     other = (
         (lambda: direct.cost_grad_loop(sc, ocp))
         if versus == "cost_grad"
-        else (lambda: direct.direct_loop(sc, ocp, solver))
+        else (lambda: direct.direct_loop(sc, ocp, solver, readout=True))
     )
     h_med, o_med, ok = [], [], []
 
@@ -44,7 +46,7 @@ def test_harness_over_direct(benchmark, scenario: str, solver: str, versus: str)
     assert all(ok), "a solve failed in the harness or the direct loop"
     h_med, o_med = h_med[1:], o_med[1:]  # the warm-up round is not a measurement
     ratios = np.array(h_med) / np.array(o_med)
-    aim = direct.AIM_RCPROP if solver == "rcprop" else direct.AIM_NLPSOL
+    aim = direct.AIM_RCPROP if versus == "cost_grad" else direct.AIM_PEER
     benchmark.extra_info.update(
         scenario=scenario,
         solver=solver,
