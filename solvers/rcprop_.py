@@ -1,4 +1,4 @@
-"""RCPROP (paper Algorithm 1; Bailey 2015) and plain RPROP (eq. 19-20), compiled end to end.
+"""RCPROP (paper Algorithm 1; Bailey 2015), plain RPROP (eq. 19-20) and iRprop-, compiled end to end.
 
 The whole iteration loop is one numba function that calls the cost and gradient through a C function
 pointer: no Python interpreter runs between iterations, so a timed solve measures the algorithm, not
@@ -17,6 +17,15 @@ Iterations: ``I_max`` steps, each followed by one cost-and-gradient evaluation, 
 at the warm start (so at most ``I_max + 1`` evaluations).
 
 The compiled loop itself is :mod:`solvers.rcprop_kernel`, imported when a backend is built.
+
+iRprop- (Igel and Hüsken 2000) is an option of the ``rprop`` backend, ``variant = "irprop-"``
+(default ``"rprop"``, so every existing figure stays the same), and the preset backend ``irprop``
+(``rprop`` with that variant), so that it is listed, run and reported beside ``rprop`` and
+``rcprop`` without a sweep: it is RCPROP's nearest relative without a global cost test. On a sign
+change it shrinks that coordinate's step and zeroes its stored derivative (no step on it this
+iteration) instead of returning it to its previous value. It has a kernel function of its own
+(:func:`solvers.rcprop_kernel.irprop_minus_solve`); RCPROP's loop and options are untouched
+(``rcprop`` has no ``variant`` option).
 
 Status mapping: exit 0 ``max|g| <= delta`` -> CONVERGED; exit 1 ``I_max`` reached ->
 BUDGET_EXHAUSTED; exit 2 every step size at ``Delta_min`` and no decrease -> STALLED; exit 3 a
@@ -50,13 +59,17 @@ def exit_status() -> dict[int, Status]:
     }
 
 
+#: The RPROP variants of the ``rprop`` backend's ``variant`` option.
+VARIANTS = ("rprop", "irprop-")
+
+
 class Rprop:
-    """Plain RPROP (eq. 19-20): per-coordinate sign test, no global backtracking."""
+    """Plain RPROP (eq. 19-20): per-coordinate sign test, no global backtracking (or iRprop-)."""
 
     name: ClassVar[str] = "rprop"
     ROBUST: ClassVar[bool] = False
     HARD_CONSTRAINTS: ClassVar[bool] = False  # penalties only: asking for hard limits is an error
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {
+    _COMMON: ClassVar[Mapping[str, Any]] = {
         "eta_plus": 1.6,
         "eta_minus": 0.5,
         "Delta_min": 1e-10,
@@ -68,9 +81,15 @@ class Rprop:
         # compiler); handwritten: the costate recursion of solvers.adjoint, tested equal to it
         "gradient": "codegen",
     }
+    DEFAULTS: ClassVar[Mapping[str, Any]] = {
+        **_COMMON,
+        # rprop: eq. 20's weight-backtracking on a sign change; irprop-: Igel and Hüsken's
+        # iRprop-, no step on that coordinate instead
+        "variant": "rprop",
+    }
     NOTES: ClassVar[str] = (
-        "plain RPROP (eq. 19-20) in the same compiled loop as rcprop; returns the lowest-cost "
-        "point it evaluated"
+        "plain RPROP (eq. 19-20) in the same compiled loop as rcprop (variant = irprop-: "
+        "iRprop-, Igel and Hüsken 2000); returns the lowest-cost point it evaluated"
     )
 
     @classmethod
@@ -92,19 +111,29 @@ class Rprop:
             o["gradient"] in ("codegen", "handwritten"),
             f"{p}.gradient must be codegen or handwritten, got {o['gradient']!r}",
         )
+        if "variant" in cls.DEFAULTS:  # rcprop has none
+            require(
+                o["variant"] in VARIANTS,
+                f"{p}.variant must be {' or '.join(VARIANTS)}, got {o['variant']!r}",
+            )
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
         from solvers.compiled import require_penalties
 
         require_penalties(self.name, ocp)
         from solvers.adjoint import cost_grad_ptr, handwritten_param, pack
-        from solvers.rcprop_kernel import TRACE_COLS, function_address, rprop_solve
+        from solvers.rcprop_kernel import (
+            TRACE_COLS,
+            function_address,
+            irprop_minus_solve,
+            rprop_solve,
+        )
 
-        self._solve = rprop_solve
-        self._status = exit_status()
         self.ocp = ocp
         self.options = dict(options)
         o = self.options
+        self._solve = irprop_minus_solve if o.get("variant") == "irprop-" else rprop_solve
+        self._status = exit_status()
         if o["gradient"] == "codegen":
             from solvers.codegen import load_cost_grad
 
@@ -137,7 +166,7 @@ class Rprop:
         self._iters = 0
         # compile (or load from numba's cache) now, so that build time is not charged to step 1
         p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
-        rprop_solve(self._fg, self._zeros, p, self._opt, self._trace)
+        self._solve(self._fg, self._zeros, p, self._opt, self._trace)
 
     def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
         """The gradient's parameter vector, written into one reused buffer (no allocation)."""
@@ -153,9 +182,16 @@ class Rprop:
     def kernel_inputs(
         self, state: np.ndarray, ref_window: np.ndarray
     ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
-        """``(fg, p, opt, trace)``: what :meth:`solve` hands :func:`rprop_solve` after the warm start,
-        for benchmarks that call the kernel with no backend around it (``p`` is a copy)."""
+        """``(fg, p, opt, trace)``: what :meth:`solve` hands its kernel (:attr:`kernel`) after the
+        warm start, for benchmarks that call the kernel with no backend around it (``p`` is a
+        copy)."""
         return self._fg, self._param(state, ref_window).copy(), self._opt, self._trace
+
+    @property
+    def kernel(self) -> Any:
+        """The compiled loop :meth:`solve` calls: ``rprop_solve`` (rcprop, rprop) or
+        ``irprop_minus_solve`` (``variant = "irprop-"``)."""
+        return self._solve
 
     def solve(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
@@ -193,11 +229,25 @@ class Rprop:
         )
 
 
+class Irprop(Rprop):
+    """iRprop- (Igel and Hüsken 2000): rprop with variant = irprop-, no weight-backtracking."""
+
+    name: ClassVar[str] = "irprop"
+    DEFAULTS: ClassVar[Mapping[str, Any]] = {**Rprop.DEFAULTS, "variant": "irprop-"}
+    NOTES: ClassVar[str] = (
+        "iRprop- preset (rprop with variant = irprop-): on a sign change the step of that "
+        "coordinate shrinks and its stored derivative is zeroed (no step on it that iteration); "
+        "same compiled loop machinery, C and stop rule as rprop; returns the lowest-cost point "
+        "it evaluated"
+    )
+
+
 class Rcprop(Rprop):
     """RCPROP, Algorithm 1: sign-based steps with global backtracking (docs/paper.md#rcprop-algorithm-1)."""
 
     name: ClassVar[str] = "rcprop"
     ROBUST: ClassVar[bool] = True
+    DEFAULTS: ClassVar[Mapping[str, Any]] = dict(Rprop._COMMON)  # the paper's options, no variant
     NOTES: ClassVar[str] = (
         "numba-compiled Algorithm 1 loop calling the cost and gradient through a C function "
         "pointer: CasADi-generated C of the shared problem (gradient = codegen, default) or the "

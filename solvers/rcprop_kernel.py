@@ -1,4 +1,4 @@
-"""The compiled RPROP/RCPROP loop (numba), calling the cost and gradient through a C function pointer.
+"""The compiled RPROP/RCPROP and iRprop- loops (numba), calling the cost and gradient through a C pointer.
 
 One cached compilation serves every problem and both gradients: the loop receives the address of a
 C function ``double fg(const double* w, const double* p, double* g)`` as an integer. Imported only
@@ -142,6 +142,76 @@ def rprop_solve(fg, w0, p, opt, trace):
                     ga[i] = g[i]
             backtracks += int(flips > 0.0)
             _trace_row(trace, it, J, gmax, d, flips)
+    return ua, Ja, gmax_a, imax, backtracks, EXIT_BUDGET
+
+
+@njit(cache=True)
+def irprop_minus_solve(fg, w0, p, opt, trace):
+    """iRprop- (Igel and Hüsken 2000) from the warm start ``w0``: :func:`rprop_solve`'s arguments,
+    returns and trace (``opt[O_ROBUST]`` is ignored).
+
+    Per coordinate, a gradient sign that agrees with the previous one grows the step (eq. 19); a
+    change of sign shrinks it and zeroes the stored gradient, so that coordinate takes no step this
+    iteration and is not shrunk again at the next (no weight-backtracking: unlike plain RPROP, the
+    coordinate is not returned to its previous value). A function of its own, not a branch of
+    :func:`rprop_solve`, so that RCPROP's compiled loop is the same code as before iRprop- existed.
+    ``backtracks`` counts the iterations with at least one sign change; trace column 4 holds that
+    iteration's number of sign changes.
+    """
+    n = w0.shape[0]
+    eta_p = opt[O_ETA_P]
+    eta_m = opt[O_ETA_M]
+    dmin = opt[O_DMIN]
+    dmax = opt[O_DMAX]
+    delta = opt[O_DELTA]
+    imax = int(opt[O_IMAX])
+
+    u = w0.copy()
+    g = np.empty(n)
+    J = call_fg(fg, u.ctypes.data, p.ctypes.data, g.ctypes.data)
+    gmax = _absmax(g)
+    d = np.full(n, opt[O_D0])
+    _trace_row(trace, 0, J, gmax, d, 0.0)
+    if not (np.isfinite(J) and np.isfinite(gmax)):
+        return u, J, gmax, 0, 0, EXIT_NONFINITE
+    if gmax <= delta:
+        return u, J, gmax, 0, 0, EXIT_CONVERGED
+
+    # the lowest-cost point evaluated, and the previous gradient (zero where the sign flipped)
+    ua = u.copy()
+    Ja = J
+    gmax_a = gmax
+    gp = g.copy()
+    backtracks = 0
+    for i in range(n):  # first step: no previous gradient
+        u[i] = u[i] - np.sign(gp[i]) * d[i]
+    for it in range(1, imax + 1):
+        J = call_fg(fg, u.ctypes.data, p.ctypes.data, g.ctypes.data)
+        gmax = _absmax(g)
+        if not (np.isfinite(J) and np.isfinite(gmax)):
+            _trace_row(trace, it, J, gmax, d, 0.0)
+            return ua, Ja, gmax_a, it, backtracks, EXIT_NONFINITE
+        if J < Ja:
+            ua[:] = u
+            Ja = J
+            gmax_a = gmax
+        if gmax <= delta:
+            _trace_row(trace, it, J, gmax, d, 0.0)
+            return u.copy(), J, gmax, it, backtracks, EXIT_CONVERGED
+        flips = 0.0
+        for i in range(n):
+            s = gp[i] * g[i]
+            if s < 0.0:
+                d[i] = max(eta_m * d[i], dmin)
+                gp[i] = 0.0  # sign(0) = 0: no step on this coordinate
+                flips += 1.0
+            else:
+                if s > 0.0:
+                    d[i] = min(eta_p * d[i], dmax)
+                gp[i] = g[i]
+            u[i] = u[i] - np.sign(gp[i]) * d[i]
+        backtracks += int(flips > 0.0)
+        _trace_row(trace, it, J, gmax, d, flips)
     return ua, Ja, gmax_a, imax, backtracks, EXIT_BUDGET
 
 

@@ -1,0 +1,192 @@
+"""Gradient descent with Armijo backtracking (``gd``) and Nesterov's accelerated gradient (``nesterov``).
+
+A first-order baseline in RCPROP's own call path: the shared CasADi problem's cost and gradient as
+generated C (:func:`solvers.codegen.load_cost_grad`, the same library RCPROP calls), a numba loop
+calling it through a function pointer (:mod:`solvers.first_order_kernel`), the same timer. It asks
+what RCPROP's sign-based steps buy over the plainest gradient method with a line search: each
+iteration steps ``-t g`` from the iterate (``accel = "none"``) or from Nesterov's extrapolated point
+(``accel = "nesterov"``, with function-value restart), ``t`` found by Armijo backtracking
+(``c1 = 1e-4``, halving; after an iteration whose first trial passed, the next one first tries
+twice that step). Penalties only (``HARD_CONSTRAINTS = False``), as RCPROP. One set of defaults for
+every scenario. With a tight ``tol`` a solve can end STALLED at the optimum: below ``max|g|`` of
+about 1e-8 on ``eight`` the cost no longer resolves a gradient step (see
+:mod:`solvers.first_order_kernel`).
+
+Iterations: one accepted step each, each trial costing one cost-and-gradient evaluation, after one
+evaluation at the warm start (Nesterov: one more per iteration, at the extrapolated point). The
+budget ``max_iter = 20`` is RCPROP's ``I_max``: the same number of iterations, not of evaluations.
+
+Status mapping: exit 0 ``max|g| <= tol`` (at the warm start or an iterate) -> CONVERGED; exit 1
+``max_iter`` steps taken -> BUDGET_EXHAUSTED (the lowest-cost iterate is returned); exit 2 Armijo
+not met after ``max_ls`` halvings -> STALLED (the lowest-cost iterate is returned); exit 3 a
+non-finite cost or gradient at the warm start or at an accepted iterate -> NONFINITE.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from solvers.base import SolveResult, Status
+from solvers.model import NX
+from solvers.registry import require
+
+if TYPE_CHECKING:
+    from solvers.problem import OCP
+
+#: Armijo's sufficient-decrease constant (as solvers.gauss_newton_).
+C1 = 1e-4
+#: The values of the ``accel`` option.
+ACCELS = ("none", "nesterov")
+
+
+def exit_status() -> dict[int, Status]:
+    """The kernel's exit codes as the project's statuses."""
+    from solvers import first_order_kernel as k
+
+    return {
+        k.EXIT_CONVERGED: Status.CONVERGED,
+        k.EXIT_BUDGET: Status.BUDGET_EXHAUSTED,
+        k.EXIT_STALLED: Status.STALLED,
+        k.EXIT_NONFINITE: Status.NONFINITE,
+    }
+
+
+class GradientDescent:
+    """Gradient descent with Armijo backtracking (or Nesterov's accelerated gradient), compiled."""
+
+    name: ClassVar[str] = "gd"
+    HARD_CONSTRAINTS: ClassVar[bool] = False  # penalties only: asking for hard limits is an error
+    DEFAULTS: ClassVar[Mapping[str, Any]] = {
+        "max_iter": 20,  # the iteration cap: RCPROP's I_max, a like-for-like budget
+        "tol": 1e-6,  # stop on max |g| <= tol: RCPROP's delta
+        # the first trial step of every solve (restarted each closed-loop step, like RCPROP's
+        # Delta_0): the unit step, about 1 / (largest Hessian eigenvalue, 0.55) of the
+        # unconstrained problem at its optimum; Armijo halves it where penalties are active
+        "t0": 1.0,
+        "max_ls": 40,  # halvings per iteration before STALLED (as gauss_newton)
+        "accel": "none",  # none | nesterov (Nesterov's momentum with function-value restart)
+    }
+    NOTES: ClassVar[str] = (
+        "numba-compiled gradient descent calling the shared problem's CasADi-generated cost and "
+        "gradient through a function pointer (RCPROP's call path); Armijo backtracking (c1 = "
+        "1e-4, halving; a step taken at the first trial is doubled for the next iteration's "
+        "first trial); accel = nesterov: Nesterov's accelerated gradient with function-value "
+        "restart"
+    )
+
+    @classmethod
+    def check_options(cls, o: Mapping[str, Any]) -> None:
+        p = cls.name
+        require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
+        require(o["tol"] >= 0.0, f"{p}.tol must be >= 0, got {o['tol']}")
+        require(o["t0"] > 0.0, f"{p}.t0 must be > 0, got {o['t0']}")
+        require(o["max_ls"] >= 0, f"{p}.max_ls must be >= 0, got {o['max_ls']}")
+        require(
+            o["accel"] in ACCELS,
+            f"{p}.accel must be {' or '.join(ACCELS)}, got {o['accel']!r}",
+        )
+
+    def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+        from solvers.compiled import require_penalties
+
+        require_penalties(self.name, ocp)
+        from solvers.codegen import load_cost_grad
+        from solvers.first_order_kernel import TRACE_COLS, fo_solve
+        from solvers.rcprop_kernel import function_address
+
+        self._solve = fo_solve
+        self._status = exit_status()
+        self.ocp = ocp
+        self.options = dict(options)
+        o = self.options
+        self._lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with self
+        self._fg = function_address(fn)
+        self._p = np.zeros(ocp.spec.n_p)
+        self._opt = np.array(
+            [
+                o["max_iter"],
+                o["tol"],
+                o["t0"],
+                o["max_ls"],
+                C1,
+                1.0 if o["accel"] == "nesterov" else 0.0,
+            ]
+        )
+        self._trace = np.full((o["max_iter"] + 1, TRACE_COLS), np.nan)
+        self._zeros = np.zeros(ocp.spec.n_u)
+        self._iters = 0
+        # compile (or load from numba's cache) now, so that build time is not charged to step 1
+        p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
+        fo_solve(self._fg, self._zeros, p, self._opt, self._trace)
+
+    def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
+        """The parameter vector, written into one reused buffer (no allocation)."""
+        p = self._p
+        p[:NX] = state
+        p[NX:] = ref_window.reshape(-1)
+        return p
+
+    @property
+    def native_options(self) -> dict[str, Any]:
+        return {}
+
+    def kernel_inputs(
+        self, state: np.ndarray, ref_window: np.ndarray
+    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """``(fg, p, opt, trace)``: what :meth:`solve` hands :func:`~solvers.first_order_kernel.
+        fo_solve` after the warm start, for benchmarks that call the kernel with no backend around
+        it (``p`` is a copy)."""
+        return self._fg, self._param(state, ref_window).copy(), self._opt, self._trace
+
+    def solve(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
+    ) -> SolveResult:
+        w0 = self._zeros if warm is None else warm
+        w, J, gmax, it, ls, code = self._solve(
+            self._fg, w0, self._param(state, ref_window), self._opt, self._trace
+        )
+        self._iters = it
+        return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": ls})
+
+    def iteration_times(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
+    ) -> list[float]:
+        """Seconds from the start of a solve to the end of each iteration (``--trace`` only)."""
+        from solvers.compiled import truncated_solve_times
+        from solvers.first_order_kernel import O_MAX_ITER
+
+        w0 = self._zeros if warm is None else warm
+        opt = self._opt.copy()
+        p = self._param(state, ref_window).copy()
+        scratch = np.empty_like(self._trace)
+
+        def capped(i: int) -> None:
+            opt[O_MAX_ITER] = i
+            self._solve(self._fg, w0, p, opt, scratch)
+
+        return truncated_solve_times(capped, iterations)
+
+    def trace(self) -> list[dict[str, float]]:
+        """Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
+        step taken), ``step`` (its length ``t``), ``restart`` (1 where Nesterov's momentum was
+        reset)."""
+        from solvers.compiled import trace_rows
+
+        return trace_rows(
+            self._trace, self._iters, ("cost", "measure", "backtrack", "step", "restart")
+        )
+
+
+class Nesterov(GradientDescent):
+    """Nesterov's accelerated gradient with Armijo backtracking: gd with accel = nesterov."""
+
+    name: ClassVar[str] = "nesterov"
+    DEFAULTS: ClassVar[Mapping[str, Any]] = {**GradientDescent.DEFAULTS, "accel": "nesterov"}
+    NOTES: ClassVar[str] = (
+        "Nesterov's accelerated gradient preset (gd with accel = nesterov): momentum "
+        "(k - 1)/(k + 2), restarted when the cost rises; Armijo backtracking at the extrapolated "
+        "point; same compiled loop and C as gd and rcprop"
+    )
