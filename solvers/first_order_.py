@@ -69,6 +69,14 @@ class GradientDescent:
         "max_ls": 40,  # halvings per iteration before STALLED (as gauss_newton)
         "accel": "none",  # none | nesterov (Nesterov's momentum with function-value restart)
     }
+    #: What the harness's timer holds for this call path (the report prints it per solver).
+    TIMED_REGION: ClassVar[str] = (
+        "the parameter vector (numpy) and one call of the numba-compiled loop, which calls the "
+        "generated C of the cost and gradient through a function pointer and returns the input, "
+        "cost, max|g|, iteration count and exit code; the trace array is read after the timer"
+    )
+    #: The accuracy knob a work-precision study sweeps (``run --precision``).
+    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"max_iter": (1, 2, 5, 10, 20, 50, 100, 200)}
     NOTES: ClassVar[str] = (
         "numba-compiled gradient descent calling the shared problem's CasADi-generated cost and "
         "gradient through a function pointer (RCPROP's call path); Armijo backtracking (c1 = "

@@ -87,6 +87,14 @@ class Rprop:
         # iRprop-, no step on that coordinate instead
         "variant": "rprop",
     }
+    #: What the harness's timer holds for this call path (the report prints it per solver).
+    TIMED_REGION: ClassVar[str] = (
+        "the parameter vector (numpy) and one call of the numba-compiled loop, which calls the "
+        "generated C of the cost and gradient through a function pointer and returns the input, "
+        "cost, max|g|, iteration count and exit code; the trace array is read after the timer"
+    )
+    #: The accuracy knob a work-precision study sweeps (``run --precision``).
+    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"I_max": (1, 2, 5, 10, 20, 50, 100, 200)}
     NOTES: ClassVar[str] = (
         "plain RPROP (eq. 19-20) in the same compiled loop as rcprop (variant = irprop-: "
         "iRprop-, Igel and Hüsken 2000); returns the lowest-cost point it evaluated"
