@@ -35,7 +35,8 @@ def draw_figures(figures: list[Figure], folder: Path, workers: int | None = None
 
 def draw_one(job: tuple[Figure, Path]) -> None:
     """Draw one figure into its file (run in a worker process)."""
-    from benchmarks.report import plots
+    from benchmarks.report import plots, precision_plots
 
     figure, path = job
-    getattr(plots, figure.drawer)(*figure.args, path, **figure.kwargs)
+    module = plots if hasattr(plots, figure.drawer) else precision_plots
+    getattr(module, figure.drawer)(*figure.args, path, **figure.kwargs)

@@ -3,6 +3,9 @@ its tables) and this run's, with whether the claim holds here.
 
 The claims and how each kind is judged are declared in :file:`paper_figures.toml`; speed claims
 compare truncated ratios, like the paper prints them, and a ratio over failed steps decides nothing.
+Where the run has replayed (work-precision) steps, each speed claim also gets the ratio at equal
+accuracy (:mod:`benchmarks.report.precision`) and each study the fastest setup at each accuracy
+level; where it has none, the verdict says its ratios compare unequal accuracies.
 """
 
 from __future__ import annotations
@@ -13,11 +16,25 @@ from typing import Any
 from benchmarks.report.fmt import fmt_ratio, fmt_rms, num, truncated
 from benchmarks.report.model import Run
 from benchmarks.report.names import BENCHMARKS, PAPER_SOLVERS, display_name, paper_name
+from benchmarks.report.precision import (
+    equal_accuracy,
+    one_study,
+    precision_steps,
+    studies,
+    work_precision,
+)
+from benchmarks.report.precision_section import TITLE, describe_equal_accuracy, describe_fastest
+from benchmarks.report.precision_section import where as study_name
 
 _AXIS_UNIT = {"x": "m", "y": "m", "theta": "rad"}
 _AXIS_SYM = {"x": "Mx", "y": "My", "theta": "Mθ"}
 
 RMS = dict[str, float | None]  # axis -> RMS error (None: not measured)
+
+UNEQUAL = (
+    "This run has no replayed (work-precision) steps, so its ratios compare RCPROP stopped at its "
+    "iteration budget with benchmarks run to their own tolerances: unequal accuracies."
+)
 
 
 def section_verdict(run: Run) -> list[str]:
@@ -35,13 +52,32 @@ def section_verdict(run: Run) -> list[str]:
         ),
         "",
     ]
+    wp = work_precision(precision_steps(run))
+    if wp.empty:
+        lines += [UNEQUAL, ""]
+    else:
+        lines += [
+            (
+                "Beside each speed claim, the ratio at equal accuracy on replayed states: the "
+                "benchmark's cheapest setup at least as accurate as RCPROP's default (median "
+                "suboptimality), its median time over RCPROP's (rules in "
+                f'"{TITLE.lstrip("# ")}").'
+            ),
+            "",
+        ]
     for claim in run.paper["claims"]:
-        lines.append("- " + verdict_line(run, claim))
-    return lines + [""]
+        lines.append("- " + verdict_line(run, claim, wp))
+    lines.append("")
+    for key in studies(wp):
+        fastest = describe_fastest(one_study(wp, key))
+        lines += [f"Fastest at each accuracy level, {study_name(*key)}: {fastest}.", ""]
+    return lines
 
 
-def verdict_line(run: Run, claim: dict[str, Any]) -> str:
-    """The verdict line of one claim of paper_figures.toml: label, quote, paper's and measured."""
+def verdict_line(run: Run, claim: dict[str, Any], wp: Any = None) -> str:
+    """The verdict line of one claim of paper_figures.toml: label, quote, paper's and measured;
+    for a speed claim, where ``wp`` (:func:`~benchmarks.report.precision.work_precision` of the
+    run) has replayed steps of its scenarios, the ratio at equal accuracy beside it."""
     table = str(claim["table"])
     label = claim["label"]
     if claim["kind"] == "speed":
@@ -57,7 +93,21 @@ def verdict_line(run: Run, claim: dict[str, Any]) -> str:
         assert settings is not None  # scenarios_of_table keeps only scenarios that ran
         where = scen + ("" if settings == "default" else f" ({settings})")
         parts.append(f"Measured on {where}: {_measured(run, claim, scen, settings)}.")
+    if claim["kind"] == "speed" and wp is not None and not wp.empty:
+        parts += [_equal_accuracy(wp, claim["solver"], scen) for scen in scenarios]
     return head + " " + " ".join(parts)
+
+
+def _equal_accuracy(wp: Any, solver: str, scenario: str) -> str:
+    """The equal-accuracy sentence(s) of one speed claim on one scenario's replayed studies."""
+    keys = [k for k in studies(wp) if k[0] == scenario]
+    if not keys:
+        return f"No replayed steps of {scenario}: its ratio compares unequal accuracies."
+    return " ".join(
+        f"At equal accuracy on {study_name(*k)}: "
+        f"{describe_equal_accuracy(equal_accuracy(one_study(wp, k), solver))}."
+        for k in keys
+    )
 
 
 def _paper_figure(run: Run, claim: dict[str, Any]) -> str:

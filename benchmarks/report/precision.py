@@ -1,0 +1,388 @@
+"""Work-precision, the verdict at equal accuracy and performance profiles, computed from the steps.
+
+A precision sweep (issue 10) runs every solver on the states recorded from one closed loop
+(*replay*: step k is the same problem for every solver) at each rung of its own accuracy knob, and
+in closed loop for tracking. This module reads those rows as :func:`precision_steps` lays them out
+and computes, with pandas alone (no matplotlib, no solver):
+
+- :func:`work_precision`: per setup, median and p95 time per step against median and p95
+  suboptimality, and the failure rate;
+- :func:`closed_loop_points`: per setup, RMS position tracking against median time;
+- :func:`equal_accuracy` and :func:`fastest_at`: a peer's time over RCPROP's at RCPROP's own median
+  suboptimality, and the fastest setup at an accuracy level;
+- :func:`profile_ratios` and :func:`profile_curve`: performance profiles (Dolan and Moré, 2002).
+
+The rules, stated once here and in the report: a failed step counts as infinitely suboptimal
+(:data:`FAILED_SUBOPT`), so a p95 shows failures; a suboptimality below :data:`PRECISION_FLOOR`,
+or negative (the reference itself is only that accurate), counts and is drawn as that floor. Time
+statistics take every step, failed ones included, with the time they took.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from benchmarks.report.model import as_number, parse_settings
+from benchmarks.report.names import solver_order
+
+#: ``mode`` of a steps.csv row: the solver's own closed loop, or the recorded states of another's.
+CLOSED_LOOP = "closed_loop"
+REPLAY = "replay"
+#: The settings part naming the source of a replay (``replay='ipopt'``), and the part that turns
+#: the reference off for a closed-loop rung (``suboptimality=false``): neither defines a study.
+REPLAY_KEY = "replay"
+SUBOPT_KEY = "suboptimality"
+#: The setup label of a solver run with no rung part (its own default options).
+DEFAULT_SETUP = "default"
+#: The solver the equal-accuracy ratios are taken against (the paper's method).
+BASE_SOLVER = "rcprop"
+
+#: A suboptimality (a fraction) below this, or negative, counts and is drawn as this floor. It is
+#: not style.SUBOPT_FLOOR (1e-9, the along-run figure's): the tight rungs of IPOPT and the SQPs
+#: reach below 1e-9 against a reference solved to ~1e-12, and the diagram must tell them apart.
+PRECISION_FLOOR = 1e-12
+#: What a failed step counts as in the suboptimality statistics.
+FAILED_SUBOPT = math.inf
+#: The accuracy levels at which the report names the fastest setup.
+ACCURACY_LEVELS = (1e-2, 1e-4, 1e-6)
+#: A performance profile counts a step as solved only at or below this suboptimality.
+PROFILE_THRESHOLD = 1e-3
+
+#: The columns of :func:`precision_steps`, beyond which the state columns the RMS needs follow.
+PRECISION_COLUMNS = [
+    "scenario",
+    "study",
+    "solver",
+    "family",
+    "value",
+    "setup",
+    "source",
+    "reference",
+    "mode",
+    "step",
+    "solve_time_s",
+    "suboptimality",
+    "success",
+]
+_STATE = ["x", "y", "x_ref", "y_ref"]
+#: What one setup is keyed by (the study, then the setup within it).
+STUDY_KEY = ["scenario", "study", "source"]
+SETUP_KEY = ["solver", "family", "value", "setup"]
+
+
+@dataclass(frozen=True)
+class Label:
+    """What a settings label says in a precision sweep (see :func:`parse_label`)."""
+
+    study: str  # the scenario-level parts, ";"-joined in label order ("" if none)
+    family: str  # the accuracy knob of the rung ("" for the solver's default setup)
+    value: str  # the knob's value as the label spells it ("" for the default setup)
+    source: str  # the solver whose closed loop is replayed ("" in closed loop)
+    reference: bool  # whether the suboptimality reference ran (``suboptimality=false``: no)
+
+    @property
+    def setup(self) -> str:
+        return DEFAULT_SETUP if not self.family else f"{self.family}={self.value}"
+
+
+def _unquote(text: str) -> str:
+    t = text.strip()
+    return t[1:-1] if len(t) >= 2 and t[0] == t[-1] and t[0] in "'\"" else t
+
+
+def parse_label(settings: str, solver: str) -> Label:
+    """The study, rung and replay source of one run's ``settings`` label.
+
+    Parts are ``key=value`` joined by ``;`` (:func:`~benchmarks.report.model.parse_settings`):
+    ``replay='ipopt'`` names the replay's source, ``suboptimality=false`` a run without reference,
+    ``<solver>.<knob>=<value>`` (the row's own solver) the rung; every other part is scenario-level
+    and makes the study. Several rung parts (not made by the harness today) join with ``+``.
+    """
+    parts = parse_settings(settings)
+    study, knobs, values = [], [], []
+    source, reference = "", True
+    for key, value in parts.items():
+        if key == REPLAY_KEY:
+            source = _unquote(value)
+        elif key == SUBOPT_KEY:
+            reference = _unquote(value).lower() != "false"
+        elif key.startswith(solver + "."):
+            knobs.append(key[len(solver) + 1 :])
+            values.append(value)
+        else:
+            study.append(f"{key}={value}")
+    return Label(";".join(study), "+".join(knobs), ",".join(values), source, reference)
+
+
+def precision_steps(results: Any) -> pd.DataFrame:
+    """One row per step of a results folder, as the precision analysis reads it.
+
+    ``results`` is a :class:`~benchmarks.store.Results`, a :class:`~benchmarks.report.model.Run`
+    (anything with a ``steps`` table) or the steps table itself. The columns are
+    :data:`PRECISION_COLUMNS` (study, family, value, setup, source and reference from
+    :func:`parse_label`), then x, y, x_ref, y_ref. A table without ``mode`` (a folder written
+    before replay existed) is all closed loop.
+    """
+    steps = results if isinstance(results, pd.DataFrame) else results.steps
+    if steps.empty:
+        return pd.DataFrame(columns=PRECISION_COLUMNS + _STATE)
+    labels = {
+        (settings, solver): parse_label(settings, solver)
+        for settings, solver in steps[["settings", "solver"]].drop_duplicates().itertuples(False)
+    }
+    lab = [labels[k] for k in zip(steps["settings"], steps["solver"], strict=True)]
+    out = pd.DataFrame(
+        {
+            "scenario": steps["scenario"].to_numpy(),
+            "study": [x.study for x in lab],
+            "solver": steps["solver"].to_numpy(),
+            "family": [x.family for x in lab],
+            "value": [x.value for x in lab],
+            "setup": [x.setup for x in lab],
+            "source": [x.source for x in lab],
+            "reference": [x.reference for x in lab],
+            "mode": steps["mode"].fillna(CLOSED_LOOP).to_numpy()
+            if "mode" in steps
+            else CLOSED_LOOP,
+            "step": steps["step"].to_numpy(),
+            "solve_time_s": steps["solve_time_s"].to_numpy(dtype=float),
+            "suboptimality": steps["suboptimality"].to_numpy(dtype=float),
+            "success": steps["success"].astype(bool).to_numpy(),
+        }
+    )
+    for c in _STATE:
+        out[c] = steps[c].to_numpy(dtype=float)
+    return out
+
+
+def has_replay(frame: pd.DataFrame) -> bool:
+    """Whether ``frame`` (of :func:`precision_steps`) has any replayed step."""
+    return bool((frame["mode"] == REPLAY).any())
+
+
+def step_subopt(frame: pd.DataFrame) -> np.ndarray:
+    """Each step's suboptimality under the rules: failed -> inf, below the floor -> the floor,
+    not measured (no reference) -> NaN."""
+    s = frame["suboptimality"].to_numpy(dtype=float)
+    s = np.where(np.isnan(s), np.nan, np.maximum(s, PRECISION_FLOOR))
+    return np.where(frame["success"].to_numpy(dtype=bool), s, FAILED_SUBOPT)
+
+
+def quantile(values: Any, q: float) -> float:
+    """The ``q`` quantile (linear interpolation, as numpy's default) of ``values`` ignoring NaN,
+    where infinities are allowed: it is infinite once it reaches into them. NaN if empty."""
+    v = np.sort(np.asarray(values, dtype=float))
+    v = v[~np.isnan(v)]
+    if not v.size:
+        return math.nan
+    pos = q * (v.size - 1)
+    lo, hi = math.floor(pos), math.ceil(pos)
+    w = pos - lo
+    if w == 0 or v[lo] == v[hi]:
+        return float(v[lo])
+    if math.isinf(v[hi]):
+        return math.inf
+    return float(v[lo] + (v[hi] - v[lo]) * w)
+
+
+def _value_order(values: pd.Series) -> list[Any]:
+    """Sort keys for knob values: numbers by size, before any text."""
+    return [(0, v, "") if isinstance(v, (int, float)) else (1, 0, str(v)) for v in values]
+
+
+def _ordered(table: pd.DataFrame) -> pd.DataFrame:
+    """Rows in report order: study, solver (report order), default setup first, then the rungs."""
+    if table.empty:
+        return table
+    order = solver_order(set(table["solver"]))
+    t = table.assign(
+        _s=[order.index(s) for s in table["solver"]],
+        _v=_value_order(table["value"].map(as_number)),
+    )
+    t = t.sort_values([*STUDY_KEY, "_s", "family", "_v"], key=None)
+    return t.drop(columns=["_s", "_v"]).reset_index(drop=True)
+
+
+def work_precision(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per setup of the replayed steps of ``frame`` (of :func:`precision_steps`).
+
+    Columns: :data:`STUDY_KEY`, :data:`SETUP_KEY`, ``steps``, ``time_median_s``, ``time_p95_s``
+    (every step, failed ones with their time), ``subopt_median``, ``subopt_p95`` (the rules of
+    :func:`step_subopt`: a failed step is inf, small values the floor), ``failure_rate``.
+    """
+    d = frame[frame["mode"] == REPLAY]
+    cols = [*STUDY_KEY, *SETUP_KEY, "steps", "time_median_s", "time_p95_s"]
+    cols += ["subopt_median", "subopt_p95", "failure_rate"]
+    if d.empty:
+        return pd.DataFrame(columns=cols)
+    d = d.assign(_sub=step_subopt(d))
+    rows = []
+    for key, g in d.groupby([*STUDY_KEY, *SETUP_KEY], sort=False):
+        t = g["solve_time_s"].to_numpy(dtype=float)
+        rows.append(
+            {
+                **dict(zip([*STUDY_KEY, *SETUP_KEY], key, strict=True)),
+                "steps": len(g),
+                "time_median_s": quantile(t, 0.5),
+                "time_p95_s": quantile(t, 0.95),
+                "subopt_median": quantile(g["_sub"], 0.5),
+                "subopt_p95": quantile(g["_sub"], 0.95),
+                "failure_rate": float((~g["success"]).mean()),
+            }
+        )
+    return _ordered(pd.DataFrame(rows, columns=cols))
+
+
+def _rms(a: np.ndarray, b: np.ndarray) -> float:
+    # as benchmarks.store.summary computes rms_x, rms_y
+    return float(np.sqrt(np.mean((a - b) ** 2)))
+
+
+def closed_loop_points(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per setup of the closed-loop steps of ``frame``: ``time_median_s``, the RMS position
+    errors ``rms_x``, ``rms_y`` (m, as summary.csv computes them), ``failure_rate``, ``steps``.
+    A setup run both with and without the reference counts once, without it."""
+    d = frame[frame["mode"] == CLOSED_LOOP]
+    cols = [*STUDY_KEY, *SETUP_KEY, "steps", "time_median_s", "rms_x", "rms_y", "failure_rate"]
+    if d.empty:
+        return pd.DataFrame(columns=cols)
+    # A precision sweep runs each default setup twice in closed loop: with the reference (for the
+    # report's tables) and without it (timed as the rungs are). Where both exist, the panel takes
+    # the one without, so a setup is one closed loop and its steps are not counted twice.
+    keys = [*STUDY_KEY, *SETUP_KEY]
+    rows = list(d[keys].itertuples(index=False, name=None))
+    without = {k for k, ref in zip(rows, d["reference"], strict=True) if not ref}
+    d = d[[not (ref and k in without) for k, ref in zip(rows, d["reference"], strict=True)]]
+    rows = []
+    for key, g in d.groupby([*STUDY_KEY, *SETUP_KEY], sort=False):
+        rows.append(
+            {
+                **dict(zip([*STUDY_KEY, *SETUP_KEY], key, strict=True)),
+                "steps": len(g),
+                "time_median_s": quantile(g["solve_time_s"], 0.5),
+                "rms_x": _rms(g["x"].to_numpy(float), g["x_ref"].to_numpy(float)),
+                "rms_y": _rms(g["y"].to_numpy(float), g["y_ref"].to_numpy(float)),
+                "failure_rate": float((~g["success"]).mean()),
+            }
+        )
+    return _ordered(pd.DataFrame(rows, columns=cols))
+
+
+def studies(table: pd.DataFrame) -> list[tuple[str, str, str]]:
+    """The (scenario, study, source) keys of a :func:`work_precision` or
+    :func:`closed_loop_points` table, in order of appearance."""
+    return list(dict.fromkeys(table[STUDY_KEY].itertuples(index=False, name=None)))
+
+
+def one_study(table: pd.DataFrame, key: tuple[str, str, str]) -> pd.DataFrame:
+    """The rows of ``table`` of one (scenario, study, source)."""
+    m = np.ones(len(table), dtype=bool)
+    for col, v in zip(STUDY_KEY, key, strict=True):
+        m &= (table[col] == v).to_numpy()
+    return table[m]
+
+
+@dataclass(frozen=True)
+class EqualAccuracy:
+    """A peer's median time over RCPROP's at RCPROP's own median suboptimality, in one study.
+
+    ``s_star``: the base solver's default setup's median suboptimality (None: that setup has no
+    replayed steps or no finite median). ``setup``/``time_s``/``subopt``: the peer's cheapest
+    setup whose median suboptimality is at most ``s_star`` (None: no setup of the peer reaches
+    it; then ``best_subopt`` is the peer's most accurate median). ``ratio``: ``time_s`` over
+    ``base_time_s``.
+    """
+
+    peer: str
+    s_star: float | None
+    base_time_s: float | None
+    setup: str | None = None
+    time_s: float | None = None
+    subopt: float | None = None
+    ratio: float | None = None
+    best_subopt: float | None = None
+    peer_ran: bool = True
+
+    @property
+    def reached(self) -> bool:
+        return self.ratio is not None
+
+
+def equal_accuracy(wp: pd.DataFrame, peer: str, base: str = BASE_SOLVER) -> EqualAccuracy:
+    """The equal-accuracy ratio of ``peer`` to ``base`` in one study's :func:`work_precision` rows.
+
+    ``s*`` is ``base``'s default setup's median suboptimality; the peer's setup is its cheapest
+    (lowest median time) whose median suboptimality is at most ``s*``; the ratio is that setup's
+    median time over ``base``'s default's.
+    """
+    b = wp[(wp["solver"] == base) & (wp["family"] == "")]
+    if b.empty or not math.isfinite(float(b["subopt_median"].iloc[0])):
+        return EqualAccuracy(peer, None, None, peer_ran=bool((wp["solver"] == peer).any()))
+    s_star = float(b["subopt_median"].iloc[0])
+    base_time = float(b["time_median_s"].iloc[0])
+    p = wp[wp["solver"] == peer]
+    if p.empty:
+        return EqualAccuracy(peer, s_star, base_time, peer_ran=False)
+    ok = p[p["subopt_median"] <= s_star]
+    if ok.empty:
+        best = float(p["subopt_median"].min())
+        return EqualAccuracy(peer, s_star, base_time, best_subopt=best)
+    row = ok.loc[ok["time_median_s"].idxmin()]
+    t = float(row["time_median_s"])
+    return EqualAccuracy(
+        peer,
+        s_star,
+        base_time,
+        setup=str(row["setup"]),
+        time_s=t,
+        subopt=float(row["subopt_median"]),
+        ratio=t / base_time if base_time > 0 else None,
+    )
+
+
+def fastest_at(wp: pd.DataFrame, level: float) -> pd.Series | None:
+    """The setup (a row of one study's :func:`work_precision`) with the lowest median time among
+    those whose median suboptimality is at most ``level``; None when none reaches it."""
+    ok = wp[wp["subopt_median"] <= level]
+    if ok.empty:
+        return None
+    return ok.loc[ok["time_median_s"].idxmin()]
+
+
+def profile_ratios(frame: pd.DataFrame, threshold: float = PROFILE_THRESHOLD) -> pd.DataFrame:
+    """Performance ratios (Dolan and Moré 2002) over every replayed step, default setups only.
+
+    One row per step, identified by (scenario, study, source, step); one column per solver (report
+    order). A solver solves a step when it succeeded with suboptimality at most ``threshold``; its
+    ratio is its time over the best time among the solvers that solved the step; a step it did not
+    solve (failed, above the threshold, not measured, or not run) is inf.
+    """
+    d = frame[(frame["mode"] == REPLAY) & (frame["family"] == "")]
+    key = [*STUDY_KEY, "step"]
+    if d.empty:
+        return pd.DataFrame(index=pd.MultiIndex.from_arrays([[]] * len(key), names=key))
+    sub = step_subopt(d)
+    solved = np.isfinite(sub) & (sub <= threshold)
+    t = d["solve_time_s"].where(solved, math.inf)
+    times = d.assign(_t=t.to_numpy()).pivot_table(
+        index=key, columns="solver", values="_t", aggfunc="min"
+    )
+    times = times.reindex(columns=solver_order(set(d["solver"]))).fillna(math.inf)
+    best = times.min(axis=1)
+    ratios = times.div(best.where(np.isfinite(best), math.nan), axis=0)
+    ratios.columns.name = None
+    return ratios.fillna(math.inf).where(np.isfinite(times), math.inf)
+
+
+def profile_curve(ratios: pd.Series | np.ndarray, taus: Any) -> np.ndarray:
+    """rho(tau): the fraction of all steps (rows) whose ratio is at most each ``tau``."""
+    r = np.asarray(ratios, dtype=float)
+    taus = np.asarray(taus, dtype=float)
+    if not r.size:
+        return np.zeros_like(taus)
+    return (r[None, :] <= taus[:, None]).mean(axis=1)

@@ -1,0 +1,307 @@
+"""The work-precision figures, drawn with matplotlib's Agg backend: the work-precision diagram, the
+closed-loop panel and the performance profile.
+
+Each function takes a table of :mod:`benchmarks.report.precision` (one study's rows, or the profile's
+ratios), writes one PNG and returns nothing; :mod:`benchmarks.report.precision_section` decides
+names and captions. Colours, line styles and markers are each solver's
+(:func:`benchmarks.report.style.solver_style`); a solver's second accuracy knob draws hollow
+markers. Only :mod:`benchmarks.report.draw` imports this module (and matplotlib).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import matplotlib.ticker
+import numpy as np
+import pandas as pd
+
+from benchmarks.report.model import as_number
+from benchmarks.report.names import display_name
+from benchmarks.report.plots import _line_kw, _new, _save
+from benchmarks.report.precision import PRECISION_FLOOR, PROFILE_THRESHOLD, profile_curve
+from benchmarks.report.style import solver_style
+
+_BAND = {"color": "0.9", "zorder": 0}
+#: Points of one line closer than this (decades, on both axes) share one value label.
+_NEAR_DECADES = 0.08
+_FLOOR_LINE = {"color": "0.45", "linestyle": (0, (4, 2)), "linewidth": 0.9}
+
+
+def _families(table: pd.DataFrame, order: Sequence[str]) -> list[tuple[str, str, pd.DataFrame]]:
+    """(solver, family, rows sorted along the knob) in report order, rungs before the default."""
+    out = []
+    for solver in [s for s in order if s in set(table["solver"])]:
+        d = table[table["solver"] == solver]
+        fams = [f for f in dict.fromkeys(d["family"]) if f] + [""]
+        for fam in fams:
+            g = d[d["family"] == fam]
+            if g.empty:
+                continue
+            g = g.assign(_v=[as_number(v) for v in g["value"]])
+            numeric = all(isinstance(v, (int, float)) for v in g["_v"])
+            g = g.sort_values("_v") if numeric else g
+            out.append((solver, fam, g))
+    return out
+
+
+def _legend_n(fig: Any, handles: Sequence[Any], labels: Sequence[str], ncol: int) -> None:
+    """The legend above the axes, in ``ncol`` columns (the labels here are long)."""
+    fig.legend(
+        handles,
+        labels,
+        loc="outside upper center",
+        ncol=min(ncol, len(labels)),
+        fontsize=8,
+        frameon=False,
+    )
+
+
+def _annotate_values(
+    ax: Any, xs: Sequence[float], ys: Sequence[float], values: Sequence[Any], color: str
+) -> None:
+    """Each rung's knob value beside its point; points that coincide share one label."""
+    groups: list[tuple[float, float, list[str]]] = []
+    for x, y, v in zip(xs, ys, values, strict=True):
+        if not (np.isfinite(x) and np.isfinite(y) and x > 0 and y > 0):
+            continue
+        for gx, gy, names in groups:
+            if abs(math.log10(x / gx)) < _NEAR_DECADES and abs(math.log10(y / gy)) < _NEAR_DECADES:
+                names.append(str(v))
+                break
+        else:
+            groups.append((x, y, [str(v)]))
+    for x, y, names in groups:
+        ax.annotate(
+            ", ".join(names),
+            (x, y),
+            xytext=(3, 3),
+            textcoords="offset points",
+            fontsize=6,
+            color=color,
+        )
+
+
+def _plain_log_ticks(ax: Any, axis: str) -> None:
+    """Log-axis tick labels as plain numbers (0.06, not 6×10⁻²), where the range is narrow."""
+    from matplotlib.ticker import FuncFormatter
+
+    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+    target = ax.yaxis if axis == "y" else ax.xaxis
+    target.set_major_formatter(fmt)
+    target.set_minor_formatter(fmt)
+    ax.tick_params(axis=axis, which="minor", labelsize=8)
+
+
+def _marker_kw(solver: str, hollow: bool, default: bool) -> dict[str, Any]:
+    s = solver_style(solver)
+    kw: dict[str, Any] = {"marker": s["marker"], "markersize": 5, "color": s["color"]}
+    if hollow:
+        kw["markerfacecolor"] = "white"
+    if default:
+        kw.update(markersize=9, markeredgecolor="black", markeredgewidth=1.2)
+    return kw
+
+
+def work_precision_diagram(
+    wp: pd.DataFrame, order: Sequence[str], path: Path, floor: float = PRECISION_FLOOR
+) -> None:
+    """Median time per step against median suboptimality, one line per (solver, knob) through its
+    rungs, whiskers to the p95 of each, the default setup ringed in black, the failure rate
+    printed where it is above zero; values at the floor sit on the floor line, infinite ones
+    (failed steps) in a band at the right."""
+    fig, axes = _new(1, 1, (8.0, 5.4))
+    ax = axes[0, 0]
+    subs = np.concatenate([wp["subopt_median"].to_numpy(float), wp["subopt_p95"].to_numpy(float)])
+    finite = subs[np.isfinite(subs)]
+    top = max(float(finite.max()) if finite.size else floor * 10, floor * 10)
+    hi = 10 ** math.ceil(math.log10(top) + 0.3)
+    has_inf = bool(np.isinf(subs).any())
+    x_inf = hi * 30
+    left = floor / 8
+
+    def xpos(v: Any) -> float:
+        v = float(v)
+        if math.isnan(v):
+            return math.nan
+        return x_inf if math.isinf(v) else max(v, floor)
+
+    ax.axvspan(left, floor, **_BAND)
+    ax.axvline(floor, **_FLOOR_LINE)
+    ax.text(
+        floor,
+        1.0,
+        f" floor {floor:.0e}",
+        transform=ax.get_xaxis_transform(),
+        fontsize=7,
+        color="0.35",
+        va="top",
+        ha="left",
+    )
+    if has_inf:
+        ax.axvspan(hi * 6, x_inf * 5, **_BAND)
+        ax.text(
+            x_inf,
+            1.0,
+            "∞ (failed)",
+            transform=ax.get_xaxis_transform(),
+            fontsize=7,
+            color="0.35",
+            va="top",
+            ha="center",
+        )
+    handles: list[Any] = []
+    labels: list[str] = []
+    for solver, fam, g in _families(wp, order):
+        fams = list(dict.fromkeys(f for f in wp.loc[wp["solver"] == solver, "family"] if f))
+        hollow = bool(fam) and fams.index(fam) > 0
+        default = not fam
+        x = [xpos(v) for v in g["subopt_median"]]
+        y = (g["time_median_s"].to_numpy(float) * 1e3).tolist()
+        color = solver_style(solver)["color"]
+        for xm, ym, xp, yp in zip(
+            x, y, map(xpos, g["subopt_p95"]), g["time_p95_s"].to_numpy(float) * 1e3, strict=True
+        ):
+            ax.plot([xm, xp], [ym, ym], color=color, linewidth=0.8, alpha=0.55)
+            ax.plot([xm, xm], [ym, yp], color=color, linewidth=0.8, alpha=0.55)
+            ax.plot([xp], [ym], marker="|", color=color, markersize=6, alpha=0.8)
+            ax.plot([xm], [yp], marker="_", color=color, markersize=6, alpha=0.8)
+        line_kw = {**_line_kw(solver), **_marker_kw(solver, hollow, default)}
+        if default:
+            line_kw["linestyle"] = "none"
+        h = ax.plot(x, y, **line_kw)[0]
+        if fam or not fams:  # a solver without rungs is named by its default point
+            handles.append(h)
+            labels.append(f"{display_name(solver)}, {fam or 'default only'}")
+        if not default:
+            _annotate_values(ax, x, y, list(g["value"]), color)
+        for xm, ym, rate in zip(x, y, g["failure_rate"].to_numpy(float), strict=True):
+            if rate > 0:
+                ax.annotate(
+                    f"{rate:.0%} failed",
+                    (xm, ym),
+                    xytext=(4, -9),
+                    textcoords="offset points",
+                    fontsize=6.5,
+                    color=color,
+                    fontweight="bold",
+                )
+    if (wp["family"] == "").any():
+        handles.append(
+            plt.Line2D(
+                [],
+                [],
+                linestyle="none",
+                marker="o",
+                markersize=9,
+                markerfacecolor="white",
+                markeredgecolor="black",
+            )
+        )
+        labels.append("default setup (solver's colour)")
+    handles.append(plt.Line2D([], [], color="0.4", linewidth=0.8, marker="|"))
+    labels.append("whiskers: to the p95")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlim(left, x_inf * 5 if has_inf else hi)
+    decades = range(math.floor(math.log10(floor)), round(math.log10(hi)) + 1)
+    step = max(1, math.ceil(len(decades) / 9))
+    ticks = [10.0**d for d in decades][::step]
+    ax.set_xticks(
+        ticks + ([x_inf] if has_inf else []),
+        [f"1e{round(math.log10(t))}" for t in ticks] + (["∞"] if has_inf else []),
+    )
+    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    ax.set_xlabel("suboptimality (J − J_ref) / J_ref (–, log scale)")
+    ax.set_ylabel("time per step (ms, log scale)")
+    _legend_n(fig, handles, labels, 3)
+    _save(fig, path)
+
+
+def closed_loop_panel(cl: pd.DataFrame, order: Sequence[str], path: Path) -> None:
+    """RMS position errors Mx (left) and My (right) against median time per step, one point per
+    setup of the closed-loop runs, one line per (solver, knob) through its rungs."""
+    fig, axes = _new(1, 2, (9.0, 4.0))
+    handles: list[Any] = []
+    labels: list[str] = []
+    for solver, fam, g in _families(cl, order):
+        fams = list(dict.fromkeys(f for f in cl.loc[cl["solver"] == solver, "family"] if f))
+        hollow = bool(fam) and fams.index(fam) > 0
+        default = not fam
+        kw = {**_line_kw(solver), **_marker_kw(solver, hollow, default)}
+        if default:
+            kw["linestyle"] = "none"
+        t = g["time_median_s"].to_numpy(float) * 1e3
+        for j, col in enumerate(("rms_x", "rms_y")):
+            h = axes[0, j].plot(t, g[col].to_numpy(float), **kw)[0]
+            if not default:
+                _annotate_values(
+                    axes[0, j],
+                    list(t),
+                    list(g[col].to_numpy(float)),
+                    list(g["value"]),
+                    solver_style(solver)["color"],
+                )
+        if fam or not fams:  # a solver without rungs is named by its default point
+            handles.append(h)
+            labels.append(f"{display_name(solver)}, {fam or 'default only'}")
+    if (cl["family"] == "").any():
+        handles.append(
+            plt.Line2D(
+                [],
+                [],
+                linestyle="none",
+                marker="o",
+                markersize=9,
+                markerfacecolor="white",
+                markeredgecolor="black",
+            )
+        )
+        labels.append("default setup")
+    for j, name in enumerate(("Mx", "My")):
+        ax = axes[0, j]
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("median time per step (ms, log scale)")
+        ax.set_ylabel(f"RMS position error {name} (m, log scale)")
+        _plain_log_ticks(ax, "y")
+    _legend_n(fig, handles, labels, 3)
+    _save(fig, path)
+
+
+def performance_profile(
+    ratios: pd.DataFrame, path: Path, threshold: float = PROFILE_THRESHOLD
+) -> None:
+    """rho_s(tau), the fraction of steps each solver solves within tau times the best solver's
+    time on that step, as a step function of tau on a log axis (one column of ``ratios`` per
+    solver, :func:`benchmarks.report.precision.profile_ratios`)."""
+    fig, axes = _new(1, 1, (7.5, 4.2))
+    ax = axes[0, 0]
+    r = ratios.to_numpy(float)
+    finite = r[np.isfinite(r)]
+    tmax = max(float(finite.max()) if finite.size else 2.0, 2.0) * 1.5
+    handles: list[Any] = []
+    labels: list[str] = []
+    for solver in ratios.columns:
+        v = ratios[solver].to_numpy(float)
+        taus = np.unique(np.concatenate([[1.0], v[np.isfinite(v)], [tmax]]))
+        rho = profile_curve(v, taus)
+        h = ax.step(taus, rho, where="post", **_line_kw(solver))[0]
+        handles.append(h)
+        labels.append(f"{display_name(solver)} ({rho[-1]:.0%} solved)")
+    ax.set_xscale("log")
+    ax.set_xlim(1.0, tmax)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("τ: time within τ × the best solver's on the step (–, log scale)")
+    ax.set_ylabel(f"fraction of steps solved to ≤ {threshold:.0e} (–)")
+    if handles:
+        _legend_n(fig, handles, labels, 3)
+    _save(fig, path)

@@ -1,0 +1,314 @@
+"""The report's work-precision section: what a point is, the rules, per study the table of setups,
+the ratios at equal accuracy, the fastest setup at each accuracy level, and the figures (not drawn).
+
+:func:`section_precision` returns the Markdown and the :class:`~benchmarks.report.figures.Figure`
+list; both are empty when the run has no replayed steps, so a closed-loop run's report is unchanged.
+The numbers come from :mod:`benchmarks.report.precision`; the drawers are in
+:mod:`benchmarks.report.precision_plots`. The equal-accuracy sentences are shared with the verdict.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import pandas as pd
+
+from benchmarks.report import FIGURES_DIR
+from benchmarks.report.figures import Figure
+from benchmarks.report.fmt import bullets, fmt_ms, fmt_pct, fmt_sig, md_table
+from benchmarks.report.model import Run
+from benchmarks.report.names import display_name
+from benchmarks.report.precision import (
+    ACCURACY_LEVELS,
+    BASE_SOLVER,
+    PRECISION_FLOOR,
+    PROFILE_THRESHOLD,
+    EqualAccuracy,
+    closed_loop_points,
+    equal_accuracy,
+    fastest_at,
+    has_replay,
+    one_study,
+    precision_steps,
+    profile_curve,
+    profile_ratios,
+    studies,
+    work_precision,
+)
+
+TITLE = "## Work-precision and performance profiles"
+
+
+def _safe(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text).strip("_")
+
+
+def fmt_subopt(value: float | None) -> str:
+    """A suboptimality (a fraction) as the section prints it: the floor and infinity by name."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "—"
+    if math.isinf(value):
+        return "∞ (failed)"
+    if value <= PRECISION_FLOOR:
+        return f"≤ {PRECISION_FLOOR:.0e} (floor)"
+    return f"{value:.1e}"
+
+
+def fmt_times(ratio: float) -> str:
+    """A ratio of times: one decimal from 1 up, two significant figures below."""
+    return f"{ratio:.1f}x" if ratio >= 1 else f"{fmt_sig(ratio, 2)}x"
+
+
+def where(scenario: str, study: str, source: str = "") -> str:
+    """A study as the report names it: ``eight (Np=20), replaying IPOPT (IP)'s closed loop``."""
+    text = scenario + (f" ({study})" if study else "")
+    return text + (f", replaying {display_name(source)}'s closed loop" if source else "")
+
+
+def setup_name(solver: str, setup: str) -> str:
+    return f"{display_name(solver)} {setup}"
+
+
+def describe_equal_accuracy(ea: EqualAccuracy, base: str = BASE_SOLVER) -> str:
+    """One sentence: the peer's cheapest setup at least as accurate as ``base``'s default, and its
+    median time over ``base``'s; or why there is none."""
+    peer = display_name(ea.peer)
+    if ea.s_star is None:
+        return (
+            f"{display_name(base)}'s default setup has no replayed median suboptimality here, so "
+            f"{peer} has no equal-accuracy ratio"
+        )
+    if not ea.peer_ran:
+        return f"{peer} has no replayed steps here"
+    base_name = display_name(base)
+    if not ea.reached:
+        return (
+            f"no setup of {peer} reaches {base_name}'s median suboptimality "
+            f"{fmt_subopt(ea.s_star)} (its most accurate median: {fmt_subopt(ea.best_subopt)})"
+        )
+    assert ea.time_s is not None and ea.ratio is not None and ea.base_time_s is not None
+    return (
+        f"{peer} at {ea.setup} (median suboptimality {fmt_subopt(ea.subopt)}; {base_name}'s: "
+        f"{fmt_subopt(ea.s_star)}) takes {fmt_ms(ea.time_s)} ms per step, "
+        f"{fmt_times(ea.ratio)} {base_name}'s {fmt_ms(ea.base_time_s)} ms"
+    )
+
+
+def describe_fastest(wp: pd.DataFrame, levels: tuple[float, ...] = ACCURACY_LEVELS) -> str:
+    """The fastest setup at each accuracy level of one study, as one clause per level."""
+    parts = []
+    for level in levels:
+        row = fastest_at(wp, level)
+        if row is None:
+            parts.append(f"at {level:.0e}, no setup")
+        else:
+            parts.append(
+                f"at {level:.0e}, {setup_name(row['solver'], row['setup'])} "
+                f"({fmt_ms(row['time_median_s'])} ms)"
+            )
+    return "; ".join(parts)
+
+
+def _name(*parts: str) -> str:
+    return "-".join(p for p in parts if p)
+
+
+def _figure(name: str, caption: str, drawer: str, *args: object, **kw: object) -> Figure:
+    return Figure(_safe(name), caption, drawer, tuple(args), dict(kw))
+
+
+def _embed(fig: Figure, n: int) -> list[str]:
+    return [f"![Figure {n}]({FIGURES_DIR}/{fig.name}.png)", "", f"*Figure {n}. {fig.caption}*", ""]
+
+
+def _intro(frame: pd.DataFrame) -> list[str]:
+    return [
+        TITLE,
+        "",
+        (
+            "In closed loop each solver visits its own states, so step k of two solvers is two "
+            "problems. Here every solver also solved the same recorded sequence of states and "
+            "reference windows, taken from one solver's closed loop (*replay*), warm-started "
+            "alike, with the same timer and reference solves; each solver ran at every rung of "
+            "its own accuracy knob (a *setup*: the knob and its value, or `default`, the "
+            "solver's own options). A point of the work-precision diagram is one setup: its "
+            "median time per replayed step against its median suboptimality (J − J_ref) / J_ref "
+            "against the tight IPOPT reference, with whiskers to the p95 of each. Closed loop "
+            "stays the measure of tracking: its panel plots each setup's RMS position errors "
+            "against its median time."
+        ),
+        "",
+        "Rules, the same in every table, figure and ratio here:",
+        "",
+        *bullets(_rules()),
+    ]
+
+
+def _rules() -> list[str]:
+    levels = ", ".join(f"{lv:.0e}" for lv in ACCURACY_LEVELS)
+    return [
+        (
+            "A failed step counts as infinitely suboptimal, so a p95 (or a median) that reaches "
+            "into failures reads ∞; the failure rate is printed beside each point and in the "
+            "tables."
+        ),
+        (
+            f"A suboptimality below {PRECISION_FLOOR:.0e}, or negative (the reference is no "
+            "more accurate than that), counts and is drawn as that one floor (the along-run "
+            "figure of section 5 has its own floor, for its own scale)."
+        ),
+        (
+            "Times are the harness's wall clock around the solve call, over every step, failed "
+            "ones with the time they took."
+        ),
+        (
+            "The ratio at equal accuracy: RCPROP's default setup's median suboptimality s* on "
+            "the replayed steps; for a peer, its cheapest setup (lowest median time) whose "
+            "median suboptimality is at most s*; the ratio is that setup's median time over "
+            "RCPROP default's. The fastest at a level is the setup with the lowest median time "
+            f"among those whose median suboptimality is at most the level ({levels})."
+        ),
+        (
+            "A performance profile counts a step as solved by a solver only where it succeeded "
+            f"with suboptimality at most {PROFILE_THRESHOLD:.0e}."
+        ),
+    ]
+
+
+def _wp_table(title: str, wp: pd.DataFrame) -> list[str]:
+    rows = [
+        [
+            display_name(r.solver),
+            r.setup,
+            fmt_ms(r.time_median_s),
+            fmt_ms(r.time_p95_s),
+            fmt_subopt(r.subopt_median),
+            fmt_subopt(r.subopt_p95),
+            fmt_pct(r.failure_rate),
+            int(r.steps),
+        ]
+        for r in wp.itertuples()
+    ]
+    header = ["solver", "setup", "median (ms)", "p95 (ms)", "median subopt.", "p95 subopt."]
+    return md_table(title, [*header, "failed", "steps"], rows)
+
+
+def _cl_table(title: str, cl: pd.DataFrame) -> list[str]:
+    rows = [
+        [
+            display_name(r.solver),
+            r.setup,
+            fmt_ms(r.time_median_s),
+            f"{r.rms_x:.4f}",
+            f"{r.rms_y:.4f}",
+            fmt_pct(r.failure_rate),
+            int(r.steps),
+        ]
+        for r in cl.itertuples()
+    ]
+    return md_table(
+        title, ["solver", "setup", "median (ms)", "Mx (m)", "My (m)", "failed", "steps"], rows
+    )
+
+
+def _profile_table(ratios: pd.DataFrame) -> list[str]:
+    rows = []
+    for solver in ratios.columns:
+        r = ratios[solver].to_numpy(float)
+        rho = profile_curve(r, [1.0, 2.0, 10.0, math.inf])
+        rows.append([display_name(solver), *(fmt_pct(v) for v in rho)])
+    return md_table(
+        f"Performance profile, {len(ratios)} replayed steps: the fraction each solver solves "
+        "within τ times the best solver's time",
+        ["solver", "fastest (τ = 1)", "τ ≤ 2", "τ ≤ 10", "solved at all"],
+        rows,
+    )
+
+
+def section_precision(
+    run: Run, first_figure: int = 1, threshold: float = PROFILE_THRESHOLD
+) -> tuple[list[str], list[Figure]]:
+    """The work-precision section and its figures (numbered from ``first_figure``); both empty
+    when ``run`` has no replayed steps."""
+    frame = precision_steps(run)
+    if not has_replay(frame):
+        return [], []
+    wp_all = work_precision(frame)
+    cl_all = closed_loop_points(frame)
+    order = run.solvers
+    lines = _intro(frame)
+    figures: list[Figure] = []
+
+    def add(fig: Figure) -> None:
+        lines.extend(_embed(fig, first_figure + len(figures)))
+        figures.append(fig)
+
+    pairs = list(dict.fromkeys((k[0], k[1]) for k in studies(wp_all)))
+    pairs += [p for p in dict.fromkeys((k[0], k[1]) for k in studies(cl_all)) if p not in pairs]
+    for scenario, study in pairs:
+        lines += [f"### {where(scenario, study)}", ""]
+        for key in [k for k in studies(wp_all) if k[:2] == (scenario, study)]:
+            wp = one_study(wp_all, key)
+            name = where(*key)
+            lines += _wp_table(f"Work-precision, {name}: per setup, over the replayed steps", wp)
+            peers = [s for s in order if s != BASE_SOLVER and (wp["solver"] == s).any()]
+            if (wp["solver"] == BASE_SOLVER).any() and peers:
+                lines += ["At equal accuracy:", ""]
+                lines += [f"- {describe_equal_accuracy(equal_accuracy(wp, p))}." for p in peers]
+                lines += [""]
+            lines += [f"Fastest at each accuracy level: {describe_fastest(wp)}.", ""]
+            add(
+                _figure(
+                    _name(scenario, study, "work-precision", key[2]),
+                    f"Work-precision, {name}: median time per step against median "
+                    "suboptimality, one line per solver and knob through its rungs (values "
+                    "printed), whiskers to the p95 of each, default setups ringed in black, "
+                    f"failure rates printed where above zero; at or below {PRECISION_FLOOR:.0e} "
+                    "on the floor line, failed steps (∞) in the band at the right.",
+                    "work_precision_diagram",
+                    wp,
+                    order,
+                    floor=PRECISION_FLOOR,
+                )
+            )
+        cl = one_study(cl_all, (scenario, study, ""))
+        if not cl.empty:
+            name = where(scenario, study)
+            lines += _cl_table(f"Closed loop, {name}: RMS position errors per setup", cl)
+            add(
+                _figure(
+                    _name(scenario, study, "closed-loop-rms"),
+                    f"Closed loop, {name}: RMS position errors Mx (left) and My (right) "
+                    "against median time per step, one point per setup, default setups ringed.",
+                    "closed_loop_panel",
+                    cl,
+                    order,
+                )
+            )
+    ratios = profile_ratios(frame, threshold)
+    if len(ratios.columns):
+        lines += ["### Performance profile (Dolan and Moré, 2002)", ""]
+        lines += [
+            (
+                "Over every replayed step of every scenario, each solver at its default setup: "
+                "for each τ ≥ 1, the fraction of steps on which the solver's time is at most τ "
+                "times the best solver's on that step. A step counts as solved only where the "
+                f"solver succeeded with suboptimality at most {threshold:.0e}; a step no solver "
+                "solved counts against all."
+            ),
+            "",
+        ]
+        lines += _profile_table(ratios)
+        add(
+            _figure(
+                "performance-profile",
+                f"Performance profile over {len(ratios)} replayed steps, default setups: the "
+                f"fraction of steps solved to suboptimality ≤ {threshold:.0e} within τ times the "
+                "best solver's time on the step (log τ).",
+                "performance_profile",
+                ratios,
+                threshold=threshold,
+            )
+        )
+    return lines, figures

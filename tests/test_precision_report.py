@@ -1,0 +1,429 @@
+"""The work-precision analysis and its report section, on hand-made tables (issue 10).
+
+Every table here is written by hand, so each expected figure can be read off the test: the ratio at
+equal accuracy (and "no setup reaches it"), the fastest setup at an accuracy level, a failed step
+moving a p95 to infinity and a performance profile down, the floor rule, the settings labels the
+harness writes, the section present with replayed steps and absent without, and each kind of figure
+drawn. Nothing runs a solver; only the drawing test imports matplotlib.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from benchmarks.report import precision as P
+from benchmarks.report.document import build
+from benchmarks.report.model import Run, load_paper
+from benchmarks.report.precision_section import TITLE, section_precision
+from benchmarks.report.verdict import UNEQUAL, section_verdict
+from benchmarks.store import Results, RunKey, RunMeta, schema
+from benchmarks.store.summary import add_ratios, summarize_run
+
+REPLAY = "replay='ipopt'"
+
+#: The store's ratio columns divide by a base that a hand-made run may lack: NaN, as meant.
+pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered in divide")
+
+
+# -- hand-made tables --------------------------------------------------------------------------
+
+
+def _steps(
+    scenario: str,
+    settings: str,
+    solver: str,
+    times: list[float],
+    subopt: list[float],
+    success: list[bool] | None = None,
+    mode: str | None = "replay",
+    error: float = 0.01,
+) -> pd.DataFrame:
+    """One run's steps.csv rows: the given times and suboptimalities, position errors ``error``."""
+    n = len(times)
+    d = pd.DataFrame({c: [0.0] * n for c in schema.STEP_COLUMNS if c not in ("mode",)})
+    d["scenario"], d["settings"], d["solver"] = scenario, settings, solver
+    d["step"] = range(n)
+    d["t"] = np.arange(n) * 0.05
+    d["x"] = d["x_ref"] + error
+    d["y"] = d["y_ref"] - error
+    d["solve_time_s"] = times
+    d["suboptimality"] = subopt
+    d["success"] = success if success is not None else [True] * n
+    d["converged"] = d["success"]
+    d["status"] = ["ok" if s else "error" for s in d["success"]]
+    if mode is not None:
+        d["mode"] = mode
+    return d
+
+
+def _wp_rows(rows: list[tuple[str, str, float, float]]) -> pd.DataFrame:
+    """A work-precision table of one study: (solver, setup, median time s, median subopt)."""
+    out = []
+    for solver, setup, t, s in rows:
+        fam, _, value = setup.partition("=") if setup != "default" else ("", "", "")
+        out.append(
+            {
+                "scenario": "eight",
+                "study": "",
+                "source": "ipopt",
+                "solver": solver,
+                "family": fam,
+                "value": value,
+                "setup": setup,
+                "steps": 10,
+                "time_median_s": t,
+                "time_p95_s": t,
+                "subopt_median": s,
+                "subopt_p95": s,
+                "failure_rate": 0.0,
+            }
+        )
+    return pd.DataFrame(out)
+
+
+_PARAMS = {
+    "title": "Figure eight",
+    "description": "test",
+    "paper_table": "1",
+    "constraints": "none",
+    "weights": {"Q": [1.0], "R": [0.1]},
+    "vmax": 1.0,
+    "wmax": 1.0,
+    "atmax": 1.0,
+    "anmax": 1.0,
+    "noise_std": [0.0],
+    "actuator_gain": [1.0],
+    "suboptimality": True,
+    "replay": "",
+}
+
+
+def _run(steps: pd.DataFrame) -> Run:
+    """A Run over hand-made steps: run.json as small as the report reads, summaries as the store
+    computes them."""
+    keys = [RunKey(*k) for k in steps[schema.KEY_COLUMNS].drop_duplicates().itertuples(False)]
+    rows = []
+    for k in keys:
+        d = steps[(steps["scenario"] == k.scenario) & (steps["settings"] == k.settings)]
+        rows.append(summarize_run(d[d["solver"] == k.solver], k, 0.0, "done"))
+    meta = RunMeta(
+        command=["nmpcbench", "run", "eight"],
+        started="2026-01-01T00:00:00Z",
+        finished="2026-01-01T00:01:00Z",
+        complete=True,
+        planned=keys,
+        done=keys,
+        scenarios={
+            sc: {k.settings: dict(_PARAMS) for k in keys if k.scenario == sc}
+            for sc in {k.scenario for k in keys}
+        },
+        solvers={
+            s: {"defaults": {}, "notes": "", "options": {}, "non_default": {}, "native": {}}
+            for s in {k.solver for k in keys}
+        },
+        machine={"cpu": "test", "cores": 2, "memory_gib": 4.0, "os": "test", "python": "3.11"},
+    )
+    iterations = pd.DataFrame(columns=schema.ITERATION_COLUMNS)
+    results = Results(Path("/nonexistent/hand-made"), meta, [], steps, iterations, add_ratios(rows))
+    return Run(results, load_paper())
+
+
+def _precision_steps() -> pd.DataFrame:
+    """A small precision sweep of eight: RCPROP default and two rungs, IPOPT default and two
+    rungs, the active set at default, replayed; RCPROP and IPOPT defaults also in closed loop."""
+    n = 10
+    parts = [
+        _steps("eight", REPLAY, "rcprop", [1e-3] * n, [1e-4] * n),
+        _steps("eight", f"rcprop.I_max=5;{REPLAY}", "rcprop", [0.5e-3] * n, [1e-2] * n),
+        _steps("eight", f"rcprop.I_max=50;{REPLAY}", "rcprop", [3e-3] * n, [1e-7] * n),
+        _steps("eight", REPLAY, "ipopt", [20e-3] * n, [1e-13] * n),
+        _steps("eight", f"ipopt.tol=0.0001;{REPLAY}", "ipopt", [8e-3] * n, [5e-5] * n),
+        _steps("eight", f"ipopt.tol=0.01;{REPLAY}", "ipopt", [5e-3] * n, [2e-3] * n),
+        _steps("eight", REPLAY, "active_set", [4e-3] * n, [1e-3] * n),
+        _steps("eight", "default", "rcprop", [1e-3] * n, [1e-4] * n, mode="closed_loop"),
+        _steps(
+            "eight", "default", "ipopt", [20e-3] * n, [1e-13] * n, mode="closed_loop", error=0.005
+        ),
+        _steps(
+            "eight",
+            "suboptimality=false",
+            "rcprop",
+            [1.1e-3] * n,
+            [math.nan] * n,
+            mode="closed_loop",
+        ),
+        _steps(
+            "eight",
+            "rcprop.I_max=5;suboptimality=false",
+            "rcprop",
+            [0.5e-3] * n,
+            [math.nan] * n,
+            mode="closed_loop",
+            error=0.03,
+        ),
+    ]
+    return pd.concat(parts, ignore_index=True)
+
+
+# -- the adapter -------------------------------------------------------------------------------
+
+
+def test_labels_parse_as_the_contract_says() -> None:
+    lab = P.parse_label("Np=20;rcprop.I_max=5;replay='ipopt'", "rcprop")
+    assert (lab.study, lab.family, lab.value, lab.source) == ("Np=20", "I_max", "5", "ipopt")
+    assert lab.setup == "I_max=5" and lab.reference
+    lab = P.parse_label("replay='ipopt'", "gauss_newton")
+    assert (lab.study, lab.family, lab.setup, lab.source) == ("", "", "default", "ipopt")
+    lab = P.parse_label("gauss_newton.tol=1e-06;suboptimality=false", "gauss_newton")
+    assert (lab.family, lab.value, lab.source, lab.reference) == ("tol", "1e-06", "", False)
+    assert P.parse_label("default", "ipopt") == P.Label("", "", "", "", True)
+    assert P.parse_label("Np=6;Nc=3", "sqp").study == "Np=6;Nc=3"
+
+
+def test_adapter_columns_and_a_missing_mode_is_closed_loop() -> None:
+    steps = _precision_steps()
+    frame = P.precision_steps(steps)
+    assert list(frame.columns[: len(P.PRECISION_COLUMNS)]) == P.PRECISION_COLUMNS
+    rung = frame[(frame["solver"] == "ipopt") & (frame["family"] == "tol")]
+    assert set(rung["value"]) == {"0.0001", "0.01"} and set(rung["mode"]) == {"replay"}
+    assert set(rung["source"]) == {"ipopt"} and set(rung["study"]) == {""}
+    old = P.precision_steps(steps.drop(columns="mode"))  # a folder from before replay
+    assert set(old["mode"]) == {P.CLOSED_LOOP} and not P.has_replay(old)
+    assert P.work_precision(old).empty and P.profile_ratios(old).empty
+
+
+def test_closed_loop_points_count_a_setup_once() -> None:
+    cl = P.closed_loop_points(P.precision_steps(_precision_steps()))
+    rc = cl[cl["solver"] == "rcprop"].set_index("setup")
+    # RCPROP's default ran with and without the reference: the panel takes the one without
+    assert rc.loc["default", "steps"] == 10
+    assert rc.loc["default", "time_median_s"] == pytest.approx(1.1e-3)
+    assert rc.loc["I_max=5", "rms_x"] == pytest.approx(0.03)
+    assert rc.loc["I_max=5", "rms_y"] == pytest.approx(0.03)
+    ip = cl[cl["solver"] == "ipopt"].set_index("setup")  # only with the reference: that one
+    assert ip.loc["default", "rms_x"] == pytest.approx(0.005)
+
+
+# -- the rules ---------------------------------------------------------------------------------
+
+
+def test_a_failed_step_makes_the_p95_infinite_and_counts_in_the_failure_rate() -> None:
+    times = [1e-3] * 20
+    ok = P.work_precision(P.precision_steps(_steps("eight", REPLAY, "rcprop", times, [1e-4] * 20)))
+    assert ok["subopt_p95"].iloc[0] == pytest.approx(1e-4) and ok["failure_rate"].iloc[0] == 0
+    success = [True] * 20
+    success[7] = False
+    sub = [1e-4] * 20
+    sub[7] = math.nan  # the harness writes NaN for a failed step
+    bad = P.work_precision(
+        P.precision_steps(_steps("eight", REPLAY, "rcprop", times, sub, success))
+    )
+    row = bad.iloc[0]
+    assert row["subopt_p95"] == math.inf  # one failure in 20 reaches the 95th percentile
+    assert row["subopt_median"] == pytest.approx(1e-4)
+    assert row["failure_rate"] == pytest.approx(0.05)
+    assert row["time_median_s"] == pytest.approx(1e-3)  # a failed step keeps its time
+
+
+def test_values_below_the_floor_or_negative_count_as_the_floor() -> None:
+    sub = [-1e-14, 1e-15, 0.0, 1e-13, -1e-14]
+    wp = P.work_precision(P.precision_steps(_steps("eight", REPLAY, "ipopt", [1e-3] * 5, sub)))
+    assert wp["subopt_median"].iloc[0] == P.PRECISION_FLOOR
+    assert wp["subopt_p95"].iloc[0] == P.PRECISION_FLOOR
+    assert P.PRECISION_FLOOR == 1e-12
+    # a step without a reference (NaN, succeeded) is not measured: it does not count
+    wp = P.work_precision(
+        P.precision_steps(_steps("eight", REPLAY, "ipopt", [1e-3] * 3, [math.nan, 1e-6, 1e-6]))
+    )
+    assert wp["subopt_median"].iloc[0] == pytest.approx(1e-6)
+
+
+def test_quantile_reaches_infinity_only_through_the_tail() -> None:
+    assert P.quantile([1.0, 2.0, 3.0, math.inf], 0.5) == 2.5
+    assert P.quantile([1.0, 2.0, math.inf, math.inf], 0.5) == math.inf
+    assert P.quantile([1.0, 2.0, 3.0], 0.95) == pytest.approx(np.percentile([1, 2, 3], 95))
+    assert math.isnan(P.quantile([], 0.5))
+
+
+# -- the verdict at equal accuracy -------------------------------------------------------------
+
+
+def test_equal_accuracy_takes_the_cheapest_setup_at_least_as_accurate() -> None:
+    wp = _wp_rows(
+        [
+            ("rcprop", "default", 1e-3, 1e-4),
+            ("rcprop", "I_max=50", 3e-3, 1e-8),  # RCPROP's own rungs do not change s*
+            ("ipopt", "tol=0.01", 2e-3, 1e-3),  # cheap, not accurate enough
+            ("ipopt", "tol=0.0001", 6e-3, 1e-4),  # exactly s*: counts
+            ("ipopt", "tol=1e-08", 5e-3, 1e-10),  # more accurate and cheaper still: the pick
+            ("ipopt", "default", 20e-3, 1e-12),
+        ]
+    )
+    ea = P.equal_accuracy(wp, "ipopt")
+    assert ea.s_star == 1e-4 and ea.base_time_s == 1e-3
+    assert ea.setup == "tol=1e-08" and ea.ratio == pytest.approx(5.0) and ea.reached
+    wp2 = wp[wp["setup"] != "tol=1e-08"]
+    ea = P.equal_accuracy(wp2, "ipopt")
+    assert ea.setup == "tol=0.0001" and ea.ratio == pytest.approx(6.0)
+
+
+def test_equal_accuracy_when_no_setup_reaches_it() -> None:
+    wp = _wp_rows(
+        [
+            ("rcprop", "default", 1e-3, 1e-6),
+            ("active_set", "max_iter=1", 2e-3, 1e-2),
+            ("active_set", "default", 4e-3, 1e-5),
+        ]
+    )
+    ea = P.equal_accuracy(wp, "active_set")
+    assert not ea.reached and ea.ratio is None and ea.setup is None
+    assert ea.best_subopt == 1e-5 and ea.s_star == 1e-6
+    from benchmarks.report.precision_section import describe_equal_accuracy
+
+    assert "no setup of active set (AS) reaches" in describe_equal_accuracy(ea)
+    assert not P.equal_accuracy(wp, "ipopt").peer_ran
+    # without RCPROP's default setup there is no s*
+    assert P.equal_accuracy(wp[wp["solver"] != "rcprop"], "active_set").s_star is None
+
+
+def test_equal_accuracy_from_the_steps() -> None:
+    wp = P.work_precision(P.precision_steps(_precision_steps()))
+    ea = P.equal_accuracy(wp, "ipopt")  # s* = 1e-4; tol=0.0001 (5e-5, 8 ms) is the cheapest
+    assert ea.setup == "tol=0.0001" and ea.ratio == pytest.approx(8.0)
+    assert not P.equal_accuracy(wp, "active_set").reached  # 1e-3 > 1e-4
+
+
+def test_fastest_at_each_level() -> None:
+    wp = P.work_precision(P.precision_steps(_precision_steps()))
+    picks = {lv: P.fastest_at(wp, lv) for lv in P.ACCURACY_LEVELS}
+    assert (picks[1e-2]["solver"], picks[1e-2]["setup"]) == ("rcprop", "I_max=5")
+    assert (picks[1e-4]["solver"], picks[1e-4]["setup"]) == ("rcprop", "default")
+    assert (picks[1e-6]["solver"], picks[1e-6]["setup"]) == ("rcprop", "I_max=50")
+    assert P.fastest_at(wp, 1e-14) is None  # below the floor nothing reaches
+
+
+# -- performance profiles ----------------------------------------------------------------------
+
+
+def _two_solvers(success_a: list[bool], sub_a: list[float]) -> pd.DataFrame:
+    return P.precision_steps(
+        pd.concat(
+            [
+                _steps("eight", REPLAY, "rcprop", [1e-3] * 4, sub_a, success_a),
+                _steps("eight", REPLAY, "ipopt", [4e-3] * 4, [1e-10] * 4),
+                _steps("eight", f"rcprop.I_max=1;{REPLAY}", "rcprop", [1e-4] * 4, [1e-4] * 4),
+            ],
+            ignore_index=True,
+        )
+    )
+
+
+def test_a_failed_step_moves_the_profile() -> None:
+    clean = P.profile_ratios(_two_solvers([True] * 4, [1e-5] * 4))
+    assert list(clean.columns) == ["rcprop", "ipopt"]  # default setups only: no I_max=1
+    assert (clean["rcprop"] == 1).all() and (clean["ipopt"] == 4).all()
+    assert P.profile_curve(clean["rcprop"], [1.0])[0] == 1.0
+    failed = P.profile_ratios(_two_solvers([True, True, False, True], [1e-5, 1e-5, math.nan, 1e-5]))
+    assert failed.loc[("eight", "", "ipopt", 2), "rcprop"] == math.inf
+    assert failed.loc[("eight", "", "ipopt", 2), "ipopt"] == 1.0  # now the best on that step
+    rho = P.profile_curve(failed["rcprop"], [1.0, 1e9])
+    assert list(rho) == [0.75, 0.75]  # the curve drops by that step, at every tau
+    assert list(P.profile_curve(failed["ipopt"], [1.0, 4.0])) == [0.25, 1.0]
+
+
+def test_a_step_above_the_threshold_is_unsolved() -> None:
+    frame = _two_solvers([True] * 4, [1e-5, 1e-2, 1e-5, 1e-5])
+    default = P.profile_ratios(frame)
+    assert default.loc[("eight", "", "ipopt", 1), "rcprop"] == math.inf
+    loose = P.profile_ratios(frame, threshold=0.1)
+    assert (loose["rcprop"] == 1).all()
+    assert P.PROFILE_THRESHOLD == 1e-3
+
+
+# -- the section and the verdict ----------------------------------------------------------------
+
+
+def test_the_section_and_the_verdict_with_replayed_steps() -> None:
+    run = _run(_precision_steps())
+    lines, figures = section_precision(run, first_figure=3)
+    text = "\n".join(lines)
+    assert lines[0] == TITLE
+    assert "**Work-precision, eight, replaying IPOPT (IP)'s closed loop" in text
+    assert "| RCPROP | I_max=5 | 0.500 |" in text
+    assert "IPOPT (IP) at tol=0.0001" in text and "8.0x RCPROP's 1.00 ms" in text
+    assert "no setup of active set (AS) reaches RCPROP's median suboptimality 1.0e-04" in text
+    assert "at 1e-02, RCPROP I_max=5 (0.500 ms)" in text
+    assert "**Closed loop, eight: RMS position errors per setup**" in text
+    assert "![Figure 3](figures/eight-work-precision-ipopt.png)" in text
+    assert [f.drawer for f in figures] == [
+        "work_precision_diagram",
+        "closed_loop_panel",
+        "performance_profile",
+    ]
+    verdict = "\n".join(section_verdict(run))
+    assert UNEQUAL not in verdict
+    claims = [ln for ln in verdict.splitlines() if ln.startswith("- ")]
+    assert len(claims) == len(run.paper["claims"])  # one bullet per claim still
+    ipopt_t1 = claims[0]
+    assert "At equal accuracy on eight, replaying IPOPT (IP)'s closed loop: IPOPT (IP)" in ipopt_t1
+    assert "8.0x" in ipopt_t1
+    assert "No replayed steps of eight_constrained" not in verdict  # it did not run at all
+    assert "Fastest at each accuracy level, eight" in verdict
+
+
+def test_no_replay_no_section_and_the_verdict_says_unequal_accuracies() -> None:
+    steps = _precision_steps()
+    run = _run(steps[steps["mode"] == "closed_loop"])
+    assert section_precision(run) == ([], [])
+    verdict = "\n".join(section_verdict(run))
+    assert UNEQUAL in verdict and "At equal accuracy" not in verdict
+    old = _run(steps[steps["mode"] == "closed_loop"].drop(columns="mode"))
+    assert section_precision(old) == ([], [])
+
+
+def test_the_document_carries_the_section_and_numbers_its_figures_on() -> None:
+    with_replay = build(_run(_precision_steps()).results, "now")
+    assert TITLE in with_replay.markdown
+    assert with_replay.markdown.index(TITLE) < with_replay.markdown.index("## 6. Known limitations")
+    names = [f.name for f in with_replay.figures]
+    assert names[-1] == "performance-profile" and len(set(names)) == len(names)
+    n = len(with_replay.figures)
+    assert f"![Figure {n}](figures/performance-profile.png)" in with_replay.markdown
+    steps = _precision_steps()
+    without = build(_run(steps[steps["mode"] == "closed_loop"]).results, "now")
+    assert TITLE not in without.markdown
+
+
+def test_each_kind_of_figure_draws(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from benchmarks.report import plots
+    from benchmarks.report.draw import draw_figures
+
+    monkeypatch.setattr(plots, "_DPI", 40)  # the same drawing, fewer pixels: a faster test
+
+    steps = _precision_steps()
+    success = [True] * 10
+    success[3] = False
+    steps = pd.concat(
+        [
+            steps,
+            _steps(
+                "eight",
+                f"active_set.max_iter=1;{REPLAY}",
+                "active_set",
+                [3e-3] * 10,
+                [1e-5] * 10,
+                success,
+            ),
+        ],
+        ignore_index=True,
+    )
+    _, figures = section_precision(_run(steps))
+    draw_figures(figures, tmp_path, workers=1)
+    for f in figures:
+        png = (tmp_path / f.rel).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 2000
