@@ -331,8 +331,8 @@ def test_a_failed_step_moves_the_profile() -> None:
     failed = P.profile_ratios(_two_solvers([True, True, False, True], [1e-5, 1e-5, math.nan, 1e-5]))
     assert failed.loc[("eight", "", "ipopt", 2), "rcprop"] == math.inf
     assert failed.loc[("eight", "", "ipopt", 2), "ipopt"] == 1.0  # now the best on that step
-    rho = P.profile_curve(failed["rcprop"], [1.0, 1e9])
-    assert list(rho) == [0.75, 0.75]  # the curve drops by that step, at every tau
+    rho = P.profile_curve(failed["rcprop"], [1.0, 1e9, math.inf])
+    assert list(rho) == [0.75, 0.75, 0.75]  # the curve drops by that step, at every tau
     assert list(P.profile_curve(failed["ipopt"], [1.0, 4.0])) == [0.25, 1.0]
 
 

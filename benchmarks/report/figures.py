@@ -191,13 +191,20 @@ def representative_steps(steps: pd.DataFrame, it: pd.DataFrame) -> list[tuple[in
     return sorted(chosen)
 
 
+#: Settings keys that make a run part of a replay or work-precision study, not of a sweep.
+_STUDY_KEYS = frozenset({"replay", "suboptimality"})
+
+
 def swept_parameters(run: Run, scenario: str) -> dict[str, dict[str, Any]]:
     """Parameters whose value varies across the settings of ``scenario`` that ran.
 
     Returns ``{parameter: {settings: value}}``; a settings key that does not name the parameter
     takes the scenario's or the solver's recorded value (the default it ran with).
     """
-    ran = run.ran_settings(scenario)
+    # replayed runs and a work-precision study's closed-loop rungs have their own section
+    ran = [
+        s for s in run.ran_settings(scenario) if not _STUDY_KEYS & parse_settings(s).keys()
+    ]
     if len(ran) < 2:
         return {}
     keys = list(dict.fromkeys(k for s in ran for k in parse_settings(s)))

@@ -385,4 +385,5 @@ def profile_curve(ratios: pd.Series | np.ndarray, taus: Any) -> np.ndarray:
     taus = np.asarray(taus, dtype=float)
     if not r.size:
         return np.zeros_like(taus)
-    return (r[None, :] <= taus[:, None]).mean(axis=1)
+    # an unsolved step (ratio inf) is never within any tau, not even tau = inf ("solved at all")
+    return (np.isfinite(r)[None, :] & (r[None, :] <= taus[:, None])).mean(axis=1)
