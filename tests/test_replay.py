@@ -217,3 +217,12 @@ def test_a_failing_solver_has_no_call_cost(recorders):
 
     ocp = OCP(short().problem())
     assert math.isnan(call_cost(Failing(ocp, {}), ocp, repeats=3))
+
+
+def test_a_precision_plan_beyond_the_run_limit_is_refused_before_it_is_built():
+    from benchmarks.harness.plan import PlanLimits
+
+    # 2 solvers: 3 base runs each and 2 per rung (8 rcprop, 6 ipopt): 34 runs per sweep point
+    with pytest.raises(ConfigError, match="the plan has 68 runs, above the limit of 40"):
+        plan(["eight"], ["rcprop", "ipopt"], ["T=0.05,0.1"], PlanLimits(max_runs=40), Precision())
+    assert len(plan(["eight"], ["rcprop", "ipopt"], [], precision=Precision())) == 34

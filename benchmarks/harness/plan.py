@@ -234,13 +234,11 @@ def plan(
                     )
             elif precision is not None and k in ("replay", "suboptimality"):
                 raise ConfigError(f"--set {expr}: a --precision study sets {k} itself")
-    points = [dict(kv for d in combo for kv in d.items()) for combo in itertools.product(*axes)]
     if precision is not None:
         _check_precision(precision, names)
-        entries = _precision_entries(points, names, precision)
-        count = len(scenarios) * sum(len(who) for _, who in entries)
+        rungs = sum(len(v) for s in names for v in precision.ladder(s).values())
+        count = len(scenarios) * math.prod(len(a) for a in axes) * (3 * len(names) + 2 * rungs)
     else:
-        entries = [(over, names) for over in points]
         # runs per solver: the product of the axes that sweep a scenario key or its own options
         count = len(scenarios) * sum(
             math.prod(
@@ -255,6 +253,12 @@ def plan(
             f"the plan has {count} runs, above the limit of {limits.max_runs} (raise it with "
             "--max-runs)"
         )
+    # only now, below the limit, the points themselves
+    points = [dict(kv for d in combo for kv in d.items()) for combo in itertools.product(*axes)]
+    if precision is not None:
+        entries = _precision_entries(points, names, precision)
+    else:
+        entries = [(over, names) for over in points]
     runs: dict[RunKey, RunSpec] = {}
     for name in scenarios:
         base = load(name)
