@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+from solvers.plugins import Plugin
 from solvers.registry import require
 from solvers.sqp_ import Sqp
 
@@ -23,6 +24,7 @@ class ActiveSet(Sqp):
         "CasADi nlpsol('sqpmethod') with qpOASES; Gauss-Newton Hessian through a custom hess_lag "
         "(exact Hessian diverged at long horizons); primal warm start; output silenced"
     )
+    CHOICES: ClassVar[Mapping[str, tuple[Plugin, ...]]] = {"qpsol": (Plugin("qpoases", "conic"),)}
 
     @classmethod
     def check_options(cls, o: Mapping[str, Any]) -> None:

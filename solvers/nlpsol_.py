@@ -16,8 +16,10 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from solvers import plugins
 from solvers.base import SolveResult, Status
 from solvers.errors import SolverBuildError
+from solvers.plugins import Plugin
 from solvers.registry import require
 
 if TYPE_CHECKING:
@@ -63,13 +65,33 @@ class NlpsolBackend:
     DEFAULTS: ClassVar[Mapping[str, Any]] = {}
     NOTES: ClassVar[str] = ""
     STATUS_MAP: ClassVar[Mapping[str, Status]] = {}
+    #: What the harness's timer holds for this call path (the report prints it per solver).
+    TIMED_REGION: ClassVar[str] = (
+        "through CasADi's Python binding: the parameter vector (numpy), the multiple-shooting lift "
+        "where used, the nlpsol call (inputs converted to DM, the solve, outputs back), the input "
+        "read out, and stats() for the return status (CasADi returns status, iteration count and "
+        "t_wall_total in one dictionary); the per-iteration trace is read after the timer"
+    )
+    #: The transcriptions ``shooting`` may name (:meth:`transcription` builds them).
+    SHOOTINGS: ClassVar[tuple[str, ...]] = ("single", "multiple")
+    #: The CasADi plugins the backend needs (:mod:`solvers.plugins`; default: ``PLUGIN`` alone) and
+    #: the options that choose one (``CHOICES``, e.g. ``sqp.qpsol``).
+    PLUGINS: ClassVar[tuple[Plugin, ...]] = ()
+    CHOICES: ClassVar[Mapping[str, tuple[Plugin, ...]]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "PLUGINS" not in cls.__dict__ and cls.PLUGIN and not cls.PLUGINS:
+            cls.PLUGINS = (Plugin(cls.PLUGIN, "nlpsol"),)
 
     @classmethod
     def check_options(cls, o: Mapping[str, Any]) -> None:
+        plugins.check(cls, o)
         p = cls.name
         require(
-            o["shooting"] in ("single", "multiple"),
-            f"{p}.shooting must be 'single' or 'multiple', got {o['shooting']!r}",
+            o["shooting"] in cls.SHOOTINGS,
+            f"{p}.shooting must be {' or '.join(repr(v) for v in cls.SHOOTINGS)}, "
+            f"got {o['shooting']!r}",
         )
         require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
 
@@ -79,7 +101,7 @@ class NlpsolBackend:
         self.ocp = ocp
         self.options = dict(options)
         self._multiple = self.options["shooting"] == "multiple"
-        nlp = ocp.nlp_multiple() if self._multiple else ocp.nlp_single()
+        nlp = self.transcription()
         self._native = self.native(nlp)
         problem = {k: nlp[k] for k in ("x", "p", "f", "g")}
         try:
@@ -91,6 +113,8 @@ class NlpsolBackend:
         # 30 us a solve here), which a real controller would not pay either
         self._bounds = {k: ca.DM(nlp[k]) for k in ("lbx", "ubx", "lbg", "ubg")}
         self._n_u = ocp.spec.n_u
+        # where the free inputs sit in the solution (the first n_u entries unless it says otherwise)
+        self._u_at = nlp.get("u_index", slice(0, self._n_u))
         self._zeros = np.zeros(self._n_u)
         self._stats: dict[str, Any] = {}
         self._traced: Any = None
@@ -98,6 +122,19 @@ class NlpsolBackend:
     def native(self, nlp: dict) -> dict[str, Any]:
         """The options handed to ``ca.nlpsol`` (all of them differ from CasADi's defaults)."""
         raise NotImplementedError
+
+    def transcription(self) -> dict:
+        """The NLP of the ``shooting`` option, from :class:`~solvers.problem.OCP`."""
+        return self.ocp.nlp_multiple() if self._multiple else self.ocp.nlp_single()
+
+    def start(self, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """The solver's initial point from free inputs ``w0`` (lifted for multiple shooting)."""
+        return self.ocp.lift(w0, p) if self._multiple else w0
+
+    def status(self, stats: Mapping[str, Any]) -> tuple[Status, Any]:
+        """The project's status and the plugin's own, from ``stats()``."""
+        native = stats["return_status"]
+        return self.STATUS_MAP.get(native, Status.FAILED), native
 
     @property
     def native_options(self) -> dict[str, Any]:
@@ -113,19 +150,18 @@ class NlpsolBackend:
     ) -> SolveResult:
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
-        x0 = self.ocp.lift(w0, p) if self._multiple else w0
-        sol = self._solver(x0=x0, p=p, **self._bounds)
+        sol = self._solver(x0=self.start(w0, p), p=p, **self._bounds)
         stats = self._solver.stats()
         self._stats = stats
-        u = sol["x"].full().ravel()[: self._n_u]
-        status = self.STATUS_MAP.get(stats["return_status"], Status.FAILED)
+        u = sol["x"].full().ravel()[self._u_at]
+        status, native = self.status(stats)
         return SolveResult(
             u,
             float(sol["f"]),
             status,
             int(stats.get("iter_count", 0)),
             solver_time_s=float(stats.get("t_wall_total", np.nan)),
-            extras={"native_status": stats["return_status"]},
+            extras={"native_status": native},
         )
 
     def iteration_times(
@@ -138,7 +174,7 @@ class NlpsolBackend:
 
             self._stamps: list[int] = []
             self._callback = _stamp_callback(self._stamps, self._solver)
-            nlp = self.ocp.nlp_multiple() if self._multiple else self.ocp.nlp_single()
+            nlp = self.transcription()
             opts = {**self._native, "iteration_callback": self._callback}
             with quiet_stdout():
                 self._traced = ca.nlpsol(
@@ -151,7 +187,7 @@ class NlpsolBackend:
         w0 = self._zeros if warm is None else warm
         self._stamps.clear()
         t0 = time.perf_counter_ns()
-        self._traced(x0=self.ocp.lift(w0, p) if self._multiple else w0, p=p, **self._bounds)
+        self._traced(x0=self.start(w0, p), p=p, **self._bounds)
         return [(t - t0) * 1e-9 for t in self._stamps]
 
     def trace(self) -> list[dict[str, float]]:

@@ -9,6 +9,10 @@ Decision vector: the free inputs ``u_0 .. u_{Nc-1}``, stage-major (``w[3j:3j+3] 
 the control horizon are set by ``blocking``: ``"hold"`` repeats ``u_{Nc-1}`` (the default, a choice:
 docs/paper.md#choices-where-the-paper-is-open), ``"zero"`` sets them to zero.
 
+Transcriptions of the same problem for the backends: :meth:`OCP.nlp_single` (the paper's form),
+:meth:`OCP.nlp_multiple` (the states as variables) and :meth:`OCP.nlp_stagewise` (multiple shooting
+ordered stage by stage, with the held input carried as a state: the layout fatrop reads).
+
 The cost is written as a sum of squares ``J = 1/2 ||r(w, p)||^2`` of weighted residuals (state errors,
 inputs, and ``sqrt(2 mu) max(0, h_i)`` for the penalties), which is eq. 4 / eq. 16 term by term and
 gives the Gauss-Newton Hessian ``J_r' J_r`` for free.
@@ -17,6 +21,7 @@ gives the Gauss-Newton Hessian ``J_r' J_r`` for free.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -24,7 +29,28 @@ import numpy as np
 from solvers.model import NU, NX, euler_step
 from solvers.spec import Blocking, Constraints, Limits, ProblemSpec
 
-__all__ = ["OCP", "Blocking", "Constraints", "Limits", "ProblemSpec"]
+__all__ = ["OCP", "Blocking", "Constraints", "Limits", "ProblemSpec", "StageLayout"]
+
+
+@dataclass(frozen=True)
+class StageLayout:
+    """Positions in :meth:`OCP.nlp_stagewise`'s decision vector (length ``n``).
+
+    Attributes:
+        n: length of the decision vector.
+        q_index: ``(Np+1, 6)``, the state ``q_k`` of each stage.
+        u_index: ``(Nc*3,)``, the free inputs ``u_0 .. u_{Nc-1}`` (the single-shooting ``w``).
+        h_index: ``(Np-Nc+1, 3)``, the held input carried in stages ``k >= Nc`` (empty unless
+            ``blocking = "hold"`` and ``Nc < Np``).
+        stage_var: the position of stage ``k``'s state among the stage-wise symbols (state, input,
+            state, input, .., state, state).
+    """
+
+    n: int
+    q_index: np.ndarray
+    u_index: np.ndarray
+    h_index: np.ndarray
+    stage_var: tuple[int, ...]
 
 
 class OCP:
@@ -181,6 +207,112 @@ class OCP:
             "ubg": np.concatenate([np.zeros(n_dyn), self.ubg]),
             "r": r,
         }
+
+    def nlp_stagewise(self) -> dict:
+        """Stage-wise multiple shooting: the layout that fatrop's structure detection reads.
+
+        Same cost and limits as :meth:`nlp_single`, with the decision ordered stage by stage:
+        ``q_0, u_0, q_1, u_1, .., q_{Nc-1}, u_{Nc-1}``, then one state per stage ``k >= Nc`` and no
+        input: ``[q_k; h_k]``, ``h_k`` the held input (``blocking = "hold"``), or ``q_k`` alone
+        (``"zero"``). ``q_0`` is a variable pinned to ``p``'s state by an equality, and the held
+        input is carried as a state (``h_{k+1} = h_k``, ``h_Nc = u_{Nc-1}``), so that every
+        constraint links one stage to the next only. Move blocking written as :meth:`nlp_multiple`
+        writes it (stage ``k >= Nc`` using ``u_{Nc-1}``, a variable of an earlier stage) breaks
+        fatrop's detection: "constraint found depending on a state of the previous interval".
+
+        Constraints, in this order: the pin, then for each stage ``k`` the dynamics into stage
+        ``k+1`` and stage ``k``'s hard velocity limits (fatrop wants a stage's path constraints after
+        its dynamics); hard input limits are bounds on ``u_k``.
+
+        Returns the keys of :meth:`nlp_multiple`, plus ``equality`` (one flag per row of ``g``) and
+        ``u_index`` (where the free inputs sit in ``x``; :meth:`lift_stagewise` is the start).
+        """
+        s = self.spec
+        q0, ref = self._unpack_p(self.p)
+        lay = self.stage_layout()
+        hold = lay.h_index.size > 0
+        stage_vars, states, inputs = [], [], []
+        lbx, ubx = [], []
+        for k in range(s.Np + 1):
+            x = ca.SX.sym(f"x{k}", NX + (NU if hold and k >= s.Nc else 0))
+            stage_vars.append(x)
+            states.append(x[:NX])
+            lbx.append(np.full(x.numel(), -np.inf))
+            ubx.append(np.full(x.numel(), np.inf))
+            if k < s.Nc:
+                u = ca.SX.sym(f"u{k}", NU)
+                stage_vars.append(u)
+                inputs.append(u)
+                lo, hi = self._input_bounds(1)
+                lbx.append(lo)
+                ubx.append(hi)
+            elif k < s.Np:
+                inputs.append(x[NX:] if hold else ca.SX.zeros(NU))
+        r, _ = self._terms(states, inputs, ref)
+        hard_at = {k for k in s.constrained_stages() if k > 0} if s.constraints == "hard" else set()
+        lim_q = s.limits.state_bounds()
+        rows, equality, lbg, ubg = [states[0] - q0], [True] * NX, [np.zeros(NX)], [np.zeros(NX)]
+        for k in range(s.Np + 1):
+            if k < s.Np:
+                nxt = ca.vertcat(*euler_step(states[k], inputs[k], s.T, lib=ca))
+                if hold and k + 1 >= s.Nc:
+                    nxt = ca.vertcat(nxt, inputs[k])
+                nxt_state = stage_vars[lay.stage_var[k + 1]]
+                rows.append(nxt_state - nxt)
+                equality += [True] * nxt.numel()
+                lbg.append(np.zeros(nxt.numel()))
+                ubg.append(np.zeros(nxt.numel()))
+            if k in hard_at:
+                rows.append(states[k][3:6])
+                equality += [False] * 3
+                lbg.append(-lim_q)
+                ubg.append(lim_q)
+        return {
+            "x": ca.vertcat(*stage_vars),
+            "p": self.p,
+            "f": 0.5 * ca.sumsqr(r),
+            "g": ca.vertcat(*rows),
+            "lbx": np.concatenate(lbx),
+            "ubx": np.concatenate(ubx),
+            "lbg": np.concatenate(lbg),
+            "ubg": np.concatenate(ubg),
+            "r": r,
+            "equality": equality,
+            "u_index": lay.u_index,
+        }
+
+    def stage_layout(self) -> StageLayout:
+        """Where each stage's state and input sit in :meth:`nlp_stagewise`'s decision vector."""
+        s = self.spec
+        hold = s.blocking == "hold" and s.Np > s.Nc
+        q_index, u_index, h_index = [], [], []
+        i = 0
+        for k in range(s.Np + 1):
+            q_index.append(np.arange(i, i + NX))
+            i += NX
+            if hold and k >= s.Nc:
+                h_index.append(np.arange(i, i + NU))
+                i += NU
+            if k < s.Nc:
+                u_index.append(np.arange(i, i + NU))
+                i += NU
+        return StageLayout(
+            n=i,
+            q_index=np.array(q_index),
+            u_index=np.concatenate(u_index),
+            h_index=np.array(h_index, dtype=int).reshape(-1, NU),
+            stage_var=tuple(k + min(k, s.Nc) for k in range(s.Np + 1)),
+        )
+
+    def lift_stagewise(self, w: np.ndarray, p: np.ndarray, layout: StageLayout) -> np.ndarray:
+        """A :meth:`nlp_stagewise` start from free inputs: the states they predict from ``p``'s
+        state, the inputs, and the held input."""
+        x = np.empty(layout.n)
+        x[layout.q_index] = self.predict(w, p[:NX])
+        x[layout.u_index] = w
+        if layout.h_index.size:
+            x[layout.h_index] = np.asarray(w, float)[-NU:]
+        return x
 
     def lift(self, w: np.ndarray, p: np.ndarray) -> np.ndarray:
         """A multiple-shooting start from free inputs: the states they predict from ``p``'s state."""

@@ -7,9 +7,13 @@ switch for it; with the exact Hessian sqpmethod diverged from ``Np = 20`` in pro
 docs/paper.md#prototype-measurements-behind-the-choices). ``active_set`` (:mod:`solvers.active_set_`)
 is this backend's preset with qpOASES, the paper's NMPCAS.
 
-QP plugins of the casadi wheel left out: ``proxqp`` and ``highs`` stalled on many closed-loop steps
-in a survey on this machine (``highs`` ends Search_Direction_Becomes_Too_Small on the first step of
-``eight_constrained``), and ``hpipm`` crashed the process on this dense QP.
+QP plugins of the casadi wheel left out, each declared in :data:`QP_PLUGINS` with its reason and
+probed by tests/test_probe.py in a subprocess: ``hpipm`` segfaults on the dense single-shooting QP
+(and rejects the multiple-shooting layout); ``highs`` ends Search_Direction_Becomes_Too_Small on
+the first step of ``eight`` and ``eight_constrained``; ``proxqp`` stalls with multiple shooting;
+``ipqp`` fails with multiple shooting (Non_Regular_Sensitivities). ``proxqp`` and ``ipqp``
+converged at every step of both scenarios with single shooting in a probe here (480 steps each),
+but one ``qpsol`` list serves both transcriptions.
 
 Status mapping (sqpmethod ``return_status``): Solve_Succeeded -> CONVERGED;
 Maximum_Iterations_Exceeded -> BUDGET_EXHAUSTED; Search_Direction_Becomes_Too_Small -> STALLED;
@@ -23,10 +27,39 @@ from typing import Any, ClassVar
 
 from solvers.base import Status
 from solvers.nlpsol_ import NlpsolBackend, jit_options
+from solvers.plugins import Plugin
 from solvers.registry import require
 
+_MULTIPLE = {"shooting": "multiple"}
+#: Every QP plugin of the casadi wheel considered for ``qpsol``; those with a reason do not work here.
+QP_PLUGINS: tuple[Plugin, ...] = (
+    Plugin("qpoases", "conic"),
+    Plugin("daqp", "conic"),
+    Plugin("qrqp", "conic"),
+    Plugin("piqp", "conic"),
+    Plugin("osqp", "conic"),
+    Plugin("hpipm", "conic", "segfaults on the dense single-shooting QP"),
+    Plugin(
+        "highs",
+        "conic",
+        "stalls (Search_Direction_Becomes_Too_Small from the first step of eight_constrained)",
+    ),
+    Plugin(
+        "proxqp",
+        "conic",
+        "stalls with shooting = multiple (Search_Direction_Becomes_Too_Small from the first step "
+        "of eight_constrained)",
+        _MULTIPLE,
+    ),
+    Plugin(
+        "ipqp",
+        "conic",
+        "fails with shooting = multiple (Non_Regular_Sensitivities from the first step)",
+        _MULTIPLE,
+    ),
+)
 #: The QP plugins sqpmethod may use here (each solved every step of eight and eight_constrained).
-QPSOLS = ("qpoases", "daqp", "qrqp", "piqp", "osqp")
+QPSOLS = tuple(p.name for p in QP_PLUGINS if p.works)
 #: Each plugin's options that silence it (and nothing else).
 QUIET: Mapping[str, dict[str, Any]] = {
     "qpoases": {"printLevel": "none"},
@@ -59,10 +92,12 @@ class Sqp(NlpsolBackend):
         "Maximum_Iterations_Exceeded": Status.BUDGET_EXHAUSTED,
         "Search_Direction_Becomes_Too_Small": Status.STALLED,
     }
+    PLUGINS: ClassVar[tuple[Plugin, ...]] = (Plugin("sqpmethod", "nlpsol"),)
+    CHOICES: ClassVar[Mapping[str, tuple[Plugin, ...]]] = {"qpsol": QP_PLUGINS}
 
     @classmethod
     def check_options(cls, o: Mapping[str, Any]) -> None:
-        super().check_options(o)
+        super().check_options(o)  # the declared plugins first: an unavailable qpsol says why
         require(
             o["hessian"] in ("exact", "gauss_newton"),
             f"{cls.name}.hessian must be exact or gauss_newton, got {o['hessian']!r}",

@@ -24,6 +24,15 @@ DOCUMENTED = [
     *[("sqp", {"qpsol": q}) for q in ("qpoases", "daqp", "qrqp", "piqp", "osqp")],
     ("gauss_newton", {"max_iter": 50, "tol": 1e-10}),
     ("rti", {}),
+    *[("rprop", {"variant": v}) for v in ("rprop", "irprop-")],
+    ("irprop", {}),
+    ("gd", {"max_iter": 50, "tol": 1e-8, "t0": 0.5}),
+    *[("gd", {"accel": a}) for a in ("none", "nesterov")],
+    ("nesterov", {}),
+    *[("fatrop", {"shooting": sh}) for sh in ("stagewise", "single")],
+    ("fatrop", {"tol": 1e-10, "max_iter": 100}),
+    ("alpaqa", {"tol": 1e-10, "max_iter": 2000, "memory": 20}),
+    ("alpaqa", {"native": {"alm": {"penalty_update_factor": 5}, "panoc": {"L_min": 1e-6}}}),
 ]
 
 
