@@ -51,6 +51,8 @@ class Alpaqa(NlpsolBackend):
         "jit": False,  # CasADi's default: functions evaluated by its virtual machine
         "native": {},  # further {"alm": {..}, "panoc": {..}, "lbfgs": {..}} entries, merged
     }
+    #: The accuracy knobs a work-precision study sweeps (``run --precision``).
+    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)}
     NOTES: ClassVar[str] = (
         "CasADi nlpsol('alpaqa'): ALM + PANOC with L-BFGS; tol -> alm.tolerance and "
         "dual_tolerance, max_iter -> panoc.max_iter, memory -> lbfgs.memory, the rest alpaqa's "

@@ -58,6 +58,8 @@ class Fatrop(NlpsolBackend):
         "jit": False,  # CasADi's default: functions evaluated by its virtual machine
         "native": {},  # further fatrop options, passed verbatim
     }
+    #: The accuracy knobs a work-precision study sweeps (``run --precision``).
+    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)}
     NOTES: ClassVar[str] = (
         "CasADi nlpsol('fatrop'); stage-wise transcription with structure_detection = auto "
         "(x0 pinned, the held input carried as a state after Nc) or single shooting; exact "
