@@ -14,6 +14,7 @@ import datetime as dt
 import math
 import os
 import sys
+import time
 from pathlib import Path
 
 from solvers.errors import ConfigError, NmpcbenchError
@@ -30,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="nmpcbench", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     from benchmarks.harness.plan import DEFAULT_SOLVERS
-    from benchmarks.regress import CHECK_DURATION_S, CHECK_REPEATS, CHECK_SCENARIOS
+    from benchmarks.regress import CHECK_DURATION_S, CHECK_REPEATS, CHECK_SCENARIOS, CHECK_SOLVERS
     from benchmarks.regress.baseline import BASELINE_PATH, MIN_FACTOR
 
     solvers_help = f"a solver (repeatable; default: {', '.join(DEFAULT_SOLVERS)})"
@@ -52,6 +53,25 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="KEY=V1,V2",
         help="override or sweep a key: Np=6,20  rcprop.I_max=10,20  Np:Nc=6:3,20:10",
+    )
+    p.add_argument(
+        "--precision",
+        action="store_true",
+        help="a work-precision study: every solver over its accuracy ladder, on replayed states "
+        "and in closed loop (docs/precision.md)",
+    )
+    p.add_argument(
+        "--ladder",
+        action="append",
+        default=[],
+        metavar="SOLVER.OPTION=V1,V2",
+        help="with --precision: replace one knob of a solver's ladder, e.g. rcprop.I_max=1,5,20",
+    )
+    p.add_argument(
+        "--replay-source",
+        default="ipopt",
+        metavar="SOLVER",
+        help="with --precision: the solver whose closed loop is replayed (default: ipopt)",
     )
     p.add_argument(
         "--out", metavar="DIR", help="results folder (default: a new one under results/)"
@@ -81,6 +101,18 @@ def build_parser() -> argparse.ArgumentParser:
         "during one (default: one per core; 1: in this process)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument(
+        "--cluster",
+        metavar="local:N",
+        help="run the sweep's units on a Dask cluster of N worker processes started here (needs "
+        "nmpcbench[cluster]; README: three ways to run a sweep)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the sweep's units on the workers of a running Dask scheduler, e.g. "
+        "tcp://HOST:8786 (default: $NMPCBENCH_SCHEDULER; needs nmpcbench[cluster])",
+    )
     p.add_argument(
         "--dry-run",
         action="store_true",
@@ -133,7 +165,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=CHECK_DURATION_S,
         help=f"seconds of each scenario per repeat (default {CHECK_DURATION_S:g})",
     )
-    p.add_argument("--solver", action="append", metavar="NAME", help=solvers_help)
+    p.add_argument(
+        "--solver",
+        action="append",
+        metavar="NAME",
+        help=f"a solver (repeatable; default: {', '.join(CHECK_SOLVERS)})",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_limits(p)
     p.set_defaults(func=cmd_measure)
@@ -227,6 +264,7 @@ def main(argv: list[str] | None = None) -> int:
 # -- list and run ----------------------------------------------------------------------------------
 def cmd_list(args: argparse.Namespace) -> int:
     from scenarios import load, scenario_names
+    from solvers.plugins import unavailable
     from solvers.registry import available_solvers, solver_class
 
     print("scenarios:")
@@ -235,10 +273,18 @@ def cmd_list(args: argparse.Namespace) -> int:
         table = f"  (paper Table {sc.paper_table})" if sc.paper_table else ""
         print(f"  {name:28s} {sc.title}{table}")
     print("solvers:")
+    missing = []
     for name in available_solvers():
         cls = solver_class(name)
         print(f"  {name:28s} {(cls.__doc__ or '').strip().splitlines()[0]}")
         print(f"  {'':28s} options: " + ", ".join(f"{k}={v!r}" for k, v in cls.DEFAULTS.items()))
+        # declared data (solvers/plugins.py, probed by tests/test_probe.py): no probe here
+        for what, why in unavailable(cls):
+            missing.append((f"{name}.{what}" if "=" in what else name, why))
+    if missing:
+        print("unavailable here:")
+        for what, why in missing:
+            print(f"  {what:28s} {why}")
     return 0
 
 
@@ -296,6 +342,23 @@ def _acquire(folder) -> None:
         raise ConfigError(f"--out {e}") from None
 
 
+def _precision(args: argparse.Namespace):
+    """The work-precision study ``--precision`` asks for (``--ladder``/``--replay-source``), or None."""
+    from benchmarks.harness.plan import Precision, parse_ladder
+
+    if not args.precision:
+        if args.ladder or args.replay_source != "ipopt":
+            raise ConfigError("--ladder and --replay-source need --precision")
+        return None
+    ladders: dict = {}
+    for expr in args.ladder:
+        solver, option, values = parse_ladder(expr)
+        if option in ladders.get(solver, {}):
+            raise ConfigError(f"--ladder {expr}: {solver}.{option} is given twice")
+        ladders.setdefault(solver, {})[option] = values
+    return Precision(args.replay_source, ladders)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from benchmarks.harness.executor import Executor
     from benchmarks.harness.plan import plan
@@ -307,7 +370,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.jobs > cores:
         print(f"nmpcbench: note: --jobs {args.jobs} capped at the {cores} cores", file=sys.stderr)
         args.jobs = cores
-    runs = plan(args.scenarios, args.solver, args.set, _limits(args))
+    from benchmarks.harness.cluster import engine_of  # imports no Dask (Cluster.connect does)
+
+    engine = engine_of(args.cluster, args.scheduler)
+    runs = plan(args.scenarios, args.solver, args.set, _limits(args), _precision(args))
     if args.dry_run:
         for r in runs:
             print(f"{r.scenario.name}  {r.settings}  {r.solver}  ({r.scenario.n_steps} steps)")
@@ -316,15 +382,30 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"plan: {len(runs)} runs, {total} closed-loop steps (dry run: nothing run or written)"
         )
         return 0
-    folder = _out_folder(args)  # every check before anything is written; holds the folder's lock
+    cluster = None
+    if engine is not None:  # started and every worker checked before anything is written
+        from benchmarks.harness.cluster import Cluster
+
+        cluster = Cluster.connect(engine)
+    try:
+        folder = _out_folder(args)  # every check before anything is written; holds its lock
+    except BaseException:
+        if cluster is not None:
+            cluster.close()
+        raise
     try:
         with Executor(
             reference=not args.no_suboptimality,
             jobs=args.jobs,
             trace=args.trace,
             progress=not args.quiet,
+            rotate=True,
+            cluster=cluster,
         ) as ex:
+            t0 = time.perf_counter()
             ex.run(runs, folder, command=args.argv, resume=args.resume)
+            if cluster is not None and not args.quiet:
+                print(cluster.note(ex.unit_times, time.perf_counter() - t0), file=sys.stderr)
         summary = ex.summary
     except OSError as e:  # a full disk, a folder removed under the run: finished runs are kept
         where = f" {e.filename}" if e.filename else ""
@@ -334,6 +415,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         ) from None
     finally:
         folder.release()
+        if cluster is not None:
+            cluster.close()
     if not args.quiet:
         _print_summary(summary)
     print(f"results: {folder.path}")
@@ -382,7 +465,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 # -- the regression check --------------------------------------------------------------------------
 def cmd_measure(args: argparse.Namespace) -> int:
-    from benchmarks.regress import CHECK_SCENARIOS
+    from benchmarks.regress import CHECK_SCENARIOS, CHECK_SOLVERS
     from benchmarks.regress.measure import measure
 
     out = measure(
@@ -390,7 +473,7 @@ def cmd_measure(args: argparse.Namespace) -> int:
         Path(args.out),
         repeats=args.repeats,
         duration=args.duration,
-        solvers=args.solver,
+        solvers=args.solver or list(CHECK_SOLVERS),
         quiet=args.quiet,
         command=args.argv,
         limits=_limits(args),

@@ -1,10 +1,15 @@
-"""The one executor of a sweep: every run of a plan, in order, into one results folder.
+"""The one executor of a sweep: every run of a plan, unit by unit, into one results folder.
 
-``nmpcbench run`` and ``nmpcbench measure`` both come here. For each (scenario, settings, solver)
-run the executor builds (once per problem) the shared CasADi problem and the tight reference, runs
-the closed loop, optionally a ``--trace`` pass, and hands the finished run to the results store; it
-is also the one writer of ``run.json`` and the one place that records machine, versions and the
-paper's open points. BLAS/OpenMP pools are held at one thread for the whole sweep.
+``nmpcbench run`` and ``nmpcbench measure`` both come here. The plan is cut into units
+(:class:`~benchmarks.harness.units.Unit`): one scenario and base settings with all of its solver runs, which execute back to
+back in one process, so that a ratio never mixes two processes or machines. For each run the
+:class:`~benchmarks.harness.units.UnitRunner` builds (once per problem) the shared CasADi problem and the tight reference,
+runs the closed loop and optionally a ``--trace`` pass; when a unit has ended, the executor hands
+its finished runs to the results store (a unit killed half-way leaves nothing of itself). Units run
+in this process, or on Dask workers (:mod:`benchmarks.harness.cluster`, imported only then); in
+both cases only this process writes the folder. The executor is also the one writer of
+``run.json`` and the one place that records machine, versions and the paper's open points.
+BLAS/OpenMP pools are held at one thread for the whole sweep (on each worker, for each unit).
 """
 
 from __future__ import annotations
@@ -12,14 +17,12 @@ from __future__ import annotations
 import contextlib
 import datetime as dt
 import sys
-import time
-from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from benchmarks.harness.choices import CHOICES, TIMING
-from benchmarks.harness.closed_loop import merge_trace, run_closed_loop
 from benchmarks.harness.plan import RunSpec
-from benchmarks.harness.reference import Reference, ReferencePool, References
+from benchmarks.harness.reference import ReferencePool
+from benchmarks.harness.units import IN_PROCESS, Unit, UnitOutput, UnitRunner, plan_units
 from benchmarks.store import Results, ResultsFolder, RunKey, RunMeta, RunRecord
 from benchmarks.store.provenance import (
     blas_info,
@@ -31,8 +34,10 @@ from benchmarks.store.provenance import (
 )
 from scenarios.references import is_file_reference
 from solvers.errors import ConfigError, ResultsError
-from solvers.problem import OCP, ProblemSpec
 from solvers.registry import non_default, solver_class
+
+if TYPE_CHECKING:
+    from benchmarks.harness.cluster import Cluster
 
 REFERENCE_OFF = "off in this folder"
 
@@ -90,6 +95,7 @@ def solvers_meta(runs: list[RunSpec], natives: dict[str, dict[str, Any]]) -> dic
             {
                 "defaults": dict(cls.DEFAULTS),
                 "notes": cls.NOTES,
+                "timed_region": getattr(cls, "TIMED_REGION", ""),
                 "options": {},
                 "non_default": {},
                 "native": {},
@@ -110,28 +116,37 @@ class Executor:
     Args:
         reference: solve every step again with the tight IPOPT reference (scenarios may turn it
             off with ``suboptimality = false``).
-        jobs: worker processes for the reference solves (1: in this process).
+        jobs: worker processes for the reference solves in this process (1: in this process;
+            on a cluster each worker solves its units' references itself).
         trace: after each run, a separate pass that times every solver iteration.
         progress: draw a progress bar on stderr.
+        rotate: unit ``i`` runs its solvers starting at the ``i mod n``-th (:func:`plan_units`);
+            ``nmpcbench measure`` orders its solvers itself and leaves this off.
+        cluster: run the units on these Dask workers (None: in this process).
     """
 
     def __init__(
-        self, *, reference: bool = True, jobs: int = 1, trace: bool = False, progress: bool = False
+        self,
+        *,
+        reference: bool = True,
+        jobs: int = 1,
+        trace: bool = False,
+        progress: bool = False,
+        rotate: bool = False,
+        cluster: Cluster | None = None,
     ) -> None:
         self.reference, self.jobs, self.trace, self.progress = reference, jobs, trace, progress
+        self.rotate, self.cluster = rotate, cluster
         self._use_reference = reference
-        self._ocps: dict[ProblemSpec, tuple[OCP, float]] = {}
-        self._refs: dict[ProblemSpec, References] = {}
-        self._pool: ReferencePool | None = None
+        self._runner = UnitRunner()
         self.summary: Any = None  # summary.csv of the last folder run, as written
+        self.unit_times: list[float] = []  # each unit's own time, where it ran (last folder run)
 
     def __enter__(self) -> Executor:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._pool is not None:
-            self._pool.close()
-            self._pool = None
+        self._runner.close()
 
     # -- run.json ------------------------------------------------------------------------------
     def _fingerprint(self, r: RunSpec, shared: dict[str, Any]) -> dict[str, Any]:
@@ -169,7 +184,10 @@ class Executor:
         meta.finished, meta.complete = None, False
         meta.solvers = solvers_meta(runs, {rec.key.solver: rec.native_options for rec in records})
         meta.fingerprints = {str(k): fingerprint_digest(fp) for k, fp in fps.items()}
-        meta.invocations.append({"command": command, "started": started, "finished": None})
+        engine = self.cluster.name if self.cluster is not None else IN_PROCESS
+        meta.invocations.append(
+            {"command": command, "started": started, "finished": None, "engine": engine}
+        )
         return meta
 
     # -- the sweep -----------------------------------------------------------------------------
@@ -218,11 +236,19 @@ class Executor:
         meta = self._meta(meta, runs, command, records, fps, shared)
         folder.write_meta(meta)
         done = set(meta.done)
-        todo = [r for r in runs if r.key not in done]
+        # a unit is what is left of it: all of it, or (the command killed while it wrote the unit's
+        # runs) the runs whose marks it had not written yet
+        todo = [
+            Unit(u.index, left)
+            for u in plan_units(runs, rotate=self.rotate)
+            if (left := tuple(r for r in u.runs if r.key not in done))
+        ]
+        position = {r.key: i for i, r in enumerate(runs)}  # a mark's index: its place in the plan
         if resume:
             folder.rebuild(res)  # the tables again from runs/ alone: a kill may have torn an append
+            n_todo = sum(len(u.runs) for u in todo)
             print(
-                f"resuming {folder.path}: {len(runs) - len(todo)} of {len(runs)} runs already done",
+                f"resuming {folder.path}: {len(runs) - n_todo} of {len(runs)} runs already done",
                 file=sys.stderr,
             )
         natives = {rec.key.solver: rec.native_options for rec in records}
@@ -230,7 +256,7 @@ class Executor:
         try:
             with threadpool_limits(limits=1):
                 meta.timing_blas = blas_info()
-                self._run_all(todo, folder, records, fps, natives)
+                self._run_all(todo, folder, records, fps, natives, position)
             finished = True
         finally:  # run.json and summary.csv once per invocation, never per run
             meta.done = [k for k in meta.planned if k in {rec.key for rec in records}]
@@ -240,41 +266,62 @@ class Executor:
                 meta.invocations[-1]["finished"] = meta.finished
                 meta.complete = len(meta.done) == len(meta.planned)
                 folder.write_meta(meta)
-                self.summary = folder.write_summary(records)
+                self.summary = folder.write_summary(sorted(records, key=lambda r: r.index))
             else:  # interrupted or failed: best effort, the marks stay the truth
                 with contextlib.suppress(OSError):
                     folder.write_meta(meta)
-                    folder.write_summary(records)
+                    folder.write_summary(sorted(records, key=lambda r: r.index))
         return meta
-
-    def _problem(self, spec: ProblemSpec) -> tuple[OCP, float]:
-        if spec not in self._ocps:
-            t0 = time.perf_counter()
-            self._ocps[spec] = (OCP(spec), time.perf_counter() - t0)
-        return self._ocps[spec]
-
-    def _reference(self, r: RunSpec, spec: ProblemSpec, ocp: OCP) -> References | None:
-        if not (self._use_reference and r.scenario.suboptimality):
-            return None
-        if spec not in self._refs:
-            self._refs[spec] = self._pool.reference(spec) if self._pool else Reference(ocp)
-        return self._refs[spec]
 
     def _run_all(
         self,
-        todo: list[RunSpec],
+        todo: list[Unit],
         folder: ResultsFolder,
         records: list[RunRecord],
         fps: dict[RunKey, dict[str, Any]],
         natives: dict[str, dict[str, Any]],
+        position: dict[RunKey, int],
     ) -> None:
-        """Run ``todo`` in order, appending each finished run's mark to ``records``."""
+        """Run the units ``todo``, writing each one's runs as it ends (a unit killed half-way
+        leaves nothing of itself), appending their marks to ``records``."""
         from tqdm import tqdm
 
-        if self.jobs > 1 and self._use_reference and any(r.scenario.suboptimality for r in todo):
-            if self._pool is None:  # started before the first timed step, never during one
-                self._pool = ReferencePool(self.jobs)
-        total = sum(r.scenario.n_steps for r in todo)
+        def write(out: UnitOutput) -> None:
+            for done in sorted(out.runs, key=lambda d: position[d.key]):  # base RCPROP run first
+                o = done.out
+                natives[done.key.solver] = o.native_options
+                if o.run_status != "done":
+                    tqdm.write(f"nmpcbench: warning: {done.key}: {o.run_status}", file=sys.stderr)
+                records.append(
+                    folder.write_run(
+                        done.key,
+                        position[done.key],
+                        o.steps,
+                        o.iterations,
+                        run_status=o.run_status,
+                        build_time_s=o.build_time_s,
+                        problem_build_s=done.problem_build_s,
+                        call_cost_s=o.call_cost_s,
+                        options=o.options,
+                        native_options=o.native_options,
+                        fingerprint=fps[done.key],
+                        where=out.where,
+                    )
+                )
+
+        if self.cluster is not None:
+            self.unit_times = self.cluster.run_units(
+                todo,
+                write,
+                reference=self._use_reference,
+                trace=self.trace,
+                progress=self.progress,
+            )
+            return
+        wants_pool = self.jobs > 1 and self._use_reference and self._runner.pool is None
+        if wants_pool and any(r.scenario.suboptimality for u in todo for r in u.runs):
+            self._runner.pool = ReferencePool(self.jobs)  # before the first timed step
+        total = sum(r.scenario.n_steps for u in todo for r in u.runs)
         bar = tqdm(
             total=total,
             unit="step",
@@ -283,58 +330,18 @@ class Executor:
             dynamic_ncols=True,
             mininterval=0.5,
         )
-        index0 = len(records)
+        self.unit_times = []
         try:
-            for i, r in enumerate(todo):
-                records.append(
-                    self._one(
-                        r,
-                        index0 + i,
-                        folder,
-                        bar.update,
-                        bar.set_description,
-                        tqdm.write,
-                        natives,
-                        fps[r.key],
-                    )
+            for k, unit in enumerate(todo):
+                bar.set_postfix_str(f"unit {k + 1}/{len(todo)}", refresh=False)
+                out = self._runner.run(
+                    unit,
+                    reference=self._use_reference,
+                    trace=self.trace,
+                    on_step=bar.update,
+                    describe=bar.set_description,
                 )
+                self.unit_times.append(out.elapsed_s)
+                write(out)
         finally:
             bar.close()
-
-    def _one(
-        self,
-        r: RunSpec,
-        index: int,
-        folder: ResultsFolder,
-        on_step: Callable[..., Any],
-        describe: Callable[[str], Any],
-        warn: Callable[..., Any],
-        natives: dict[str, dict[str, Any]],
-        fingerprint: dict[str, Any],
-    ) -> RunRecord:
-        label = f"{r.scenario.name} {r.settings} {r.solver}"
-        describe(label)
-        spec = r.scenario.problem(r.solver)
-        ocp, problem_build_s = self._problem(spec)
-        out = run_closed_loop(
-            r.scenario, r.solver, r.settings, ocp, self._reference(r, spec, ocp), on_step=on_step
-        )
-        natives[r.solver] = out.native_options
-        if out.run_status != "done":
-            warn(f"nmpcbench: warning: {r.key}: {out.run_status}", file=sys.stderr)
-        if self.trace and out.run_status == "done":
-            describe(f"{label} (trace)")
-            traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None, traced=True)
-            out.iterations = merge_trace(out.iterations, traced.iterations)
-        return folder.write_run(
-            r.key,
-            index,
-            out.steps,
-            out.iterations,
-            run_status=out.run_status,
-            build_time_s=out.build_time_s,
-            problem_build_s=problem_build_s,
-            options=out.options,
-            native_options=out.native_options,
-            fingerprint=fingerprint,
-        )

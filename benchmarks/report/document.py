@@ -11,8 +11,10 @@ from typing import Any
 
 from benchmarks.report.figures import Figure, section_figures
 from benchmarks.report.header import section_header
+from benchmarks.report.hosts import section_hosts
 from benchmarks.report.limitations import section_limitations
 from benchmarks.report.model import Run, load_paper
+from benchmarks.report.precision_section import section_precision
 from benchmarks.report.settings import section_settings
 from benchmarks.report.tables import section_tables
 from benchmarks.report.verdict import section_verdict
@@ -33,12 +35,15 @@ def build(results: Results, generated: str, paper: dict[str, Any] | None = None)
     limitations."""
     run = Run(results, paper or load_paper())
     figure_lines, figures = section_figures(run)
+    precision_lines, precision_figures = section_precision(run, len(figures) + 1)
     lines = [
         *section_header(run, generated),
+        *section_hosts(run),
         *section_verdict(run),
         *section_tables(run),
         *section_settings(run),
         *figure_lines,
+        *precision_lines,
         *section_limitations(run),
     ]
-    return Document("\n".join(lines).rstrip() + "\n", figures)
+    return Document("\n".join(lines).rstrip() + "\n", figures + precision_figures)

@@ -240,9 +240,11 @@ class ResultsFolder:
         run_status: str,
         build_time_s: float,
         problem_build_s: float = math.nan,
+        call_cost_s: float = math.nan,
         options: dict[str, Any] | None = None,
         native_options: dict[str, Any] | None = None,
         fingerprint: dict[str, Any] | None = None,
+        where: dict[str, str] | None = None,
     ) -> RunRecord:
         """Write one finished run and bring the folder's three tables up to date.
 
@@ -259,10 +261,12 @@ class ResultsFolder:
             run_status=run_status,
             build_time_s=build_time_s,
             problem_build_s=problem_build_s,
+            call_cost_s=call_cost_s,
             options=dict(options or {}),
             native_options=dict(native_options or {}),
-            summary=summarize_run(steps, key, build_time_s, run_status),
+            summary=summarize_run(steps, key, build_time_s, run_status, call_cost_s),
             fingerprint=dict(fingerprint or {}),
+            where=dict(where or {}),
         )
         # each table is formatted once: the same text is the run's file and its rows in the folder's
         # table (formatting floats is most of the cost of writing a run)
@@ -311,7 +315,7 @@ class ResultsFolder:
             steps.append(s)
             if len(i):
                 iters.append(i)
-            rows.append(summarize_run(s, r.key, r.build_time_s, r.run_status))
+            rows.append(summarize_run(s, r.key, r.build_time_s, r.run_status, r.call_cost_s))
         return Results(
             path=self.path,
             meta=meta,

@@ -108,10 +108,14 @@ class RunRecord:
     run_status: str
     build_time_s: float = math.nan
     problem_build_s: float = math.nan
+    call_cost_s: float = math.nan  # the fixed per-call cost (a trivial step), after its loop
     options: dict[str, Any] = field(default_factory=dict)
     native_options: dict[str, Any] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
     fingerprint: dict[str, Any] = field(default_factory=dict)  # schema.RUN_FINGERPRINT_KEYS
+    #: where its unit ran: ``host``, ``cpu`` (model) and ``worker`` (``in-process`` or a Dask
+    #: worker's address); empty in a mark written before the field existed (read as unknown)
+    where: dict[str, str] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -130,6 +134,7 @@ class RunRecord:
                 run_status=str(data["run_status"]),
                 build_time_s=_num(data.get("build_time_s")),
                 problem_build_s=_num(data.get("problem_build_s")),
+                call_cost_s=_num(data.get("call_cost_s")),
                 options=dict(data.get("options") or {}),
                 native_options=dict(data.get("native_options") or {}),
                 summary={
@@ -137,6 +142,7 @@ class RunRecord:
                     for k, v in dict(data.get("summary") or {}).items()
                 },
                 fingerprint=dict(data.get("fingerprint") or {}),
+                where={str(k): str(v) for k, v in dict(data.get("where") or {}).items()},
             )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise ResultsError(f"{where}: malformed run mark ({type(e).__name__}: {e})") from None

@@ -161,9 +161,11 @@ def _short(v: Any, width: int = 40) -> str:
     return text[:width].rstrip(", ") + ", ..." + close if close else text[:width] + "..."
 
 
-def fingerprint_difference(old: dict[str, Any], new: dict[str, Any]) -> str | None:
+def fingerprint_difference(
+    old: dict[str, Any], new: dict[str, Any], template: str = "{name} was {old} and is now {new}"
+) -> str | None:
     """The first field in which two fingerprints differ, as words ("scenario Q was [..] and is now
-    [..]"), or None when they are equal."""
+    [..]"; ``template`` words it otherwise), or None when they are equal."""
     if old == new:
         return None
     keys = list(dict.fromkeys([*_FIELD_NAMES, *old, *new]))
@@ -175,12 +177,33 @@ def fingerprint_difference(old: dict[str, Any], new: dict[str, Any]) -> str | No
         if isinstance(a, dict) and isinstance(b, dict):
             for sub in dict.fromkeys([*a, *b]):
                 if a.get(sub, _MISSING) != b.get(sub, _MISSING):
-                    return (
-                        f"{name} {sub} was {_word(a.get(sub, _MISSING))} "
-                        f"and is now {_word(b.get(sub, _MISSING))}"
+                    return template.format(
+                        name=f"{name} {sub}",
+                        old=_word(a.get(sub, _MISSING)),
+                        new=_word(b.get(sub, _MISSING)),
                     )
-        return f"{name} was {_word(a)} and is now {_word(b)}"
+        return template.format(name=name, old=_word(a), new=_word(b))
     return "its fingerprint differs"
+
+
+#: What a worker must share with the client that sends it work (its CPU may differ: recorded)
+WORKER_MATCH_KEYS = ("git_commit", "packages")
+
+
+def worker_difference(client: dict[str, Any], worker: dict[str, Any]) -> str | None:
+    """How a worker's :func:`invocation_fingerprint` differs from the client's in commit or
+    package versions ("package numpy is 2.1.0 on the worker and 2.0.2 on the client"), or None."""
+    return fingerprint_difference(
+        {k: client.get(k) for k in WORKER_MATCH_KEYS},
+        {k: worker.get(k) for k in WORKER_MATCH_KEYS},
+        "{name} is {new} on the worker and {old} on the client",
+    )
+
+
+def host_identity(worker: str) -> dict[str, str]:
+    """Where a unit of a sweep runs: this host's name, its CPU model, and ``worker`` (a Dask
+    worker's address, or ``in-process``); a run mark's ``where``."""
+    return {"host": platform.node() or "unknown", "cpu": cpu_model(), "worker": worker}
 
 
 _MISSING = object()

@@ -1,0 +1,360 @@
+"""Sweeps on Dask workers: ``nmpcbench run --cluster local:N`` or ``--scheduler tcp://HOST:PORT``.
+
+Dask distributed is the engine (scheduling, worker restarts, retries); nmpcbench adds what keeps
+its guarantees. The unit of work is the executor's :class:`~benchmarks.harness.units.Unit`: one
+scenario and base settings with all of its solvers, run back to back in one worker process by the
+same :class:`~benchmarks.harness.units.UnitRunner` as in-process (BLAS at one thread, one unit at
+a time per worker process whatever its thread count, the reference solves in that process after
+each timed loop), so a ratio never mixes two workers. A worker returns a unit whole; only the
+client writes the results folder, so a worker killed mid-unit loses that unit alone, which Dask
+runs again (``distributed.scheduler.allowed-failures`` deaths, :data:`UNIT_RETRIES` exceptions),
+and a unit that fails on every try becomes failed runs and the sweep goes on.
+
+A worker whose nmpcbench commit or package versions differ from the client's is refused, named,
+before anything is written (and, if it joins later, when it takes its first unit). Dask is
+imported here alone, and this module only when one of the two options is given: an in-process
+sweep needs no Dask.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+import re
+import socket
+import sys
+import threading
+import time
+import uuid
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from benchmarks.harness.units import Unit, UnitOutput, UnitRunner, failed_unit
+from benchmarks.store.provenance import host_identity, invocation_fingerprint, worker_difference
+from solvers.errors import ConfigError, ResultsError
+
+SCHEDULER_ENV = "NMPCBENCH_SCHEDULER"  # the default of --scheduler
+UNIT_RETRIES = 2  # a unit whose code raises is tried this many more times (worker deaths: Dask's)
+CONNECT_TIMEOUT_S = 10.0
+INSTALL_HINT = "pip install 'nmpcbench[cluster]' (in a checkout: pip install -e '.[cluster]')"
+_LOCAL = re.compile(r"local:(\d+)")
+#: What a worker of ours changes from Dask's defaults: its profiler samples every thread's stack
+#: every 10 ms, which would interrupt the timed loops; and a nanny starts its worker with
+#: MALLOC_TRIM_THRESHOLD_=65536, which made IPOPT's steps 17% slower here (glibc then returns
+#: memory to the system at every free of a large block). Both off (README: a worker by hand).
+WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+}
+
+
+@dataclass(frozen=True)
+class Engine:
+    """Where a sweep's units run: ``local`` workers of a cluster started here, or ``scheduler``."""
+
+    local: int = 0
+    scheduler: str = ""
+    given_by: str = "--scheduler"  # or $NMPCBENCH_SCHEDULER: where an error points
+
+    @property
+    def name(self) -> str:
+        return f"local:{self.local}" if self.local else self.scheduler
+
+
+def engine_of(cluster: str | None, scheduler: str | None) -> Engine | None:
+    """The engine the options name (None: in-process), checked before anything runs. A
+    ``--scheduler`` left out defaults to ``$NMPCBENCH_SCHEDULER``, unless ``--cluster`` is given.
+
+    Raises:
+        ConfigError: both options, a ``--cluster`` that is not ``local:N`` with N >= 1, a
+            ``--scheduler`` that is not an address.
+    """
+    if cluster is not None and scheduler is not None:
+        raise ConfigError("--cluster and --scheduler exclude each other: give one")
+    if cluster is not None:
+        m = _LOCAL.fullmatch(cluster.strip())
+        if not m:
+            raise ConfigError(f"--cluster {cluster}: expected local:N (N worker processes here)")
+        if int(m.group(1)) < 1:
+            raise ConfigError(f"--cluster {cluster}: N must be >= 1 worker processes")
+        return Engine(local=int(m.group(1)))
+    if scheduler is None:
+        scheduler = os.environ.get(SCHEDULER_ENV) or None
+        where = f"${SCHEDULER_ENV}"
+    else:
+        where = "--scheduler"
+    if scheduler is None:
+        return None
+    address = scheduler.strip()
+    if "://" not in address:
+        address = f"tcp://{address}"
+    if not re.fullmatch(r"[a-z]+://\S+", address):
+        raise ConfigError(f"{where} {scheduler!r}: expected an address, e.g. tcp://HOST:8786")
+    return Engine(scheduler=address, given_by=where)
+
+
+def _reachable(address: str, where: str) -> None:
+    """Fail at once, in one line, when nothing listens at a tcp:// address (Dask would retry
+    for its whole connect timeout)."""
+    m = re.fullmatch(r"tcp://\[?([^\]]+?)\]?:(\d+)", address)
+    if not m:
+        return  # another protocol, or no port: Dask's own connect says what is wrong
+    try:
+        socket.create_connection((m.group(1), int(m.group(2))), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as e:
+        raise ConfigError(
+            f"{where} {address}: cannot connect ({e.strerror or type(e).__name__}); is "
+            "`dask scheduler` running there?"
+        ) from None
+
+
+class Cluster:
+    """A Dask client (and the cluster it started, for ``local:N``) that runs units.
+
+    Use :meth:`connect`; close it when done.
+    """
+
+    def __init__(self, engine: Engine, client: Any, owned: Any = None) -> None:
+        self.engine, self.client, self._owned = engine, client, owned
+        self.shared = invocation_fingerprint()  # the client's commit, CPU and versions
+        self.workers = 0  # connected at the start (check_workers)
+
+    @property
+    def name(self) -> str:
+        return self.engine.name
+
+    @classmethod
+    def connect(cls, engine: Engine) -> Cluster:
+        """Start ``local:N`` workers or connect to the scheduler, then check every worker.
+
+        Raises:
+            ConfigError: Dask is not installed, the scheduler cannot be reached, a worker runs
+                another commit or other package versions (naming it and the difference).
+        """
+        try:
+            import dask
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise ConfigError(
+                f"--cluster and --scheduler need Dask distributed: {INSTALL_HINT}"
+            ) from None
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+        owned = None
+        with dask.config.set(WORKER_CONFIG):
+            if engine.local:
+                try:
+                    with warnings.catch_warnings():  # "port 8787 is already in use": another one's
+                        warnings.simplefilter("ignore")
+                        owned = LocalCluster(
+                            n_workers=engine.local,
+                            threads_per_worker=1,
+                            processes=True,
+                            dashboard_address=None,
+                            silence_logs=logging.ERROR,
+                        )
+                except Exception as e:  # noqa: BLE001 -- whatever stopped the workers, one line
+                    first = str(e).splitlines()[0] if str(e) else type(e).__name__
+                    raise ConfigError(
+                        f"--cluster {engine.name}: the workers did not start ({first})"
+                    ) from None
+                client = Client(owned)
+            else:
+                _reachable(engine.scheduler, engine.given_by)
+                try:
+                    client = Client(engine.scheduler, timeout=CONNECT_TIMEOUT_S)
+                except (OSError, TimeoutError) as e:
+                    first = str(e).splitlines()[0] if str(e) else type(e).__name__
+                    raise ConfigError(
+                        f"{engine.given_by} {engine.scheduler}: cannot connect ({first})"
+                    ) from None
+        self = cls(engine, client, owned)
+        try:
+            self.check_workers()
+        except BaseException:
+            self.close()
+            raise
+        if not self.workers:
+            print(
+                f"nmpcbench: note: {engine.name} has no worker yet; the units wait for one",
+                file=sys.stderr,
+            )
+        return self
+
+    def check_workers(self) -> None:
+        """Refuse the sweep if a connected worker runs another commit or other package versions."""
+        identities = self.client.run(_identity)
+        self.workers = len(identities)
+        for address, (where, theirs) in sorted(identities.items()):
+            diff = worker_difference(self.shared, theirs)
+            if diff:
+                raise ConfigError(_refusal(address, where, diff))
+
+    def note(self, unit_times: list[float], wall_s: float) -> str:
+        """One line on what the engine cost: the sweep's wall time against the units' own time on
+        their workers (the rest: startup, scheduling, transfer, idle workers at the end)."""
+        n, busy = len(unit_times), sum(unit_times)
+        if not n:
+            return f"{self.name}: no unit ran ({wall_s:.1f} s)"
+        over = (self.workers * wall_s - busy) / n if self.workers else math.nan
+        return (
+            f"{self.name}: {n} units in {wall_s:.1f} s on {self.workers} workers; the units' own "
+            f"time {busy:.1f} s; engine overhead {over:.3f} worker-s per unit "
+            "(workers x wall - own time, over units)"
+        )
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.client.close(timeout=5)
+        if self._owned is not None:
+            with contextlib.suppress(Exception):
+                self._owned.close(timeout=5)
+
+    # -- the sweep -----------------------------------------------------------------------------
+    def run_units(
+        self,
+        units: list[Unit],
+        write: Callable[[UnitOutput], None],
+        *,
+        reference: bool,
+        trace: bool,
+        progress: bool,
+    ) -> list[float]:
+        """Run ``units`` on the workers, handing each to ``write`` as it ends (in this process,
+        in the order they end); returns each finished unit's own time on its worker.
+
+        Raises:
+            ResultsError: a worker that joined during the sweep runs another commit or other
+                package versions (the units written so far are kept).
+        """
+        from distributed import as_completed
+        from tqdm import tqdm
+
+        token = uuid.uuid4().hex[:8]
+        futures = {
+            self.client.submit(
+                _run_unit,
+                u,
+                reference,
+                trace,
+                self.shared,
+                key=f"nmpcbench-unit-{u.index}-{token}",
+                pure=False,
+                retries=UNIT_RETRIES,
+            ): u
+            for u in units
+        }
+        bar = tqdm(
+            total=len(units),
+            unit="unit",
+            disable=not progress or not units,
+            file=sys.stderr,
+            dynamic_ncols=True,
+            mininterval=0.5,
+        )
+        times: list[float] = []
+        failed = 0
+        pending = as_completed(futures)
+        polled = 0.0
+        try:
+            while not pending.is_empty():
+                for fut in pending.next_batch(block=False) if pending.has_ready() else []:
+                    unit = futures[fut]
+                    out = self._collect(fut, unit)
+                    if out.failed:
+                        failed += 1
+                    else:
+                        times.append(out.elapsed_s)
+                    write(out)
+                    bar.update()
+                now = time.monotonic()
+                if now - polled >= 1.0 or pending.is_empty():
+                    polled = now
+                    bar.set_postfix_str(f"{self._running(futures)} running, {failed} failed")
+                if not pending.has_ready():
+                    time.sleep(0.05)
+        finally:
+            for fut in futures:
+                if not fut.done():
+                    fut.cancel()
+            bar.close()
+        return times
+
+    def _collect(self, fut: Any, unit: Unit) -> UnitOutput:
+        """The output of a finished future; a unit that failed on every try as failed runs."""
+        if fut.status == "error":
+            exc = fut.exception()
+            why = f"on every try ({type(exc).__name__}: {exc})"
+            return failed_unit(unit, why)
+        result = fut.result()
+        if isinstance(result, Refused):
+            raise ResultsError(_refusal(result.worker, result.where, result.difference))
+        return result
+
+    def _running(self, futures: dict[Any, Unit]) -> int:
+        try:
+            keys = {k for ks in self.client.processing().values() for k in ks}
+        except Exception:  # noqa: BLE001 -- a progress figure, never a reason to stop
+            return 0
+        return sum(f.key in keys for f in futures if not f.done())
+
+
+def _refusal(address: str, where: dict[str, str], diff: str) -> str:
+    return (
+        f"worker {address} on {where.get('host') or 'an unknown host'} refused: {diff}; start it "
+        "from the client's commit and package versions"
+    )
+
+
+# -- on the worker ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Refused:
+    """What a worker returns instead of running a unit when it differs from the client."""
+
+    worker: str
+    where: dict[str, str]
+    difference: str
+
+
+_RUNNER: UnitRunner | None = None
+_MINE: dict[str, Any] | None = None
+_ONE_AT_A_TIME = threading.Lock()  # a worker with several threads still runs one unit at a time
+
+
+def _worker_address() -> str:
+    from distributed import get_worker
+
+    return str(get_worker().address)
+
+
+def _fingerprint() -> dict[str, Any]:
+    global _MINE
+    if _MINE is None:
+        _MINE = invocation_fingerprint()
+    return _MINE
+
+
+def _identity(dask_worker: Any = None) -> tuple[dict[str, str], dict[str, Any]]:
+    """This worker's place and fingerprint (``client.run`` passes ``dask_worker``)."""
+    address = str(dask_worker.address) if dask_worker is not None else _worker_address()
+    return host_identity(address), _fingerprint()
+
+
+def _run_unit(
+    unit: Unit, reference: bool, trace: bool, client: dict[str, Any]
+) -> UnitOutput | Refused:
+    """Run one unit in this worker process (a Dask task)."""
+    global _RUNNER
+    from threadpoolctl import threadpool_limits
+
+    address = _worker_address()
+    diff = worker_difference(client, _fingerprint())
+    if diff:
+        return Refused(address, host_identity(address), diff)
+    with _ONE_AT_A_TIME, threadpool_limits(limits=1):
+        if _RUNNER is None:
+            _RUNNER = UnitRunner(worker=address)
+        return _RUNNER.run(unit, reference=reference, trace=trace)

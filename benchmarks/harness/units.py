@@ -1,0 +1,167 @@
+"""The unit of work of a sweep: one scenario and base settings with all of its solver runs.
+
+A unit's runs execute back to back in one process (in-process, or one Dask worker), so a ratio never
+mixes two processes or machines. :class:`UnitRunner` is the one engine of a unit, used by the
+executor in-process and by :mod:`benchmarks.harness.cluster` on each worker; each run's fixed
+per-call cost is measured there too, after its timed loop.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import pandas as pd
+
+from benchmarks.harness.closed_loop import RunOutput, merge_trace, run_closed_loop
+from benchmarks.harness.plan import RunSpec
+from benchmarks.harness.reference import Reference, ReferencePool, References
+from benchmarks.store import RunKey
+from benchmarks.store.keys import base_settings
+from benchmarks.store.provenance import host_identity
+from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS
+from solvers.problem import OCP, ProblemSpec
+
+IN_PROCESS = "in-process"  # the ``worker`` of a run that ran in the command's own process
+
+
+# -- the unit of work: one (scenario, base settings) with all of its solvers -----------------------
+@dataclass(frozen=True)
+class Unit:
+    """One scenario and base settings with every solver run of them, the unit of work of a sweep.
+
+    A unit's runs execute back to back in one process (in-process, or one Dask worker), in
+    ``runs`` order, so every ratio (a run's time over its base RCPROP run,
+    :func:`~benchmarks.store.keys.base_settings`) is taken within one process on one machine. A
+    sweep of one solver's options (``rcprop.I_max=10,20``) is one unit with its base run.
+    """
+
+    index: int  # its position among the plan's units (which rotation it runs in)
+    runs: tuple[RunSpec, ...]  # in the order they execute
+
+    @property
+    def label(self) -> str:
+        r = self.runs[0]
+        return f"{r.scenario.name} {base_settings(r.settings)}"
+
+
+def rotated(items: list[Any], k: int) -> list[Any]:
+    """``items`` rotated left by ``k``."""
+    k %= max(len(items), 1)
+    return items[k:] + items[:k]
+
+
+def plan_units(runs: list[RunSpec], *, rotate: bool) -> list[Unit]:
+    """The plan's units, in the order of their first run in the plan. With ``rotate``, unit ``i``
+    starts at its ``i mod n``-th solver (n: its runs), so that no solver always runs first on a
+    cold cache or last on a warm machine; without, its runs keep the plan's order."""
+    groups: dict[tuple[str, str], list[RunSpec]] = {}
+    for r in runs:
+        groups.setdefault((r.scenario.name, base_settings(r.settings)), []).append(r)
+    return [Unit(i, tuple(rotated(g, i) if rotate else g)) for i, g in enumerate(groups.values())]
+
+
+@dataclass
+class RunDone:
+    """One run of a unit, as it ended (not yet written)."""
+
+    key: RunKey
+    out: RunOutput
+    problem_build_s: float
+
+
+@dataclass
+class UnitOutput:
+    """A unit's runs as they ended, where they ran (:func:`host_identity`) and how long the unit
+    took there; ``failed``: it failed on every try, its runs are failed runs without steps."""
+
+    index: int
+    runs: list[RunDone]
+    where: dict[str, str]
+    elapsed_s: float = math.nan
+    failed: bool = False
+
+
+def failed_unit(unit: Unit, why: str) -> UnitOutput:
+    """A unit that failed on every try: each of its runs a failed run without steps (the way a
+    solver that cannot be built is recorded), so the sweep goes on and resume skips it."""
+    empty = [
+        RunDone(
+            r.key,
+            RunOutput(
+                pd.DataFrame(columns=STEP_COLUMNS),
+                pd.DataFrame(columns=ITERATION_COLUMNS),
+                math.nan,
+                f"failed: {why}".splitlines()[0],
+                dict(r.options),
+            ),
+            math.nan,
+        )
+        for r in unit.runs
+    ]
+    return UnitOutput(unit.index, empty, {}, failed=True)
+
+
+class UnitRunner:
+    """Runs units in this process, sharing built problems and references between them; the one
+    engine of a unit, in-process and on each Dask worker.
+
+    Args:
+        worker: the ``worker`` this process records in its runs' marks.
+        pool: reference solves in these worker processes (None: in this process).
+    """
+
+    def __init__(self, worker: str = IN_PROCESS, pool: ReferencePool | None = None) -> None:
+        self.worker, self.pool = worker, pool
+        self._ocps: dict[ProblemSpec, tuple[OCP, float]] = {}
+        self._refs: dict[ProblemSpec, References] = {}
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
+
+    def run(
+        self,
+        unit: Unit,
+        *,
+        reference: bool,
+        trace: bool,
+        on_step: Callable[..., Any] | None = None,
+        describe: Callable[[str], Any] | None = None,
+    ) -> UnitOutput:
+        """Every run of ``unit``, in its order: each run's timed closed loop, then (outside any
+        timed loop) its reference solves and, with ``trace``, its traced pass."""
+        t0 = time.perf_counter()
+        done = []
+        for r in unit.runs:
+            label = f"{r.scenario.name} {r.settings} {r.solver}"
+            if describe is not None:
+                describe(label)
+            spec = r.scenario.problem(r.solver)
+            ocp, problem_build_s = self._problem(spec)
+            ref = self._reference(r, spec, ocp) if reference else None
+            out = run_closed_loop(r.scenario, r.solver, r.settings, ocp, ref, on_step=on_step)
+            if trace and out.run_status == "done":
+                if describe is not None:
+                    describe(f"{label} (trace)")
+                traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None, traced=True)
+                out.iterations = merge_trace(out.iterations, traced.iterations)
+            done.append(RunDone(r.key, out, problem_build_s))
+        return UnitOutput(unit.index, done, host_identity(self.worker), time.perf_counter() - t0)
+
+    def _problem(self, spec: ProblemSpec) -> tuple[OCP, float]:
+        if spec not in self._ocps:
+            t0 = time.perf_counter()
+            self._ocps[spec] = (OCP(spec), time.perf_counter() - t0)
+        return self._ocps[spec]
+
+    def _reference(self, r: RunSpec, spec: ProblemSpec, ocp: OCP) -> References | None:
+        if not r.scenario.suboptimality:
+            return None
+        if spec not in self._refs:
+            self._refs[spec] = self.pool.reference(spec) if self.pool else Reference(ocp)
+        return self._refs[spec]

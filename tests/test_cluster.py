@@ -1,0 +1,305 @@
+"""Sweeps on Dask workers keep the in-process guarantees: same deterministic results, a killed
+worker loses only its unit (run again, nothing partial written), a killed client resumes, a worker
+of another version is refused, bad options are one line. Dask is required (``.[test]``): without
+it this file fails, it is not skipped."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import cloudpickle
+import dask
+import pandas as pd
+import pytest
+from distributed import Client, LocalCluster
+
+import benchmarks.harness.cluster as cluster_mod
+from benchmarks.cli import main
+from benchmarks.report.document import build
+from benchmarks.store import ResultsFolder
+from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS, SUMMARY_COLUMNS
+
+cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the worker patches below
+
+# tiny units: 10 steps of rcprop and ipopt, no reference; 2 scenarios x 2 settings = 4 units
+SWEEP = [
+    "run",
+    "eight",
+    "eight_constrained",
+    "--solver",
+    "rcprop",
+    "--solver",
+    "ipopt",
+    "--set",
+    "duration=0.5",
+    "--set",
+    "Np=6,8",
+    "--no-suboptimality",
+    "--quiet",
+]
+RUNS, STEPS = 8, 10
+
+
+#: The columns that differ between two runs of one sweep, named in one place: clock readings (every
+#: column in seconds, ``*_s``, and the ratios of times) and where a run ran (a mark's ``where``).
+#: Every other column of steps.csv, iterations.csv and summary.csv, and every other field of a
+#: mark, is deterministic and must be equal whatever engine ran the sweep.
+def nondeterministic(column: str) -> bool:
+    return column.endswith("_s") or column.startswith("ratio_") or column == "where"
+
+
+def deterministic(folder: Path) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for name, cols in (
+        ("steps.csv", STEP_COLUMNS),
+        ("iterations.csv", ITERATION_COLUMNS),
+        ("summary.csv", SUMMARY_COLUMNS),
+    ):
+        df = pd.read_csv(folder / name)
+        keep = [c for c in df.columns if not nondeterministic(c)]
+        assert set(cols) <= set(df.columns)
+        df = df[keep]
+        out[name] = df.sort_values(keep[:5]).reset_index(drop=True)
+    marks = {}
+    for f in (folder / "runs").glob("*.json"):
+        mark = json.loads(f.read_text())
+        marks[f.name] = {
+            k: v for k, v in mark.items() if not nondeterministic(k) and k != "summary"
+        }
+    out["marks"] = marks
+    return out
+
+
+def assert_same(a: dict[str, object], b: dict[str, object]) -> None:
+    for name in ("steps.csv", "iterations.csv", "summary.csv"):
+        pd.testing.assert_frame_equal(a[name], b[name], check_dtype=False)
+    assert a["marks"] == b["marks"]
+
+
+def assert_whole(out: Path) -> None:
+    """Every planned run once, each with all of its steps, and nothing else."""
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["complete"] and len(meta["planned"]) == RUNS
+    steps = pd.read_csv(out / "steps.csv")
+    counts = steps.groupby(["scenario", "settings", "solver"]).size()
+    assert len(counts) == RUNS and (counts == STEPS).all()
+    for f in (out / "runs").glob("*.steps.csv"):
+        assert len(pd.read_csv(f)) == STEPS
+    assert len(list((out / "runs").glob("*.json"))) == RUNS
+
+
+def marks(out: Path) -> list[dict]:
+    return [json.loads(f.read_text()) for f in sorted((out / "runs").glob("*.json"))]
+
+
+@pytest.fixture
+def scheduler(running):
+    """The running scheduler, its workers' fingerprints taken afresh (the tree's commit may have
+    moved since the last test: a worker keeps the one it took first)."""
+    running[1].run(_pretend_numpy, None)
+    return running
+
+
+@pytest.fixture(scope="module")
+def running():
+    """A running scheduler with two single-threaded workers, as `dask scheduler` and two
+    `dask worker --nthreads 1` would be."""
+    with dask.config.set(cluster_mod.WORKER_CONFIG), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the HTTP server's port 8787 in use by another cluster
+        cluster = LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    client = Client(cluster)
+    yield cluster, client
+    client.close()
+    cluster.close()
+
+
+def test_local_cluster_equals_in_process_and_plain_runs_import_no_dask(tmp_path):
+    here = tmp_path / "in-process"
+    code = (
+        "import sys; from benchmarks.cli import main; "
+        f"rc = main({[*SWEEP, '--out', str(here)]!r}); "
+        "sys.exit(rc or 10 * any(m.split('.')[0] in ('dask', 'distributed') for m in sys.modules))"
+    )
+    plain = subprocess.Popen([sys.executable, "-c", code])  # beside the cluster run
+    there = tmp_path / "local2"
+    assert main([*SWEEP, "--out", str(there), "--cluster", "local:2"]) == 0
+    assert plain.wait(timeout=120) == 0, "an in-process run failed or imported Dask"
+    assert_whole(there)
+    assert_same(deterministic(here), deterministic(there))
+    workers = {m["where"]["worker"] for m in marks(there)}
+    assert len(workers) == 2 and all(w.startswith("tcp://") for w in workers)
+    assert {m["where"]["worker"] for m in marks(here)} == {"in-process"}
+    units: dict[tuple, set] = {}
+    for m in marks(there):  # a unit's runs ran in one worker: no ratio mixes two
+        units.setdefault((m["scenario"], m["settings"]), set()).add(m["where"]["worker"])
+    assert all(len(w) == 1 for w in units.values())
+    meta = json.loads((there / "run.json").read_text())
+    assert meta["invocations"][-1]["engine"] == "local:2"
+    assert [m["index"] for m in marks(here)] == [m["index"] for m in marks(there)]
+    check_report_hosts(there)
+
+
+def check_report_hosts(folder: Path) -> None:
+    """One host: one line naming it. Two hosts of two CPU models: times per host, and saying so."""
+    one = build(ResultsFolder(folder).read(), "now").markdown
+    assert one.count("Host: every run on") == 1 and "**Hosts.**" not in one
+    for f in sorted((folder / "runs").glob("*.json"))[:4]:  # two units on another machine
+        mark = json.loads(f.read_text())
+        mark["where"] = {"host": "elsewhere", "cpu": "Other CPU", "worker": "tcp://10.0.0.2:1"}
+        f.write_text(json.dumps(mark))
+    two = build(ResultsFolder(folder).read(), "now").markdown
+    assert "Host: every run on" not in two and "The runs ran on 2 hosts" in two
+    assert "CPU models are mixed" in two and "Other CPU: elsewhere" in two
+    assert "| elsewhere | Other CPU | 1 Dask worker | 4 |" in two
+
+
+def _die_on_second_run(marker: str) -> None:
+    """In one worker: the second closed loop it starts kills the process (mid-unit)."""
+    import benchmarks.harness.units as ex
+
+    inner, calls = ex.run_closed_loop, []
+
+    def dying(sc, solver, settings, *a, **k):
+        calls.append(solver)
+        if len(calls) == 2:
+            Path(marker).write_text(json.dumps([sc.name, settings, calls]))
+            os.kill(os.getpid(), signal.SIGKILL)
+        return inner(sc, solver, settings, *a, **k)
+
+    ex.run_closed_loop = dying
+
+
+def test_a_worker_killed_mid_unit_loses_only_that_unit(scheduler, tmp_path):
+    cluster, client = scheduler
+    victim = min(client.scheduler_info()["workers"])
+    marker = tmp_path / "killed.json"
+    client.run(_die_on_second_run, str(marker), workers=[victim])
+    out = tmp_path / "swept"
+    assert main([*SWEEP, "--out", str(out), "--scheduler", cluster.scheduler_address]) == 0
+    scenario, settings, calls = json.loads(marker.read_text())  # it died after one finished loop
+    assert len(calls) == 2
+    assert_whole(out)
+    lost = [m for m in marks(out) if m["scenario"] == scenario and m["settings"] == settings]
+    assert len(lost) == 2 and all(m["run_status"] == "done" for m in lost)
+    assert all(m["where"]["worker"] != victim for m in lost)  # run again, on another process
+
+
+def test_a_killed_client_resumes(scheduler, tmp_path):
+    cluster, _ = scheduler
+    out = tmp_path / "swept"
+    args = [*SWEEP, "--out", str(out), "--scheduler", cluster.scheduler_address]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "benchmarks", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
+    assert 1 <= sum(n.endswith(".json") for n in before) < RUNS, "killed too late to test"
+    assert main([*args, "--resume"]) == 0
+    assert_whole(out)
+    for name, mtime in before.items():  # nothing finished was redone
+        assert (out / "runs" / name).stat().st_mtime_ns == mtime
+    meta = json.loads((out / "run.json").read_text())
+    assert len(meta["invocations"]) == 2
+
+
+def _pretend_numpy(version: str | None) -> None:
+    import benchmarks.harness.cluster as c
+    from benchmarks.store.provenance import invocation_fingerprint
+
+    fp = invocation_fingerprint()
+    if version is not None:
+        fp["packages"] = {**fp["packages"], "numpy": version}
+    c._MINE = fp
+
+
+def test_a_worker_of_another_version_is_refused(scheduler, tmp_path, capsys):
+    cluster, client = scheduler
+    odd = sorted(client.scheduler_info()["workers"])[1]
+    client.run(_pretend_numpy, "0.0.1", workers=[odd])
+    out = tmp_path / "swept"
+    try:
+        rc = main([*SWEEP, "--out", str(out), "--scheduler", cluster.scheduler_address])
+    finally:
+        client.run(_pretend_numpy, None, workers=[odd])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    assert f"worker {odd}" in err[0] and "package numpy is 0.0.1 on the worker" in err[0]
+    assert not out.exists()  # refused before anything was written
+
+
+def _fail_eight_constrained(on: bool) -> None:
+    import benchmarks.harness.units as ex
+    from benchmarks.harness.closed_loop import run_closed_loop
+
+    def failing(sc, *a, **k):
+        if sc.name == "eight_constrained":
+            raise RuntimeError("this unit cannot run")
+        return run_closed_loop(sc, *a, **k)
+
+    ex.run_closed_loop = failing if on else run_closed_loop
+
+
+def test_a_unit_failing_every_try_becomes_failed_runs(scheduler, tmp_path, capsys):
+    cluster, client = scheduler
+    client.run(_fail_eight_constrained, True)
+    out = tmp_path / "swept"
+    try:
+        rc = main([*SWEEP, "--out", str(out), "--scheduler", cluster.scheduler_address])
+    finally:
+        client.run(_fail_eight_constrained, False)
+    assert rc == 0
+    by_status = {(m["scenario"], m["run_status"].split(":")[0]) for m in marks(out)}
+    assert by_status == {("eight", "done"), ("eight_constrained", "failed")}
+    summary = pd.read_csv(out / "summary.csv")
+    assert len(summary) == RUNS and json.loads((out / "run.json").read_text())["complete"]
+    failed = summary[summary["scenario"] == "eight_constrained"]
+    assert (failed["steps"] == 0).all() and failed["time_median_s"].map(math.isnan).all()
+    assert "RuntimeError: this unit cannot run" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("flags", "says"),
+    [
+        (["--cluster", "foo"], "--cluster foo: expected local:N"),
+        (["--cluster", "local:0"], "--cluster local:0: N must be >= 1"),
+        (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler tcp://127.0.0.1:9: cannot connect"),
+        (["--cluster", "local:2", "--scheduler", "tcp://x:1"], "exclude each other"),
+    ],
+)
+def test_bad_engine_options_are_one_line(flags, says, tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main([*SWEEP, "--out", str(out), *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0] and "Traceback" not in err[0], err
+    assert not out.exists()
+
+
+def test_the_scheduler_from_the_environment(scheduler, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv(cluster_mod.SCHEDULER_ENV, "tcp://127.0.0.1:9")
+    assert main([*SWEEP, "--out", str(tmp_path / "never")]) == 2
+    assert "$NMPCBENCH_SCHEDULER tcp://127.0.0.1:9: cannot connect" in capsys.readouterr().err
+    monkeypatch.setenv(cluster_mod.SCHEDULER_ENV, scheduler[0].scheduler_address)
+    out = tmp_path / "swept"
+    assert main([*SWEEP, "--out", str(out)]) == 0
+    assert {m["where"]["worker"].split(":")[0] for m in marks(out)} == {"tcp"}
