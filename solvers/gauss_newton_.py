@@ -163,6 +163,11 @@ class GaussNewton:
     def native_options(self) -> dict[str, Any]:
         return {}
 
+    @property
+    def kernel(self) -> Any:
+        """The compiled loop :meth:`solve` calls, as ``kernel(fr, warm, *kernel_inputs()[1:])``."""
+        return self._solve
+
     def kernel_inputs(
         self, state: np.ndarray, ref_window: np.ndarray
     ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

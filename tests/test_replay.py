@@ -39,7 +39,9 @@ class Recorder:
         LOG[self.name] = []
 
     def solve(self, state, ref_window, warm):
-        LOG[self.name].append((state.copy(), ref_window.copy(), None if warm is None else warm.copy()))
+        LOG[self.name].append(
+            (state.copy(), ref_window.copy(), None if warm is None else warm.copy())
+        )
         return SolveResult(np.full(self.n, self.ANSWER), 0.0, Status.CONVERGED, 1)
 
     def trace(self):
@@ -187,7 +189,9 @@ def _steps(solver: str, wall: float, own: float) -> pd.DataFrame:
 
 def test_ratios_on_both_clocks():
     rows = [
-        summarize_run(_steps("rcprop", 10e-6, math.nan), RunKey("e", "default", "rcprop"), 0, "done"),
+        summarize_run(
+            _steps("rcprop", 10e-6, math.nan), RunKey("e", "default", "rcprop"), 0, "done"
+        ),
         summarize_run(_steps("ipopt", 500e-6, 300e-6), RunKey("e", "default", "ipopt"), 0, "done"),
     ]
     out = add_ratios(rows).set_index("solver")

@@ -7,6 +7,8 @@ folders through the store and never import CasADi or numba.
 
 #: The scenarios of the check: the paper's two simulation tables (unconstrained and penalised).
 CHECK_SCENARIOS = ("eight", "eight_constrained")
+#: The solvers of the check: the paper's three, then the compiled peers in RCPROP's call path.
+CHECK_SOLVERS = ("rcprop", "ipopt", "active_set", "gauss_newton", "rti")
 #: Seconds of each scenario per repeat: 120 steps at T = 0.05 s, the start-up transient included.
 CHECK_DURATION_S = 6.0
 #: Timing repeats; the check takes each step's best time over them.

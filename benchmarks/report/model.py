@@ -152,7 +152,8 @@ class Run:
         return self._rows.get(RunKey(scenario, settings, solver))
 
     def ratio(self, scenario: str, settings: str, solver: str, metric: str) -> float | None:
-        """``metric`` (ratio_mean/ratio_max/ratio_median) of ``solver`` against RCPROP."""
+        """``metric`` (ratio_mean/ratio_max/ratio_median/ratio_solver_median) of ``solver`` against
+        RCPROP."""
         row = self.row(scenario, settings, solver)
         return None if row is None else num(row[metric])
 

@@ -6,7 +6,19 @@ from __future__ import annotations
 
 from typing import Any
 
-from benchmarks.report.fmt import DASH, NOT_RECORDED, bullets, escaped, fmt_value, md_table
+import numpy as np
+
+from benchmarks.report.fmt import (
+    DASH,
+    NOT_RECORDED,
+    bullets,
+    escaped,
+    fmt_ms,
+    fmt_sig,
+    fmt_value,
+    md_table,
+    num,
+)
 from benchmarks.report.model import Run, flatten, parse_settings
 
 #: Parameters printed as text above the scenario table rather than in a cell of it.
@@ -30,7 +42,59 @@ def section_settings(run: Run) -> list[str]:
     if run.meta.timing_blas:
         blas = fmt_value(run.meta.timing_blas)
         lines.append(f"- BLAS/OpenMP pools seen during the sweep: {blas}")
+    lines += [""] + timed_regions(run)
     return lines + [""]
+
+
+def _median_of(run: Run, solver: str, column: str) -> float | None:
+    """The median over the scenarios of ``solver``'s summary ``column`` at each scenario's main
+    settings (the tables' closed loop; None: not recorded)."""
+    rows = [run.row(sc, run.main_settings(sc) or "", solver) for sc in run.scenarios]
+    values = [r[column] for r in rows if r is not None and num(r.get(column)) is not None]
+    return float(np.median(values)) if values else None
+
+
+def timed_regions(run: Run) -> list[str]:
+    """Per solver: what its timed call holds, its fixed per-call cost, and its median step on the
+    harness's clock and on its own."""
+    body = []
+    for name in run.solvers:
+        info = run.solver_info(name)
+        call = _median_of(run, name, "call_cost_s")
+        body.append(
+            [
+                name,
+                escaped(info.get("timed_region") or NOT_RECORDED),
+                DASH if call is None else fmt_sig(call * 1e6),
+                fmt_ms(_median_of(run, name, "time_median_s")),
+                fmt_ms(_median_of(run, name, "solver_time_median_s")),
+            ]
+        )
+    return [
+        "### What each solver's timer holds",
+        "",
+        (
+            "The timer is the same call for every solver; what that call holds is each call "
+            "path's own. The fixed per-call cost is the median of timed solves of a trivial step "
+            "(at rest on a reference at rest, the start already optimal: the solver returns after "
+            "its first optimality test), taken over the scenarios at their main settings (those "
+            "of the tables); what a step costs beyond it is the solver's work. The last two "
+            "columns are the median step, likewise, on the harness's clock and on the solver's "
+            "own (CasADi's t_wall_total; none for the compiled loops)."
+        ),
+        "",
+        *md_table(
+            "What the timed call holds, per solver.",
+            [
+                "solver",
+                "timed region",
+                "fixed per-call cost (µs)",
+                "median step (ms)",
+                "median step, own clock (ms)",
+            ],
+            body,
+        ),
+    ]
 
 
 def solver_options(run: Run) -> list[str]:

@@ -108,6 +108,12 @@ def _measured_rows(
             "Median time ratio, one decimal",
             lambda s, r: fmt_ratio(run.ratio(scenario, settings, s, "ratio_median")),
         ),
+        ("Median time, solver's own clock (ms)", col("solver_time_median_s", fmt_ms)),
+        (
+            "Median time ratio, own clocks",
+            lambda s, r: fmt_ratio(run.ratio(scenario, settings, s, "ratio_solver_median")),
+        ),
+        ("Fixed per-call cost (ms)", col("call_cost_s", fmt_ms)),
         ("Iterations / step, mean", col("iterations_mean", fmt_sig)),
         ("Suboptimality, median", col("subopt_median", fmt_pct)),
         ("Suboptimality, max", col("subopt_max", fmt_pct)),

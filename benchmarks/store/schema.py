@@ -92,6 +92,7 @@ ITERATION_COLUMNS = KEY_COLUMNS + [
 #: solver's own clock (CasADi's ``t_wall_total``; NaN for a backend without one), and
 #: ``ratio_solver_median`` the ratio on the solvers' own clocks, where a backend without one (the
 #: compiled loops, whose timed region is one call of the compiled loop) counts its wall time.
+#: ``call_cost_s``: the fixed per-call cost, the median time of a trivial step solved after the loop.
 SUMMARY_COLUMNS = KEY_COLUMNS + [
     "steps",
     "failures",
@@ -116,6 +117,7 @@ SUMMARY_COLUMNS = KEY_COLUMNS + [
     "subopt_max",
     "max_violation",
     "build_time_s",
+    "call_cost_s",
     "run_status",
 ]
 
@@ -130,7 +132,7 @@ RUN_JSON_KEYS = [
     "planned",  # [{"scenario", "settings", "solver"}] in sweep order
     "done",  # the subset that finished, as of the end of the last invocation (readers: the marks)
     "scenarios",  # {scenario: {settings: full resolved parameter dict}}
-    "solvers",  # {solver: {"options": {...all...}, "non_default": {...}, "notes": str}}
+    "solvers",  # {solver: {"options": {...all...}, "non_default": {...}, "notes", "timed_region"}}
     "choices",  # the paper's open points and their values (sampling time, mu, Delta_0, ...)
     "timing",  # timer boundary and hygiene (BLAS threads, gc, cold step)
     "machine",  # cpu, cores, memory_gib, os, python

@@ -21,7 +21,11 @@ def _rms(a: pd.Series, b: pd.Series) -> float:
 
 
 def summarize_run(
-    d: pd.DataFrame, key: RunKey, build_time_s: float, run_status: str
+    d: pd.DataFrame,
+    key: RunKey,
+    build_time_s: float,
+    run_status: str,
+    call_cost_s: float = math.nan,
 ) -> dict[str, Any]:
     """The summary row of one run's steps (ratios are added across runs by :func:`add_ratios`).
 
@@ -30,7 +34,9 @@ def summarize_run(
     """
     row: dict[str, Any] = dict.fromkeys(SUMMARY_COLUMNS, math.nan)
     row.update(key.as_dict())
-    row.update(build_time_s=float(build_time_s), run_status=run_status)
+    row.update(
+        build_time_s=float(build_time_s), call_cost_s=float(call_cost_s), run_status=run_status
+    )
     if d.empty:  # a run that never stepped (its solver could not be built)
         row.update(steps=0, failures=0, converged_steps=0, budget_exhausted_steps=0)
         return row
@@ -80,7 +86,9 @@ def add_ratios(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
         ]
         out[col] = out[f"time_{stat}_s"].to_numpy() / base.reindex(idx).to_numpy()
     # on the solvers' own clocks: a backend without one counts the harness's wall time
-    own = out["solver_time_median_s"].where(out["solver_time_median_s"].notna(), out["time_median_s"])
+    own = out["solver_time_median_s"].where(
+        out["solver_time_median_s"].notna(), out["time_median_s"]
+    )
     base_own = own[(out["solver"] == RATIO_BASE).to_numpy()]
     base_own.index = pd.MultiIndex.from_arrays(
         [out.loc[base_own.index, "scenario"], out.loc[base_own.index, "settings"]]
