@@ -6,9 +6,11 @@ NMPC   := $(VENV)/bin/nmpcbench
 STAMP  := $(VENV)/.installed
 
 BENCH_SCENARIOS ?= eight eight_constrained eight_robot eight_heading eight_robot_paper_weights
+# the paper's three solvers, then the compiled peers in RCPROP's call path
+BENCH_SOLVERS   ?= rcprop ipopt active_set gauss_newton rti
 BENCH_OUT ?= results/bench-$(shell date +%Y%m%d-%H%M%S)
 
-.PHONY: bench test report bench-micro bench-check bench-baseline clean venv
+.PHONY: bench bench-precision test report bench-micro bench-check bench-baseline clean venv
 
 venv: $(STAMP)
 
@@ -18,10 +20,21 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-## bench: the paper's four experiments (and Table 3 with its per-method weights), three solvers, then the report
+## bench: the paper's four experiments (and Table 3 with its per-method weights), the paper's three
+## solvers and the compiled peers gauss_newton and rti, then the report
 bench: $(STAMP)
-	$(NMPC) run $(BENCH_SCENARIOS) --out $(BENCH_OUT)
+	$(NMPC) run $(BENCH_SCENARIOS) $(addprefix --solver ,$(BENCH_SOLVERS)) --out $(BENCH_OUT)
 	$(NMPC) report $(BENCH_OUT)
+
+## bench-precision: the paper's four experiments as a work-precision study (every solver over its
+## accuracy ladder on replayed states, and in closed loop), then the report (docs/precision.md)
+PRECISION_SCENARIOS ?= eight eight_constrained eight_robot eight_heading
+PRECISION_SOLVERS   ?= $(BENCH_SOLVERS)
+PRECISION_OUT ?= results/precision-$(shell date +%Y%m%d-%H%M%S)
+bench-precision: $(STAMP)
+	$(NMPC) run $(PRECISION_SCENARIOS) $(addprefix --solver ,$(PRECISION_SOLVERS)) --precision \
+		--out $(PRECISION_OUT)
+	$(NMPC) report $(PRECISION_OUT)
 
 ## test: the correctness suite (no timing assertions), one pytest worker per core (pytest-xdist;
 ## each test file stays on one worker, so its module fixtures are built once)
