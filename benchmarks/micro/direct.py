@@ -173,13 +173,17 @@ def rcprop_kernel(sc: Scenario, ocp: OCP):
 def kernel_stepper(sc: Scenario, ocp: OCP, solver: str):
     """A bare call of a compiled backend's kernel (its inputs prepared outside the timer), checked
     to return what the backend's ``solve`` returns."""
-    backend = rcprop_kernel(sc, ocp) if solver == "rcprop" else make_solver(
-        solver, ocp, sc.solver_options(solver)
+    backend = (
+        rcprop_kernel(sc, ocp)
+        if solver == "rcprop"
+        else make_solver(solver, ocp, sc.solver_options(solver))
     )
     kernel = backend.kernel
     q, ref = np.array(sc.q0, float), sc.reference_trajectory(sc.spec.Np + 1)
     first, *rest = backend.kernel_inputs(q, ref)
-    if not np.array_equal(backend.solve(q, ref, None).u, kernel(first, np.zeros(ocp.spec.n_u), *rest)[0]):
+    if not np.array_equal(
+        backend.solve(q, ref, None).u, kernel(first, np.zeros(ocp.spec.n_u), *rest)[0]
+    ):
         raise RuntimeError(f"the direct {solver} kernel call no longer matches the backend")
 
     def step(q, window, warm):
