@@ -9,6 +9,9 @@ BENCH_SCENARIOS ?= eight eight_constrained eight_robot eight_heading eight_robot
 # the paper's three solvers, then the compiled peers in RCPROP's call path
 BENCH_SOLVERS   ?= rcprop ipopt active_set gauss_newton rti
 BENCH_OUT ?= results/bench-$(shell date +%Y%m%d-%H%M%S)
+# a work-precision study of the same commit (make bench-precision) whose equal-accuracy lines the
+# report's verdict then carries: make bench PRECISION_FROM=results/precision-...
+PRECISION_FROM ?=
 
 .PHONY: bench bench-precision test report bench-micro bench-check bench-baseline clean venv
 
@@ -24,7 +27,7 @@ $(STAMP): pyproject.toml
 ## solvers and the compiled peers gauss_newton and rti, then the report
 bench: $(STAMP)
 	$(NMPC) run $(BENCH_SCENARIOS) $(addprefix --solver ,$(BENCH_SOLVERS)) --out $(BENCH_OUT)
-	$(NMPC) report $(BENCH_OUT)
+	$(NMPC) report $(BENCH_OUT) $(if $(PRECISION_FROM),--precision-from $(PRECISION_FROM))
 
 ## bench-precision: the paper's four experiments as a work-precision study (every solver over its
 ## accuracy ladder on replayed states, and in closed loop), then the report (docs/precision.md)

@@ -138,6 +138,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="print the report's Markdown on stdout and write nothing (no figures, no PDF): "
         "seconds, for reading or diffing two reports",
     )
+    p.add_argument(
+        "--precision-from",
+        metavar="PDIR",
+        help="take the verdict's equal-accuracy lines from the work-precision study in PDIR "
+        "(nmpcbench run --precision) of the same commit and machine",
+    )
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("measure", help="the short repeated measurement compared by 'check'")

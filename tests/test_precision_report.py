@@ -427,3 +427,38 @@ def test_each_kind_of_figure_draws(tmp_path: Path, monkeypatch: pytest.MonkeyPat
     for f in figures:
         png = (tmp_path / f.rel).read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 2000
+
+
+def test_a_bench_report_carries_the_equal_accuracy_lines_of_another_study() -> None:
+    steps = _precision_steps()
+    bench = _run(steps[steps["mode"] == "closed_loop"].copy())
+    study = _run(steps)
+    alone = "\n".join(section_verdict(bench))
+    assert UNEQUAL in alone and "At equal accuracy" not in alone
+    joined = "\n".join(section_verdict(Run(bench.results, load_paper(), study.results)))
+    assert UNEQUAL not in joined
+    assert "the report of the work-precision study hand-made (same commit and machine)" in joined
+    assert joined.count("At equal accuracy on eight") >= 2
+
+
+def test_a_study_of_another_commit_is_refused(tmp_path, monkeypatch) -> None:
+    import dataclasses
+
+    from benchmarks.report import read_precision
+    from benchmarks.store import ResultsFolder
+    from solvers.errors import ResultsError
+
+    steps = _precision_steps()
+    bench = _run(steps[steps["mode"] == "closed_loop"].copy()).results
+    assert read_precision(bench, None) is None
+    with pytest.raises(ResultsError):
+        read_precision(bench, tmp_path)  # an empty folder: not a results folder
+    study = _run(steps).results
+    monkeypatch.setattr(ResultsFolder, "read", lambda self: study)
+    assert read_precision(bench, tmp_path) is study
+    other = dataclasses.replace(bench, meta=dataclasses.replace(bench.meta, git_commit="abc"))
+    with pytest.raises(ResultsError, match="its git commit is .*, this run's abc"):
+        read_precision(other, tmp_path)
+    monkeypatch.setattr(ResultsFolder, "read", lambda self: bench)
+    with pytest.raises(ResultsError, match="no replayed steps"):
+        read_precision(bench, tmp_path)

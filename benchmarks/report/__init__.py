@@ -26,12 +26,17 @@ FIGURES_DIR = "figures"
 
 
 def write_report(
-    folder: Path, now: dt.datetime | None = None, jobs: int | None = None
+    folder: Path,
+    now: dt.datetime | None = None,
+    jobs: int | None = None,
+    precision_from: Path | None = None,
 ) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.pdf`` and ``figures/`` into ``folder``; return both paths.
+    ``precision_from``: a work-precision study whose equal-accuracy lines the verdict carries.
 
-    Raises :class:`~solvers.errors.ResultsError` (one line) if ``folder`` is not a results folder.
-    Until the new report is complete the previous one stays as it was.
+    Raises :class:`~solvers.errors.ResultsError` (one line) if ``folder`` is not a results folder,
+    or ``precision_from`` not a study of the same commit and machine. Until the new report is
+    complete the previous one stays as it was.
     """
     from benchmarks.report import draw, publish
     from benchmarks.report.document import build
@@ -40,8 +45,9 @@ def write_report(
     from solvers.errors import ResultsError
 
     results = ResultsFolder(folder).read()
+    precision = read_precision(results, precision_from)
     now = now or dt.datetime.now().astimezone()
-    doc = build(results, now.strftime("%Y-%m-%d %H:%M %Z").strip())
+    doc = build(results, now.strftime("%Y-%m-%d %H:%M %Z").strip(), precision=precision)
     try:
         with publish.aside(results.path) as tmp:
             draw.draw_figures(doc.figures, tmp, jobs)
@@ -55,6 +61,34 @@ def write_report(
     return results.path / REPORT_MD, results.path / REPORT_PDF
 
 
+def read_precision(results, path: Path | None):
+    """The work-precision study at ``path`` for the report of ``results`` (None without a path).
+
+    Raises :class:`~solvers.errors.ResultsError`: not a results folder, no replayed steps, or
+    another commit or CPU than ``results`` (its ratios would not be this run's).
+    """
+    if path is None:
+        return None
+    from benchmarks.store import ResultsFolder
+    from solvers.errors import ResultsError
+
+    study = ResultsFolder(path).read()
+    if "mode" not in study.steps or not (study.steps["mode"] == "replay").any():
+        raise ResultsError(
+            f"--precision-from {path}: no replayed steps (make it with run --precision)"
+        )
+    for what, ours, theirs in (
+        ("git commit", results.meta.git_commit, study.meta.git_commit),
+        ("CPU", results.meta.machine.get("cpu"), study.meta.machine.get("cpu")),
+    ):
+        if ours != theirs:
+            raise ResultsError(
+                f"--precision-from {path}: its {what} is {theirs}, this run's {ours}: the "
+                "equal-accuracy lines must come from the same commit and machine"
+            )
+    return study
+
+
 def command(args: argparse.Namespace) -> int:
     """``nmpcbench report DIR``; Ctrl-C leaves the previous report and exits with status 130."""
     folder = Path(args.dir)
@@ -63,10 +97,14 @@ def command(args: argparse.Namespace) -> int:
         from benchmarks.store import ResultsFolder
 
         now = dt.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z").strip()
-        print(build(ResultsFolder(folder).read(), now).markdown, end="")
+        results = ResultsFolder(folder).read()
+        precision = read_precision(results, _precision_path(args))
+        print(build(results, now, precision=precision).markdown, end="")
         return 0
     try:
-        md_path, pdf_path = write_report(folder, jobs=getattr(args, "jobs", None))
+        md_path, pdf_path = write_report(
+            folder, jobs=getattr(args, "jobs", None), precision_from=_precision_path(args)
+        )
     except KeyboardInterrupt:
         if (folder / REPORT_MD).exists():
             print(
@@ -80,3 +118,8 @@ def command(args: argparse.Namespace) -> int:
     print(f"report: {md_path}")
     print(f"report: {pdf_path} ({n_fig} figures in {md_path.parent / FIGURES_DIR})")
     return 0
+
+
+def _precision_path(args: argparse.Namespace) -> Path | None:
+    given = getattr(args, "precision_from", None)
+    return Path(given) if given else None

@@ -29,11 +29,16 @@ class Document:
     figures: list[Figure]
 
 
-def build(results: Results, generated: str, paper: dict[str, Any] | None = None) -> Document:
+def build(
+    results: Results,
+    generated: str,
+    paper: dict[str, Any] | None = None,
+    precision: Results | None = None,
+) -> Document:
     """The report of ``results``, dated ``generated``: the run (header and completeness), the
     verdict, the paper's tables beside the measured ones, the settings, the figures and the known
     limitations."""
-    run = Run(results, paper or load_paper())
+    run = Run(results, paper or load_paper(), precision)
     figure_lines, figures = section_figures(run)
     precision_lines, precision_figures = section_precision(run, len(figures) + 1)
     lines = [

@@ -104,8 +104,13 @@ def check_schema(meta: RunMeta, keys: list[RunKey], where: Path) -> None:
 class Run:
     """One results folder (``results``) and the paper (``paper``), indexed for the sections."""
 
-    def __init__(self, results: Results, paper: dict[str, Any]) -> None:
+    def __init__(
+        self, results: Results, paper: dict[str, Any], precision: Results | None = None
+    ) -> None:
         self.results = results
+        #: a work-precision study of the same commit and machine whose equal-accuracy lines the
+        #: verdict carries (``report --precision-from``), or None: this run's own replayed steps
+        self.precision = precision
         self.paper = paper
         self.meta = results.meta
         self.summary = results.summary

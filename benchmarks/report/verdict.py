@@ -52,16 +52,22 @@ def section_verdict(run: Run) -> list[str]:
         ),
         "",
     ]
-    wp = work_precision(precision_steps(run))
+    external = run.precision is not None
+    wp = work_precision(precision_steps(run.precision if external else run))
     if wp.empty:
         lines += [UNEQUAL, ""]
     else:
+        rules = (
+            f"the report of the work-precision study {run.precision.path.name} (same commit and "
+            "machine), which has its rules and figures"
+            if external
+            else f'"{TITLE.lstrip("# ")}"'
+        )
         lines += [
             (
                 "Beside each speed claim, the ratio at equal accuracy on replayed states: the "
                 "benchmark's cheapest setup at least as accurate as RCPROP's default (median "
-                "suboptimality), its median time over RCPROP's (rules in "
-                f'"{TITLE.lstrip("# ")}").'
+                f"suboptimality), its median time over RCPROP's (from {rules})."
             ),
             "",
         ]
