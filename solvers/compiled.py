@@ -1,12 +1,82 @@
-"""What the compiled backends (RCPROP's and Gauss-Newton's numba loops) share outside the loop."""
+"""What the compiled backends (RCPROP's, the first-order and Gauss-Newton numba loops) share outside
+the loop; :class:`CostGradLoop`, the backend around a loop over the shared cost and gradient."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 
+import numpy as np
+
+from solvers.base import SolveResult
 from solvers.errors import ConfigError
+
+
+class CostGradLoop:
+    """The backend around a compiled loop ``kernel(fg, warm, p, opt, trace) -> (u, J, max|g|,
+    iterations, backtracks, exit code)`` that calls the shared problem's cost and gradient through
+    the function pointer ``fg`` (RPROP, RCPROP, iRprop-, gradient descent, Nesterov).
+
+    A subclass's ``__init__`` sets ``_solve`` (the kernel), ``_status`` (exit code -> Status),
+    ``_fg``, ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration cap), ``_trace``
+    (the trace array), ``_zeros``; it defines ``_param`` (the parameter vector in a reused buffer)
+    and ``TRACE_FIELDS`` (the trace array's columns).
+    """
+
+    TRACE_FIELDS: ClassVar[tuple[str, ...]] = ()
+    #: What the harness's timer holds for this call path (the report prints it per solver).
+    TIMED_REGION: ClassVar[str] = (
+        "the parameter vector (numpy) and one call of the numba-compiled loop, which calls the "
+        "generated C of the cost and gradient through a function pointer and returns the input, "
+        "cost, max|g|, iteration count and exit code; the trace array is read after the timer"
+    )
+    _iters = 0
+
+    @property
+    def native_options(self) -> dict[str, Any]:
+        return {}
+
+    @property
+    def kernel(self) -> Any:
+        """The compiled loop :meth:`solve` calls, as ``kernel(fg, warm, *kernel_inputs()[1:])``."""
+        return self._solve
+
+    def kernel_inputs(
+        self, state: np.ndarray, ref_window: np.ndarray
+    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """``(fg, p, opt, trace)``: what :meth:`solve` hands its kernel after the warm start, for
+        benchmarks that call the kernel with no backend around it (``p`` is a copy)."""
+        return self._fg, self._param(state, ref_window).copy(), self._opt, self._trace
+
+    def solve(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
+    ) -> SolveResult:
+        w0 = self._zeros if warm is None else warm
+        w, J, gmax, it, bt, code = self._solve(
+            self._fg, w0, self._param(state, ref_window), self._opt, self._trace
+        )
+        self._iters = it
+        return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": bt})
+
+    def iteration_times(
+        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
+    ) -> list[float]:
+        """Seconds from the start of a solve to the end of each iteration (``--trace`` only)."""
+        w0 = self._zeros if warm is None else warm
+        opt = self._opt.copy()
+        p = self._param(state, ref_window).copy()
+        scratch = np.empty_like(self._trace)
+
+        def capped(i: int) -> None:
+            opt[self._cap] = i
+            self._solve(self._fg, w0, p, opt, scratch)
+
+        return truncated_solve_times(capped, iterations)
+
+    def trace(self) -> list[dict[str, float]]:
+        """Per iteration (``0..iterations``): the ``TRACE_FIELDS`` of the last solve."""
+        return trace_rows(self._trace, self._iters, self.TRACE_FIELDS)
 
 
 def truncated_solve_times(solve_capped: Callable[[int], object], iterations: int) -> list[float]:

@@ -29,7 +29,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from solvers.base import SolveResult, Status
+from solvers.base import Status
+from solvers.compiled import CostGradLoop
 from solvers.model import NX
 from solvers.registry import require
 
@@ -54,7 +55,7 @@ def exit_status() -> dict[int, Status]:
     }
 
 
-class GradientDescent:
+class GradientDescent(CostGradLoop):
     """Gradient descent with Armijo backtracking (or Nesterov's accelerated gradient), compiled."""
 
     name: ClassVar[str] = "gd"
@@ -69,14 +70,11 @@ class GradientDescent:
         "max_ls": 40,  # halvings per iteration before STALLED (as gauss_newton)
         "accel": "none",  # none | nesterov (Nesterov's momentum with function-value restart)
     }
-    #: What the harness's timer holds for this call path (the report prints it per solver).
-    TIMED_REGION: ClassVar[str] = (
-        "the parameter vector (numpy) and one call of the numba-compiled loop, which calls the "
-        "generated C of the cost and gradient through a function pointer and returns the input, "
-        "cost, max|g|, iteration count and exit code; the trace array is read after the timer"
-    )
     #: The accuracy knob a work-precision study sweeps (``run --precision``).
     LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"max_iter": (1, 2, 5, 10, 20, 50, 100, 200)}
+    #: Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
+    #: step taken), ``step`` (its length ``t``), ``restart`` (1 where Nesterov's momentum was reset).
+    TRACE_FIELDS: ClassVar[tuple[str, ...]] = ("cost", "measure", "backtrack", "step", "restart")
     NOTES: ClassVar[str] = (
         "numba-compiled gradient descent calling the shared problem's CasADi-generated cost and "
         "gradient through a function pointer (RCPROP's call path); Armijo backtracking (c1 = "
@@ -102,7 +100,7 @@ class GradientDescent:
 
         require_penalties(self.name, ocp)
         from solvers.codegen import load_cost_grad
-        from solvers.first_order_kernel import TRACE_COLS, fo_solve
+        from solvers.first_order_kernel import O_MAX_ITER, TRACE_COLS, fo_solve
         from solvers.rcprop_kernel import function_address
 
         self._solve = fo_solve
@@ -124,6 +122,7 @@ class GradientDescent:
             ]
         )
         self._trace = np.full((o["max_iter"] + 1, TRACE_COLS), np.nan)
+        self._cap = O_MAX_ITER
         self._zeros = np.zeros(ocp.spec.n_u)
         self._iters = 0
         # compile (or load from numba's cache) now, so that build time is not charged to step 1
@@ -136,56 +135,6 @@ class GradientDescent:
         p[:NX] = state
         p[NX:] = ref_window.reshape(-1)
         return p
-
-    @property
-    def native_options(self) -> dict[str, Any]:
-        return {}
-
-    def kernel_inputs(
-        self, state: np.ndarray, ref_window: np.ndarray
-    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
-        """``(fg, p, opt, trace)``: what :meth:`solve` hands :func:`~solvers.first_order_kernel.
-        fo_solve` after the warm start, for benchmarks that call the kernel with no backend around
-        it (``p`` is a copy)."""
-        return self._fg, self._param(state, ref_window).copy(), self._opt, self._trace
-
-    def solve(
-        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
-    ) -> SolveResult:
-        w0 = self._zeros if warm is None else warm
-        w, J, gmax, it, ls, code = self._solve(
-            self._fg, w0, self._param(state, ref_window), self._opt, self._trace
-        )
-        self._iters = it
-        return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": ls})
-
-    def iteration_times(
-        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
-    ) -> list[float]:
-        """Seconds from the start of a solve to the end of each iteration (``--trace`` only)."""
-        from solvers.compiled import truncated_solve_times
-        from solvers.first_order_kernel import O_MAX_ITER
-
-        w0 = self._zeros if warm is None else warm
-        opt = self._opt.copy()
-        p = self._param(state, ref_window).copy()
-        scratch = np.empty_like(self._trace)
-
-        def capped(i: int) -> None:
-            opt[O_MAX_ITER] = i
-            self._solve(self._fg, w0, p, opt, scratch)
-
-        return truncated_solve_times(capped, iterations)
-
-    def trace(self) -> list[dict[str, float]]:
-        """Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
-        step taken), ``step`` (its length ``t``), ``restart`` (1 where Nesterov's momentum was
-        reset)."""
-        from solvers.compiled import trace_rows
-
-        return trace_rows(
-            self._trace, self._iters, ("cost", "measure", "backtrack", "step", "restart")
-        )
 
 
 class Nesterov(GradientDescent):

@@ -39,7 +39,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from solvers.base import SolveResult, Status
+from solvers.base import Status
+from solvers.compiled import CostGradLoop
 from solvers.model import NX
 from solvers.registry import require
 
@@ -63,7 +64,7 @@ def exit_status() -> dict[int, Status]:
 VARIANTS = ("rprop", "irprop-")
 
 
-class Rprop:
+class Rprop(CostGradLoop):
     """Plain RPROP (eq. 19-20): per-coordinate sign test, no global backtracking (or iRprop-)."""
 
     name: ClassVar[str] = "rprop"
@@ -87,14 +88,15 @@ class Rprop:
         # iRprop-, no step on that coordinate instead
         "variant": "rprop",
     }
-    #: What the harness's timer holds for this call path (the report prints it per solver).
-    TIMED_REGION: ClassVar[str] = (
-        "the parameter vector (numpy) and one call of the numba-compiled loop, which calls the "
-        "generated C of the cost and gradient through a function pointer and returns the input, "
-        "cost, max|g|, iteration count and exit code; the trace array is read after the timer"
-    )
     #: The accuracy knob a work-precision study sweeps (``run --precision``).
     LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"I_max": (1, 2, 5, 10, 20, 50, 100, 200)}
+    TRACE_FIELDS: ClassVar[tuple[str, ...]] = (
+        "cost",
+        "measure",
+        "delta_min",
+        "delta_max",
+        "backtrack",
+    )
     NOTES: ClassVar[str] = (
         "plain RPROP (eq. 19-20) in the same compiled loop as rcprop (variant = irprop-: "
         "iRprop-, Igel and Hüsken 2000); returns the lowest-cost point it evaluated"
@@ -131,6 +133,7 @@ class Rprop:
         require_penalties(self.name, ocp)
         from solvers.adjoint import cost_grad_ptr, handwritten_param, pack
         from solvers.rcprop_kernel import (
+            O_IMAX,
             TRACE_COLS,
             function_address,
             irprop_minus_solve,
@@ -170,6 +173,7 @@ class Rprop:
             ]
         )
         self._trace = np.full((o["I_max"] + 1, TRACE_COLS), np.nan)
+        self._cap = O_IMAX
         self._zeros = np.zeros(ocp.spec.n_u)
         self._iters = 0
         # compile (or load from numba's cache) now, so that build time is not charged to step 1
@@ -182,59 +186,6 @@ class Rprop:
         p[o : o + NX] = state
         p[o + NX :] = ref_window.reshape(-1)
         return p
-
-    @property
-    def native_options(self) -> dict[str, Any]:
-        return {}
-
-    def kernel_inputs(
-        self, state: np.ndarray, ref_window: np.ndarray
-    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
-        """``(fg, p, opt, trace)``: what :meth:`solve` hands its kernel (:attr:`kernel`) after the
-        warm start, for benchmarks that call the kernel with no backend around it (``p`` is a
-        copy)."""
-        return self._fg, self._param(state, ref_window).copy(), self._opt, self._trace
-
-    @property
-    def kernel(self) -> Any:
-        """The compiled loop :meth:`solve` calls: ``rprop_solve`` (rcprop, rprop) or
-        ``irprop_minus_solve`` (``variant = "irprop-"``)."""
-        return self._solve
-
-    def solve(
-        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
-    ) -> SolveResult:
-        w0 = self._zeros if warm is None else warm
-        w, J, gmax, it, bt, code = self._solve(
-            self._fg, w0, self._param(state, ref_window), self._opt, self._trace
-        )
-        self._iters = it
-        return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": bt})
-
-    def iteration_times(
-        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
-    ) -> list[float]:
-        """Seconds from the start of a solve to the end of each iteration (``--trace`` only)."""
-        from solvers.compiled import truncated_solve_times
-        from solvers.rcprop_kernel import O_IMAX
-
-        w0 = self._zeros if warm is None else warm
-        opt = self._opt.copy()
-        p = self._param(state, ref_window).copy()
-        scratch = np.empty_like(self._trace)
-
-        def capped(i: int) -> None:
-            opt[O_IMAX] = i
-            self._solve(self._fg, w0, p, opt, scratch)
-
-        return truncated_solve_times(capped, iterations)
-
-    def trace(self) -> list[dict[str, float]]:
-        from solvers.compiled import trace_rows
-
-        return trace_rows(
-            self._trace, self._iters, ("cost", "measure", "delta_min", "delta_max", "backtrack")
-        )
 
 
 class Irprop(Rprop):
