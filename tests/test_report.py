@@ -71,9 +71,15 @@ def markdown(results: Path) -> str:
 @pytest.fixture(scope="module")
 def reported(results: Path, tmp_path_factory) -> Path:
     """The same run, reported once, whole, through the command line."""
+    from benchmarks.report import plots
+
     folder = tmp_path_factory.mktemp("reported") / "run"
     shutil.copytree(results, folder)
-    assert main(["report", str(folder), "--jobs", "1"]) == 0
+    dpi, plots._DPI = plots._DPI, 40  # the same drawing, fewer pixels: a faster test
+    try:
+        assert main(["report", str(folder), "--jobs", "1"]) == 0
+    finally:
+        plots._DPI = dpi
     return folder
 
 
