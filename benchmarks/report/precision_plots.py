@@ -241,12 +241,15 @@ def closed_loop_panel(cl: pd.DataFrame, order: Sequence[str], path: Path) -> Non
             kw["linestyle"] = "none"
         t = g["time_median_s"].to_numpy(float) * 1e3
         for j, col in enumerate(("rms_x", "rms_y")):
-            h = axes[0, j].plot(t, g[col].to_numpy(float), **kw)[0]
-            if not default:
+            y = g[col].to_numpy(float)
+            h = axes[0, j].plot(t, y, **kw)[0]
+            # values only where the rungs track differently: converged rungs sit on one point
+            spread = np.nanmax(y) > 1.01 * np.nanmin(y) if np.isfinite(y).any() else False
+            if not default and spread:
                 _annotate_values(
                     axes[0, j],
                     list(t),
-                    list(g[col].to_numpy(float)),
+                    list(y),
                     list(g["value"]),
                     solver_style(solver)["color"],
                 )
