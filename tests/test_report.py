@@ -324,3 +324,21 @@ def test_print_markdown_is_the_report_and_writes_nothing(reported: Path, capsys)
     differ = [a for a, b in zip(printed, written) if a != b]
     assert all(a.startswith("- Report generated:") for a in differ)  # the date line at most
     assert _snapshot(reported) == before
+
+
+def test_a_long_list_is_cut_in_the_text_and_a_huge_cell_in_the_pdf(tmp_path: Path) -> None:
+    import pypdf
+
+    from benchmarks.report.fmt import LIST_SHOWN, fmt_value, md_table
+    from benchmarks.report.pdf import markdown_to_pdf
+
+    flags = [True] * 600  # fatrop's per-constraint equality flags at Np = 100
+    text = fmt_value(flags)
+    assert text.count("true") == LIST_SHOWN and "(600 values)" in text
+    assert fmt_value([1, 2, 3]) == "[1, 2, 3]"
+    huge = "x " * 6000  # one cell taller than a page
+    md = "\n".join(["# t", "", *md_table("A table.", ["a", "b"], [["row", huge], ["next", "y"]])])
+    out = tmp_path / "t.pdf"
+    markdown_to_pdf(md, tmp_path, out, title="t")
+    pages = "".join(p.extract_text() for p in pypdf.PdfReader(out).pages)
+    assert "next" in pages and "..." in pages

@@ -82,6 +82,10 @@ def truncated(value: Any) -> str:
     return DASH if v is None else str(math.floor(v))
 
 
+#: Entries of a list printed in full; a longer list is cut after them, with its length.
+LIST_SHOWN = 12
+
+
 def fmt_value(value: Any) -> str:
     """A parameter value (a JSON value) as readable text: lists in brackets, dicts as k=v pairs."""
     if value is None:
@@ -91,7 +95,10 @@ def fmt_value(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:g}"
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(fmt_value(v) for v in value) + "]"
+        shown = [fmt_value(v) for v in value[:LIST_SHOWN]]
+        if len(value) > LIST_SHOWN:  # a solver's per-constraint flags: hundreds of entries
+            shown.append(f"... ({len(value)} values)")
+        return "[" + ", ".join(shown) + "]"
     if isinstance(value, dict):
         return "; ".join(f"{k}={fmt_value(v)}" for k, v in value.items()) or "{}"
     return str(value)

@@ -169,6 +169,10 @@ def _bullets(pdf: FPDF, items: list[Inline]) -> None:
     pdf.ln(1.2)
 
 
+#: The longest table cell typeset whole (about a third of a page in a narrow column).
+_CELL_CHARS = 1200
+
+
 def _table(pdf: FPDF, rows: list[list[Inline]]) -> None:
     ncols = len(rows[0])
     size = 8.0 if ncols <= 6 else 7.0 if ncols <= 9 else 6.0
@@ -192,7 +196,9 @@ def _table(pdf: FPDF, rows: list[list[Inline]]) -> None:
         for r in rows:
             row = table.row()
             for cell in r:
-                row.cell(cell.markup)
+                # a cell taller than a page cannot be typeset: such a cell is cut, never the PDF
+                long = len(cell.plain) > _CELL_CHARS
+                row.cell(cell.plain[:_CELL_CHARS] + " ..." if long else cell.markup)
     pdf.set_font("Sans", "", _BODY_PT)
     pdf.ln(3)
 
