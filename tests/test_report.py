@@ -342,3 +342,22 @@ def test_a_long_list_is_cut_in_the_text_and_a_huge_cell_in_the_pdf(tmp_path: Pat
     markdown_to_pdf(md, tmp_path, out, title="t")
     pages = "".join(p.extract_text() for p in pypdf.PdfReader(out).pages)
     assert "next" in pages and "..." in pages
+
+
+def test_a_pdf_layout_failure_is_one_line_and_keeps_the_previous_report(
+    reported: Path, tmp_path: Path, monkeypatch, capsys
+) -> None:
+    import benchmarks.report.pdf as pdf
+
+    folder = tmp_path / "run"
+    shutil.copytree(reported, folder)
+    before = _snapshot(folder)
+
+    def refuse(*a, **k):
+        raise ValueError("The row with index 18 is too high and cannot be rendered")
+
+    monkeypatch.setattr(pdf, "markdown_to_pdf", refuse)
+    assert main(["report", str(folder), "--jobs", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "typesetting report.pdf failed (ValueError" in err[0]
+    assert _snapshot(folder) == before

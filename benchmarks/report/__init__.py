@@ -53,7 +53,13 @@ def write_report(
             draw.draw_figures(doc.figures, tmp, jobs)
             (tmp / REPORT_MD).write_text(doc.markdown, encoding="utf-8")
             title = f"nmpcbench report: {results.path.name}"
-            markdown_to_pdf(doc.markdown, tmp, tmp / REPORT_PDF, title=title)
+            try:
+                markdown_to_pdf(doc.markdown, tmp, tmp / REPORT_PDF, title=title)
+            except (ValueError, RuntimeError) as e:  # fpdf2 refusing a layout: one line
+                raise ResultsError(
+                    f"{results.path}: typesetting {REPORT_PDF} failed ({type(e).__name__}: {e}); "
+                    "the previous report is unchanged"
+                ) from None
             publish.swap_in(tmp, results.path)
     except OSError as e:  # a read-only folder, a full disk: the previous report stays
         where = f" {e.filename}" if e.filename else ""
