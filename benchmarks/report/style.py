@@ -10,11 +10,21 @@ from __future__ import annotations
 import zlib
 from typing import Any
 
-#: The paper's three methods keep these colours and styles in every figure.
+#: The paper's three methods and nmpcbench's own peers keep these colours and styles in every figure.
 FIXED_STYLES: dict[str, dict[str, Any]] = {
     "rcprop": {"color": "#d62728", "linestyle": "-", "marker": "o"},
     "ipopt": {"color": "#1f77b4", "linestyle": "--", "marker": "s"},
     "active_set": {"color": "#2ca02c", "linestyle": "-.", "marker": "^"},
+    # nmpcbench's own peers: one colour each, so that no two of them share one in a figure
+    "gauss_newton": {"color": "#ff7f0e", "linestyle": (0, (5, 1, 1, 1)), "marker": "P"},
+    "rti": {"color": "#9467bd", "linestyle": ":", "marker": "X"},
+    "fatrop": {"color": "#8c564b", "linestyle": (0, (3, 1, 1, 1, 1, 1)), "marker": "D"},
+    "sqp": {"color": "#bcbd22", "linestyle": "-.", "marker": "v"},
+    "gd": {"color": "#17becf", "linestyle": (0, (1, 1)), "marker": "*"},
+    "nesterov": {"color": "#e377c2", "linestyle": (0, (5, 1, 1, 1)), "marker": "*"},
+    "rprop": {"color": "#7f7f7f", "linestyle": ":", "marker": "o"},
+    "irprop": {"color": "#393b79", "linestyle": (0, (1, 1)), "marker": "o"},
+    "alpaqa": {"color": "#637939", "linestyle": (0, (3, 1, 1, 1, 1, 1)), "marker": "v"},
 }
 _OTHER_COLORS = ["#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"]
 _OTHER_LINESTYLES = [":", (0, (5, 1, 1, 1)), (0, (3, 1, 1, 1, 1, 1)), (0, (1, 1))]
@@ -30,7 +40,8 @@ SUBOPT_FLOOR = 1e-9
 
 
 def solver_style(solver: str) -> dict[str, Any]:
-    """Colour, line style and marker of ``solver``: fixed for the paper's three, else from its name.
+    """Colour, line style and marker of ``solver``: fixed for the paper's three and the built-in
+    peers, else from its name.
 
     A hash of the name (not its position in the run) picks the style, so one solver looks the same
     in every report whatever else ran beside it.
