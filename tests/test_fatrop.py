@@ -3,6 +3,7 @@
 import casadi as ca
 import numpy as np
 import pytest
+from sampling import sampled_steps
 
 from scenarios import load
 from solvers.base import Status
@@ -46,25 +47,6 @@ def test_stagewise_nlp_has_the_shared_cost_and_closes_its_gaps(kw):
             np.testing.assert_allclose(np.sort(gv[~eq]), np.sort(sg), atol=1e-12)
 
 
-def _steps(sc, ocp, ip):
-    """Sampled steps of ``sc``: IPOPT's first closed-loop steps from the scenario's initial state,
-    then perturbed states further along the reference."""
-    Np = sc.spec.Np
-    refs = sc.reference_trajectory(400 + Np + 1)
-    q, warm = np.array(sc.q0), None
-    for j in range(3):
-        window = refs[j : j + Np + 1]
-        best = ip.solve(q, window, warm)
-        yield q, window, warm, best
-        warm = ocp.shift(best.u)
-        q = ocp.predict(best.u, q)[1]
-    rng = np.random.default_rng(4)
-    for j in (150, 300):
-        window = refs[j : j + Np + 1]
-        q = refs[j] + rng.normal(scale=[0.05, 0.05, 0.05, 0.2, 0.2, 0.2])
-        yield q, window, None, ip.solve(q, window, None)
-
-
 @pytest.mark.parametrize("shooting", ["stagewise", "single"])
 @pytest.mark.parametrize("name", ["eight", "eight_constrained"])
 def test_fatrop_reaches_the_ipopt_optimum(name, shooting):
@@ -72,7 +54,7 @@ def test_fatrop_reaches_the_ipopt_optimum(name, shooting):
     ocp = OCP(sc.problem())
     ip = make_solver("ipopt", ocp, {"tol": 1e-12})
     fa = make_solver("fatrop", ocp, {**TIGHT, "shooting": shooting})
-    for q, window, warm, best in _steps(sc, ocp, ip):
+    for q, window, warm, best in sampled_steps(sc, ocp, ip):
         r = fa.solve(q, window, warm)
         assert r.converged, r.extras
         assert r.cost == pytest.approx(best.cost, rel=1e-6)

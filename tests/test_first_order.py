@@ -10,6 +10,7 @@ import ctypes
 
 import numpy as np
 import pytest
+from sampling import sampled_steps
 
 from scenarios import load
 from solvers.base import Status
@@ -29,32 +30,12 @@ FG = ctypes.CFUNCTYPE(
 )
 
 
-def _steps(sc, ocp, ip):
-    """About five sampled steps of scenario ``sc`` (as tests/test_gauss_newton.py samples them):
-    IPOPT's own first closed-loop steps from the scenario's initial state, then perturbed states
-    further along the reference, each with IPOPT's tight solution."""
-    Np = sc.spec.Np
-    refs = sc.reference_trajectory(400 + Np + 1)
-    q, warm = np.array(sc.q0), None
-    for j in range(3):
-        window = refs[j : j + Np + 1]
-        best = ip.solve(q, window, warm)
-        yield q, window, warm, best
-        warm = ocp.shift(best.u)
-        q = ocp.predict(best.u, q)[1]
-    rng = np.random.default_rng(4)
-    for j in (150, 300):
-        window = refs[j : j + Np + 1]
-        q = refs[j] + rng.normal(scale=[0.05, 0.05, 0.05, 0.2, 0.2, 0.2])
-        yield q, window, None, ip.solve(q, window, None)
-
-
 @pytest.fixture(scope="module")
 def eight():
     sc = load("eight")
     ocp = OCP(sc.problem())
     ip = make_solver("ipopt", ocp, {"tol": 1e-12})
-    return sc, ocp, list(_steps(sc, ocp, ip))
+    return sc, ocp, list(sampled_steps(sc, ocp, ip))
 
 
 @pytest.mark.parametrize("solver", ["gd", "nesterov"])

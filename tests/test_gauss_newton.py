@@ -4,6 +4,7 @@ import ctypes
 
 import numpy as np
 import pytest
+from sampling import sampled_steps
 
 from scenarios import load, scenario_names
 from solvers.base import Status
@@ -54,32 +55,13 @@ def test_c_residual_and_jacobian_equal_casadi(constraints):
         assert active > 0  # the penalty rows were exercised
 
 
-def _steps(sc, ocp, ip):
-    """About five sampled steps of scenario ``sc``: IPOPT's own first closed-loop steps from the
-    scenario's initial state (nominal plant), then perturbed states further along the reference."""
-    Np = sc.spec.Np
-    refs = sc.reference_trajectory(400 + Np + 1)
-    q, warm = np.array(sc.q0), None
-    for j in range(3):
-        window = refs[j : j + Np + 1]
-        best = ip.solve(q, window, warm)
-        yield q, window, warm, best
-        warm = ocp.shift(best.u)
-        q = ocp.predict(best.u, q)[1]
-    rng = np.random.default_rng(4)
-    for j in (150, 300):
-        window = refs[j : j + Np + 1]
-        q = refs[j] + rng.normal(scale=[0.05, 0.05, 0.05, 0.2, 0.2, 0.2])
-        yield q, window, None, ip.solve(q, window, None)
-
-
 @pytest.mark.parametrize("name", scenario_names())
 def test_tight_gauss_newton_reaches_the_ipopt_optimum(name):
     sc = load(name)
     ocp = OCP(sc.problem())
     ip = make_solver("ipopt", ocp, {"tol": 1e-12})
     gn = make_solver("gauss_newton", ocp, TIGHT)
-    for q, window, warm, best in _steps(sc, ocp, ip):
+    for q, window, warm, best in sampled_steps(sc, ocp, ip):
         assert best.converged
         r = gn.solve(q, window, warm)
         assert r.success
