@@ -1,5 +1,5 @@
 """What the compiled backends (RCPROP's, the first-order and Gauss-Newton numba loops) share outside
-the loop; :class:`CostGradLoop`, the backend around a loop over the shared cost and gradient."""
+the loop; :class:`CompiledLoop`, the backend around such a loop."""
 
 from __future__ import annotations
 
@@ -11,17 +11,20 @@ import numpy as np
 
 from solvers.base import SolveResult
 from solvers.errors import ConfigError
+from solvers.model import NX
 
 
-class CostGradLoop:
-    """The backend around a compiled loop ``kernel(fg, warm, p, opt, trace) -> (u, J, max|g|,
-    iterations, backtracks, exit code)`` that calls the shared problem's cost and gradient through
-    the function pointer ``fg`` (RPROP, RCPROP, iRprop-, gradient descent, Nesterov).
+class CompiledLoop:
+    """The backend around a numba-compiled loop ``kernel(fn, warm, p, opt, *buffers, trace) -> (u,
+    J, max|g|, iterations, backtracks, exit code)`` that calls the shared problem's generated C
+    through the function pointer ``fn``: the cost and gradient (RPROP, RCPROP, iRprop-, gradient
+    descent, Nesterov) or the residuals and their Jacobian (Gauss-Newton, RTI).
 
     A subclass's ``__init__`` sets ``_solve`` (the kernel), ``_status`` (exit code -> Status),
-    ``_fg``, ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration cap), ``_trace``
-    (the trace array), ``_zeros``; it defines ``_param`` (the parameter vector in a reused buffer)
-    and ``TRACE_FIELDS`` (the trace array's columns).
+    ``_fg`` (the function's address), ``_p`` (the parameter buffer, the state and window from
+    ``_p0`` on), ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration cap),
+    ``_buffers`` (work arrays the kernel fills, if any), ``_trace`` and ``_zeros``; and declares
+    ``TRACE_FIELDS`` (the trace array's columns).
     """
 
     TRACE_FIELDS: ClassVar[tuple[str, ...]] = ()
@@ -32,29 +35,37 @@ class CostGradLoop:
         "cost, max|g|, iteration count and exit code; the trace array is read after the timer"
     )
     _iters = 0
+    _p0 = 0  # where the state starts in the parameter vector
+    _buffers: tuple[np.ndarray, ...] = ()
 
     @property
     def native_options(self) -> dict[str, Any]:
         return {}
 
+    def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
+        """The parameter vector, written into one reused buffer (no allocation)."""
+        p, o = self._p, self._p0
+        p[o : o + NX] = state
+        p[o + NX :] = ref_window.reshape(-1)
+        return p
+
     @property
     def kernel(self) -> Any:
-        """The compiled loop :meth:`solve` calls, as ``kernel(fg, warm, *kernel_inputs()[1:])``."""
+        """The compiled loop :meth:`solve` calls, as ``kernel(fn, warm, *kernel_inputs()[1:])``."""
         return self._solve
 
-    def kernel_inputs(
-        self, state: np.ndarray, ref_window: np.ndarray
-    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
-        """``(fg, p, opt, trace)``: what :meth:`solve` hands its kernel after the warm start, for
-        benchmarks that call the kernel with no backend around it (``p`` is a copy)."""
-        return self._fg, self._param(state, ref_window).copy(), self._opt, self._trace
+    def kernel_inputs(self, state: np.ndarray, ref_window: np.ndarray) -> tuple[Any, ...]:
+        """``(fn, p, opt, *buffers, trace)``: what :meth:`solve` hands its kernel after the warm
+        start, for benchmarks that call the kernel with no backend around it (``p`` is a copy)."""
+        p = self._param(state, ref_window).copy()
+        return (self._fg, p, self._opt, *self._buffers, self._trace)
 
     def solve(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
     ) -> SolveResult:
         w0 = self._zeros if warm is None else warm
         w, J, gmax, it, bt, code = self._solve(
-            self._fg, w0, self._param(state, ref_window), self._opt, self._trace
+            self._fg, w0, self._param(state, ref_window), self._opt, *self._buffers, self._trace
         )
         self._iters = it
         return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": bt})
@@ -66,11 +77,12 @@ class CostGradLoop:
         w0 = self._zeros if warm is None else warm
         opt = self._opt.copy()
         p = self._param(state, ref_window).copy()
+        buffers = [np.empty_like(b) for b in self._buffers]
         scratch = np.empty_like(self._trace)
 
         def capped(i: int) -> None:
             opt[self._cap] = i
-            self._solve(self._fg, w0, p, opt, scratch)
+            self._solve(self._fg, w0, p, opt, *buffers, scratch)
 
         return truncated_solve_times(capped, iterations)
 

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import Status
-from solvers.compiled import CostGradLoop
+from solvers.compiled import CompiledLoop
 from solvers.model import NX
 from solvers.registry import require
 
@@ -55,7 +55,7 @@ def exit_status() -> dict[int, Status]:
     }
 
 
-class GradientDescent(CostGradLoop):
+class GradientDescent(CompiledLoop):
     """Gradient descent with Armijo backtracking (or Nesterov's accelerated gradient), compiled."""
 
     name: ClassVar[str] = "gd"
@@ -128,13 +128,6 @@ class GradientDescent(CostGradLoop):
         # compile (or load from numba's cache) now, so that build time is not charged to step 1
         p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
         fo_solve(self._fg, self._zeros, p, self._opt, self._trace)
-
-    def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
-        """The parameter vector, written into one reused buffer (no allocation)."""
-        p = self._p
-        p[:NX] = state
-        p[NX:] = ref_window.reshape(-1)
-        return p
 
 
 class Nesterov(GradientDescent):

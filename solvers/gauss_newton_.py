@@ -43,7 +43,8 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from solvers.base import SolveResult, Status
+from solvers.base import Status
+from solvers.compiled import CompiledLoop
 from solvers.model import NX
 from solvers.registry import require
 
@@ -67,7 +68,7 @@ def exit_status() -> dict[int, Status]:
     }
 
 
-class GaussNewton:
+class GaussNewton(CompiledLoop):
     """Gauss-Newton SQP on the shared residuals: Cholesky of J_r'J_r + reg I, Armijo, LM damping."""
 
     name: ClassVar[str] = "gauss_newton"
@@ -89,6 +90,9 @@ class GaussNewton:
         "the input, cost, max|g|, iteration count and exit code; the trace array is read after "
         "the timer"
     )
+    #: Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
+    #: step taken), ``step`` (its length ``t``), ``damping`` (its Levenberg-Marquardt ``lam``).
+    TRACE_FIELDS: ClassVar[tuple[str, ...]] = ("cost", "measure", "backtrack", "step", "damping")
     #: The accuracy knobs a work-precision study sweeps (``run --precision``): max_iter = 1 is RTI.
     LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {
         "max_iter": (1, 2, 3, 5, 10),
@@ -119,7 +123,7 @@ class GaussNewton:
 
         require_penalties(self.name, ocp)
         from solvers.codegen import load_residual_jacobian, residual_jacobian_function
-        from solvers.gn_kernel import TRACE_COLS, gn_solve
+        from solvers.gn_kernel import O_MAX_ITER, TRACE_COLS, gn_solve
         from solvers.rcprop_kernel import function_address
 
         self._solve = gn_solve
@@ -129,7 +133,7 @@ class GaussNewton:
         o = self.options
         f = residual_jacobian_function(ocp)
         self._lib, fn = load_residual_jacobian(f)  # the library stays loaded with self
-        self._fr = function_address(fn)
+        self._fg = function_address(fn)
         n_r, n_u = f.nnz_out(0), ocp.spec.n_u
         self._r = np.empty(n_r)
         self._jac = np.empty(n_r * n_u)  # column-major n_r x n_u
@@ -146,80 +150,13 @@ class GaussNewton:
             ]
         )
         self._trace = np.full((o["max_iter"] + 1, TRACE_COLS), np.nan)
+        self._buffers = (self._r, self._jac)
+        self._cap = O_MAX_ITER
         self._zeros = np.zeros(n_u)
         self._iters = 0
         # compile (or load from numba's cache) now, so that build time is not charged to step 1
         p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
-        gn_solve(self._fr, self._zeros, p, self._opt, self._r, self._jac, self._trace)
-
-    def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
-        """The parameter vector, written into one reused buffer (no allocation)."""
-        p = self._p
-        p[:NX] = state
-        p[NX:] = ref_window.reshape(-1)
-        return p
-
-    @property
-    def native_options(self) -> dict[str, Any]:
-        return {}
-
-    @property
-    def kernel(self) -> Any:
-        """The compiled loop :meth:`solve` calls, as ``kernel(fr, warm, *kernel_inputs()[1:])``."""
-        return self._solve
-
-    def kernel_inputs(
-        self, state: np.ndarray, ref_window: np.ndarray
-    ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(fr, p, opt, r, jac, trace)``: what :meth:`solve` hands :func:`~solvers.gn_kernel.
-        gn_solve` after the warm start, for benchmarks that call the kernel with no backend around
-        it (``p`` is a copy)."""
-        p = self._param(state, ref_window).copy()
-        return self._fr, p, self._opt, self._r, self._jac, self._trace
-
-    def solve(
-        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
-    ) -> SolveResult:
-        w0 = self._zeros if warm is None else warm
-        w, J, gmax, it, ls, code = self._solve(
-            self._fr,
-            w0,
-            self._param(state, ref_window),
-            self._opt,
-            self._r,
-            self._jac,
-            self._trace,
-        )
-        self._iters = it
-        return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": ls})
-
-    def iteration_times(
-        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
-    ) -> list[float]:
-        """Seconds from the start of a solve to the end of each iteration (``--trace`` only)."""
-        from solvers.compiled import truncated_solve_times
-        from solvers.gn_kernel import O_MAX_ITER
-
-        w0 = self._zeros if warm is None else warm
-        opt = self._opt.copy()
-        p = self._param(state, ref_window).copy()
-        scratch = np.empty_like(self._trace)
-        r, jac = np.empty_like(self._r), np.empty_like(self._jac)
-
-        def capped(i: int) -> None:
-            opt[O_MAX_ITER] = i
-            self._solve(self._fr, w0, p, opt, r, jac, scratch)
-
-        return truncated_solve_times(capped, iterations)
-
-    def trace(self) -> list[dict[str, float]]:
-        """Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
-        step taken), ``step`` (its length ``t``), ``damping`` (its Levenberg-Marquardt ``lam``)."""
-        from solvers.compiled import trace_rows
-
-        return trace_rows(
-            self._trace, self._iters, ("cost", "measure", "backtrack", "step", "damping")
-        )
+        gn_solve(self._fg, self._zeros, p, self._opt, self._r, self._jac, self._trace)
 
 
 class Rti(GaussNewton):

@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import Status
-from solvers.compiled import CostGradLoop
+from solvers.compiled import CompiledLoop
 from solvers.model import NX
 from solvers.registry import require
 
@@ -64,7 +64,7 @@ def exit_status() -> dict[int, Status]:
 VARIANTS = ("rprop", "irprop-")
 
 
-class Rprop(CostGradLoop):
+class Rprop(CompiledLoop):
     """Plain RPROP (eq. 19-20): per-coordinate sign test, no global backtracking (or iRprop-)."""
 
     name: ClassVar[str] = "rprop"
@@ -179,13 +179,6 @@ class Rprop(CostGradLoop):
         # compile (or load from numba's cache) now, so that build time is not charged to step 1
         p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
         self._solve(self._fg, self._zeros, p, self._opt, self._trace)
-
-    def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
-        """The gradient's parameter vector, written into one reused buffer (no allocation)."""
-        p, o = self._p, self._p0
-        p[o : o + NX] = state
-        p[o + NX :] = ref_window.reshape(-1)
-        return p
 
 
 class Irprop(Rprop):
