@@ -91,6 +91,19 @@ class CompiledLoop:
         return trace_rows(self._trace, self._iters, self.TRACE_FIELDS)
 
 
+def exit_statuses(kernel: Any) -> dict[int, Any]:
+    """A compiled loop's four exit codes (``EXIT_CONVERGED``, ``EXIT_BUDGET``, ``EXIT_STALLED``,
+    ``EXIT_NONFINITE`` of its ``kernel`` module) as the project's statuses."""
+    from solvers.base import Status
+
+    return {
+        kernel.EXIT_CONVERGED: Status.CONVERGED,
+        kernel.EXIT_BUDGET: Status.BUDGET_EXHAUSTED,
+        kernel.EXIT_STALLED: Status.STALLED,
+        kernel.EXIT_NONFINITE: Status.NONFINITE,
+    }
+
+
 def truncated_solve_times(solve_capped: Callable[[int], object], iterations: int) -> list[float]:
     """Seconds from the start of a solve to the end of each iteration ``0..iterations``.
 

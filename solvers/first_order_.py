@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import Status
-from solvers.compiled import CompiledLoop
+from solvers.compiled import CompiledLoop, exit_statuses
 from solvers.model import NX
 from solvers.registry import require
 
@@ -47,12 +47,7 @@ def exit_status() -> dict[int, Status]:
     """The kernel's exit codes as the project's statuses."""
     from solvers import first_order_kernel as k
 
-    return {
-        k.EXIT_CONVERGED: Status.CONVERGED,
-        k.EXIT_BUDGET: Status.BUDGET_EXHAUSTED,
-        k.EXIT_STALLED: Status.STALLED,
-        k.EXIT_NONFINITE: Status.NONFINITE,
-    }
+    return exit_statuses(k)
 
 
 class GradientDescent(CompiledLoop):

@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import Status
-from solvers.compiled import CompiledLoop
+from solvers.compiled import CompiledLoop, exit_statuses
 from solvers.model import NX
 from solvers.registry import require
 
@@ -56,16 +56,10 @@ C1 = 1e-4
 
 
 def exit_status() -> dict[int, Status]:
-    """The kernel's exit codes as the project's statuses."""
+    """The kernel's exit codes as the project's statuses (a singular normal matrix: FAILED)."""
     from solvers import gn_kernel as k
 
-    return {
-        k.EXIT_CONVERGED: Status.CONVERGED,
-        k.EXIT_BUDGET: Status.BUDGET_EXHAUSTED,
-        k.EXIT_STALLED: Status.STALLED,
-        k.EXIT_NONFINITE: Status.NONFINITE,
-        k.EXIT_SINGULAR: Status.FAILED,
-    }
+    return {**exit_statuses(k), k.EXIT_SINGULAR: Status.FAILED}
 
 
 class GaussNewton(CompiledLoop):

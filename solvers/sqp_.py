@@ -84,7 +84,10 @@ class Sqp(NlpsolBackend):
         "native": {},  # further sqpmethod options, passed verbatim
     }
     #: The accuracy knobs a work-precision study sweeps (``run --precision``).
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"max_iter": (1, 2, 3, 5, 10), "tol_du": (1e-2, 1e-4, 1e-6, 1e-8)}
+    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {
+        "max_iter": (1, 2, 3, 5, 10),
+        "tol_du": (1e-2, 1e-4, 1e-6, 1e-8),
+    }
     NOTES: ClassVar[str] = (
         "CasADi nlpsol('sqpmethod') with the QP solver qpsol; Gauss-Newton Hessian through a "
         "custom hess_lag; primal warm start; output silenced"
