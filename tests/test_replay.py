@@ -230,3 +230,17 @@ def test_a_precision_plan_beyond_the_run_limit_is_refused_before_it_is_built():
     with pytest.raises(ConfigError, match="the plan has 68 runs, above the limit of 40"):
         plan(["eight"], ["rcprop", "ipopt"], ["T=0.05,0.1"], PlanLimits(max_runs=40), Precision())
     assert len(plan(["eight"], ["rcprop", "ipopt"], [], precision=Precision())) == 34
+
+
+def test_native_options_that_differ_between_settings_are_kept_per_settings():
+    from benchmarks.harness.executor import solvers_meta
+
+    runs = plan(["eight"], ["fatrop", "rcprop"], ["Np:Nc=6:3,10:5"])
+    natives = {
+        r.key: ({"equality": [True] * r.scenario.spec.Np} if r.solver == "fatrop" else {})
+        for r in runs
+    }
+    meta = solvers_meta(runs, natives)
+    assert meta["fatrop"]["native"] == {"equality": [True] * 6}
+    assert meta["fatrop"]["native_by_settings"] == {"Np=10;Nc=5": {"equality": [True] * 10}}
+    assert meta["rcprop"]["native"] == {} and meta["rcprop"]["native_by_settings"] == {}

@@ -84,10 +84,13 @@ def _runs(n: int) -> str:
     return f"{n} run" if n == 1 else f"{n} runs"
 
 
-def solvers_meta(runs: list[RunSpec], natives: dict[str, dict[str, Any]]) -> dict[str, Any]:
+def solvers_meta(runs: list[RunSpec], natives: dict[RunKey, dict[str, Any]]) -> dict[str, Any]:
     """run.json's ``solvers``: per solver its defaults, notes, options per settings, what differs
-    from the defaults, and the native options handed to the library."""
+    from the defaults, and the native options handed to the library: ``native`` those of its first
+    finished run, ``native_by_settings`` those of any settings whose native options differ (fatrop's
+    per-constraint flags follow the horizon)."""
     out: dict[str, Any] = {}
+    first: set[str] = set()  # solvers whose first finished run gave ``native``
     for r in runs:
         cls = solver_class(r.solver)
         entry = out.setdefault(
@@ -99,14 +102,19 @@ def solvers_meta(runs: list[RunSpec], natives: dict[str, dict[str, Any]]) -> dic
                 "options": {},
                 "non_default": {},
                 "native": {},
+                "native_by_settings": {},
             },
         )
         entry["options"][r.settings] = r.options
         nd = non_default(r.solver, r.options)
         if nd:
             entry["non_default"][r.settings] = nd
-        if r.solver in natives:
-            entry["native"] = natives[r.solver]
+        if r.key in natives:
+            if r.solver not in first:
+                first.add(r.solver)
+                entry["native"] = natives[r.key]
+            elif natives[r.key] != entry["native"]:
+                entry["native_by_settings"][r.settings] = natives[r.key]
     return out
 
 
@@ -251,7 +259,7 @@ class Executor:
                 f"resuming {folder.path}: {len(runs) - n_todo} of {len(runs)} runs already done",
                 file=sys.stderr,
             )
-        natives = {rec.key.solver: rec.native_options for rec in records}
+        natives = {rec.key: rec.native_options for rec in records}
         finished = False
         try:
             with threadpool_limits(limits=1):
@@ -279,7 +287,7 @@ class Executor:
         folder: ResultsFolder,
         records: list[RunRecord],
         fps: dict[RunKey, dict[str, Any]],
-        natives: dict[str, dict[str, Any]],
+        natives: dict[RunKey, dict[str, Any]],
         position: dict[RunKey, int],
     ) -> None:
         """Run the units ``todo``, writing each one's runs as it ends (a unit killed half-way
@@ -289,7 +297,7 @@ class Executor:
         def write(out: UnitOutput) -> None:
             for done in sorted(out.runs, key=lambda d: position[d.key]):  # base RCPROP run first
                 o = done.out
-                natives[done.key.solver] = o.native_options
+                natives[done.key] = o.native_options
                 if o.run_status != "done":
                     tqdm.write(f"nmpcbench: warning: {done.key}: {o.run_status}", file=sys.stderr)
                 records.append(

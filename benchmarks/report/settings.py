@@ -109,9 +109,21 @@ def solver_options(run: Run) -> list[str]:
             for settings, opts in info["non_default"].items()
             for k, v in flatten(opts).items()
         ]
+        by_settings = info.get("native_by_settings") or {}
         rows += [
-            [name, "every settings", f"native {k}", fmt_value(v)]
+            [
+                name,
+                "every other settings" if by_settings else "every settings",
+                f"native {k}",
+                fmt_value(v),
+            ]
             for k, v in flatten(info["native"]).items()
+        ]
+        rows += [
+            [name, settings, f"native {k}", fmt_value(v)]
+            for settings, native in by_settings.items()
+            for k, v in flatten(native).items()
+            if flatten(info["native"]).get(k) != v
         ]
         body += rows or [[name, "every settings", "(none: every option at its default)", ""]]
         if info["notes"]:
