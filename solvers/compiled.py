@@ -90,6 +90,16 @@ class CompiledLoop:
         """Per iteration (``0..iterations``): the ``TRACE_FIELDS`` of the last solve."""
         return trace_rows(self._trace, self._iters, self.TRACE_FIELDS)
 
+    def trace_snapshot(self) -> tuple[np.ndarray, int]:
+        """The last solve's trace as it is (a copy of its rows), for :meth:`trace_from` later: the
+        harness keeps this between two timed solves instead of building rows there."""
+        return self._trace[: self._iters + 1].copy(), self._iters
+
+    def trace_from(self, snapshot: tuple[np.ndarray, int]) -> list[dict[str, float]]:
+        """:meth:`trace` of the solve ``snapshot`` was taken after."""
+        trace, iters = snapshot
+        return trace_rows(trace, iters, self.TRACE_FIELDS)
+
 
 def exit_statuses(kernel: Any) -> dict[int, Any]:
     """A compiled loop's four exit codes (``EXIT_CONVERGED``, ``EXIT_BUDGET``, ``EXIT_STALLED``,

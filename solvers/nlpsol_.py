@@ -191,7 +191,16 @@ class NlpsolBackend:
         return [(t - t0) * 1e-9 for t in self._stamps]
 
     def trace(self) -> list[dict[str, float]]:
-        it = self._stats.get("iterations")
+        return self.trace_from(self._stats)
+
+    def trace_snapshot(self) -> dict[str, Any]:
+        """The last solve's statistics as CasADi returned them (a new dictionary every solve), for
+        :meth:`trace_from` after the loop."""
+        return self._stats
+
+    def trace_from(self, stats: dict[str, Any]) -> list[dict[str, float]]:
+        """:meth:`trace` of the solve whose ``stats`` these are."""
+        it = stats.get("iterations")
         if not it or "obj" not in it:
             return []
         pr, du = it.get("inf_pr", []), it.get("inf_du", [])

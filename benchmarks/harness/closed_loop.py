@@ -148,12 +148,11 @@ def run_closed_loop(
     noise = np.random.default_rng(sc.seed).standard_normal((n, NX)) * np.asarray(sc.noise_std)
     gain = np.asarray(sc.actuator_gain)
     warm: np.ndarray | None = None
-    rows: list[list[Any]] = []
-    trace_rows: list[list[Any]] = []
+    done: list[tuple[Any, ...]] = []  # per step, what its rows are built from after the loop
     returned: list[np.ndarray] = []
     run_status = "done"
     gc_was_enabled = gc.isenabled()
-    key = [sc.name, settings, solver_name]
+    snapshot = getattr(solver, "trace_snapshot", None)
     try:
         for j in range(n):
             window = refs[j : j + Np + 1]
@@ -172,58 +171,16 @@ def run_closed_loop(
                 stop = time.perf_counter_ns()
             if gc_was_enabled:
                 gc.enable()
-            # ---- outside the timed region ----
+            # ---- outside the timed region: only what the next step needs; rows after the loop,
+            # so that as little as possible runs between two timed solves ----
             plan = res.u if res.success else (warm if warm is not None else np.zeros(ocp.spec.n_u))
             u_apply = plan[:NU]
             returned.append(res.u)
-            it_rows = solver.trace()
+            trace = snapshot() if snapshot is not None else solver.trace()
+            times = None
             if traced and hasattr(solver, "iteration_times"):
                 times = solver.iteration_times(meas, window, warm, res.iterations)
-                if not it_rows:
-                    it_rows = [{"iteration": i} for i in range(len(times))]
-                for r, ts in zip(it_rows, times):
-                    r["time_s"] = ts
-            kkt = res.kkt
-            if math.isnan(kkt) and it_rows:
-                kkt = it_rows[-1].get("measure", np.nan)
-            for r in it_rows:
-                trace_rows.append(
-                    key
-                    + [
-                        j,
-                        r["iteration"],
-                        r.get("cost", np.nan),
-                        r.get("measure", np.nan),
-                        r.get("delta_min", np.nan),
-                        r.get("delta_max", np.nan),
-                        r.get("backtrack", np.nan),
-                        r.get("time_s", np.nan),
-                    ]
-                )
-            rows.append(
-                key
-                + [
-                    j,
-                    j * T,
-                    *q,
-                    *window[0],
-                    *u_apply,
-                    *meas,
-                    (stop - start) * 1e-9,
-                    res.solver_time_s,
-                    res.iterations,
-                    np.nan,
-                    np.nan,
-                    np.nan,
-                    np.nan,
-                    kkt,
-                    violation(q, u_apply, sc),
-                    res.success,
-                    res.converged,
-                    res.status.value,
-                    mode,
-                ]
-            )
+            done.append((q, meas, u_apply, stop - start, res, trace, times))
             if on_step is not None:
                 on_step()
             if rec is not None:
@@ -236,6 +193,8 @@ def run_closed_loop(
     finally:
         if gc_was_enabled:
             gc.enable()
+    key = [sc.name, settings, solver_name]
+    rows, trace_rows = _rows(done, refs, solver, snapshot is not None, sc, key, mode)
     cost_s = call_cost(solver, ocp) if run_status == "done" and not traced else math.nan
     steps = pd.DataFrame(rows, columns=STEP_COLUMNS)
     windows = [refs[j : j + Np + 1] for j in range(len(returned))]
@@ -254,6 +213,71 @@ def run_closed_loop(
         returned,
         cost_s,
     )
+
+
+def _rows(
+    done: list[tuple[Any, ...]],
+    refs: np.ndarray,
+    solver: Any,
+    snapshots: bool,
+    sc: Scenario,
+    key: list[str],
+    mode: str,
+) -> tuple[list[list[Any]], list[list[Any]]]:
+    """The step rows and iteration rows of a finished loop, from what each step kept (``key``:
+    scenario, settings, solver)."""
+    rows: list[list[Any]] = []
+    trace_rows: list[list[Any]] = []
+    T = sc.spec.T
+    for j, (q, meas, u_apply, ns, res, trace, times) in enumerate(done):
+        it_rows = solver.trace_from(trace) if snapshots else trace
+        if times is not None:
+            if not it_rows:
+                it_rows = [{"iteration": i} for i in range(len(times))]
+            for r, ts in zip(it_rows, times):
+                r["time_s"] = ts
+        kkt = res.kkt
+        if math.isnan(kkt) and it_rows:
+            kkt = it_rows[-1].get("measure", np.nan)
+        for r in it_rows:
+            trace_rows.append(
+                key
+                + [
+                    j,
+                    r["iteration"],
+                    r.get("cost", np.nan),
+                    r.get("measure", np.nan),
+                    r.get("delta_min", np.nan),
+                    r.get("delta_max", np.nan),
+                    r.get("backtrack", np.nan),
+                    r.get("time_s", np.nan),
+                ]
+            )
+        rows.append(
+            key
+            + [
+                j,
+                j * T,
+                *q,
+                *refs[j],
+                *u_apply,
+                *meas,
+                ns * 1e-9,
+                res.solver_time_s,
+                res.iterations,
+                np.nan,
+                np.nan,
+                np.nan,
+                np.nan,
+                kkt,
+                violation(q, u_apply, sc),
+                res.success,
+                res.converged,
+                res.status.value,
+                mode,
+            ]
+        )
+    return rows, trace_rows
 
 
 def _assess(
