@@ -244,3 +244,17 @@ def test_native_options_that_differ_between_settings_are_kept_per_settings():
     assert meta["fatrop"]["native"] == {"equality": [True] * 6}
     assert meta["fatrop"]["native_by_settings"] == {"Np=10;Nc=5": {"equality": [True] * 10}}
     assert meta["rcprop"]["native"] == {} and meta["rcprop"]["native_by_settings"] == {}
+
+
+def test_a_step_without_the_solvers_clock_leaves_its_own_clock_median_to_the_others():
+    d = _steps("ipopt", 500e-6, 300e-6)
+    d.loc[1, "solver_time_s"] = math.nan  # a step that raised: no t_wall_total
+    rows = [
+        summarize_run(
+            _steps("rcprop", 10e-6, math.nan), RunKey("e", "default", "rcprop"), 0, "done"
+        ),
+        summarize_run(d, RunKey("e", "default", "ipopt"), 0, "done"),
+    ]
+    out = add_ratios(rows).set_index("solver")
+    assert out.loc["ipopt", "solver_time_median_s"] == pytest.approx(300e-6)
+    assert out.loc["ipopt", "ratio_solver_median"] == pytest.approx(30)  # not the wall clock's 50

@@ -100,6 +100,7 @@ def run_closed_loop(
     *,
     on_step: Any = None,
     traced: bool = False,
+    call_cost_too: bool = True,
 ) -> RunOutput:
     """Run ``solver_name`` on scenario ``sc`` in closed loop.
 
@@ -114,6 +115,8 @@ def run_closed_loop(
         traced: a ``--trace`` pass: after each (still timed, then discarded) solve, time every
             iteration of the same solve again (``solver.iteration_times``) into ``time_s``. The
             loop follows the same trajectory as an untraced one, since no result depends on it.
+        call_cost_too: after the loop, measure the run's fixed per-call cost (:func:`call_cost`);
+            off for a replay's source loop, whose figures nobody reads.
     """
     options = sc.solver_options(solver_name)
     t0 = time.perf_counter()
@@ -195,7 +198,8 @@ def run_closed_loop(
             gc.enable()
     key = [sc.name, settings, solver_name]
     rows, trace_rows = _rows(done, refs, solver, snapshot is not None, sc, key, mode)
-    cost_s = call_cost(solver, ocp) if run_status == "done" and not traced else math.nan
+    measured = call_cost_too and run_status == "done" and not traced
+    cost_s = call_cost(solver, ocp) if measured else math.nan
     steps = pd.DataFrame(rows, columns=STEP_COLUMNS)
     windows = [refs[j : j + Np + 1] for j in range(len(returned))]
     ref_cost = None

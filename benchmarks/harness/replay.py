@@ -76,7 +76,7 @@ def recording(sc: Scenario) -> Recording:
     spec = src.problem(sc.replay)
     if spec not in _OCPS:
         _OCPS[spec] = OCP(spec)
-    out = run_closed_loop(src, sc.replay, "source", _OCPS[spec], None)
+    out = run_closed_loop(src, sc.replay, "source", _OCPS[spec], None, call_cost_too=False)
     steps = out.steps
     if out.run_status.startswith("build failed") or steps.empty:
         raise RuntimeError(f"replay source {sc.replay}: {out.run_status}")

@@ -195,17 +195,7 @@ def work_precision_diagram(
                     fontweight="bold",
                 )
     if (wp["family"] == "").any():
-        handles.append(
-            plt.Line2D(
-                [],
-                [],
-                linestyle="none",
-                marker="o",
-                markersize=9,
-                markerfacecolor="white",
-                markeredgecolor="black",
-            )
-        )
+        handles.append(_default_handle())
         labels.append("default setup (solver's colour)")
     handles.append(plt.Line2D([], [], color="0.4", linewidth=0.8, marker="|"))
     labels.append("whiskers: to the p95")
@@ -224,6 +214,19 @@ def work_precision_diagram(
     ax.set_ylabel("time per step (ms, log scale)")
     _legend_n(fig, handles, labels, 3)
     _save(fig, path)
+
+
+def _default_handle() -> Any:
+    """The legend entry of a default setup: a black ring."""
+    return plt.Line2D(
+        [],
+        [],
+        linestyle="none",
+        marker="o",
+        markersize=9,
+        markerfacecolor="white",
+        markeredgecolor="black",
+    )
 
 
 def closed_loop_panel(cl: pd.DataFrame, order: Sequence[str], path: Path) -> None:
@@ -257,17 +260,7 @@ def closed_loop_panel(cl: pd.DataFrame, order: Sequence[str], path: Path) -> Non
             handles.append(h)
             labels.append(f"{display_name(solver)}, {fam or 'default only'}")
     if (cl["family"] == "").any():
-        handles.append(
-            plt.Line2D(
-                [],
-                [],
-                linestyle="none",
-                marker="o",
-                markersize=9,
-                markerfacecolor="white",
-                markeredgecolor="black",
-            )
-        )
+        handles.append(_default_handle())
         labels.append("default setup")
     for j, name in enumerate(("Mx", "My")):
         ax = axes[0, j]

@@ -89,7 +89,8 @@ ITERATION_COLUMNS = KEY_COLUMNS + [
 #: ``time_cold_s`` is the first step alone; ratios are this solver's time over RCPROP's in the same
 #: scenario and settings of the same run (NaN when RCPROP did not run). Two clocks: ``time_*`` and
 #: ``ratio_*`` are the harness's wall time of ``solve()``; ``solver_time_median_s`` the median of the
-#: solver's own clock (CasADi's ``t_wall_total``; NaN for a backend without one), and
+#: solver's own clock over the steps it timed (CasADi's ``t_wall_total``; NaN for a backend
+#: without one), and
 #: ``ratio_solver_median`` the ratio on the solvers' own clocks, where a backend without one (the
 #: compiled loops, whose timed region is one call of the compiled loop) counts its wall time.
 #: ``call_cost_s``: the fixed per-call cost, the median time of a trivial step solved after the loop.

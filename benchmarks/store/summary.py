@@ -45,7 +45,7 @@ def summarize_run(
     sub = d.loc[ok, "suboptimality"].to_numpy(float)
     sub = sub[np.isfinite(sub)]
     own = d["solver_time_s"].to_numpy(float)
-    own = own[np.isfinite(own)] if np.isfinite(own).all() else own[:0]  # a clock on every step
+    own = own[np.isfinite(own)]  # the steps the solver's own clock timed (a raised one has none)
     row.update(
         {
             "steps": len(d),
