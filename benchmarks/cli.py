@@ -90,15 +90,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-suboptimality",
         action="store_true",
-        help="skip the tight IPOPT reference (faster long sweeps)",
+        help="skip the tight reference solves (faster long sweeps)",
     )
     p.add_argument(
         "--jobs",
         type=int,
-        default=os.cpu_count() or 1,
+        default=None,
         metavar="N",
         help="worker processes for the reference solves, which run between timed loops, never "
-        "during one (default: one per core; 1: in this process)",
+        "during one (default: one per core if a problem has hard limits or Np > 20, where "
+        "reference solves take milliseconds, else 1: in this process)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument(
@@ -370,10 +371,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from benchmarks.harness.plan import plan
     from solvers.errors import ResultsError
 
-    if args.jobs < 1:
+    if args.jobs is not None and args.jobs < 1:
         raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     cores = os.cpu_count() or 1
-    if args.jobs > cores:
+    if args.jobs is not None and args.jobs > cores:
         print(f"nmpcbench: note: --jobs {args.jobs} capped at the {cores} cores", file=sys.stderr)
         args.jobs = cores
     from benchmarks.harness.cluster import engine_of  # imports no Dask (Cluster.connect does)

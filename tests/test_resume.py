@@ -65,7 +65,8 @@ def alive(pid):
 def test_kill_and_resume(tmp_path):
     out = tmp_path / "swept"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "benchmarks", *SWEEP, "--out", str(out)],
+        # --jobs 2: reference workers, which must die with the killed sweep
+        [sys.executable, "-m", "benchmarks", *SWEEP, "--jobs", "2", "--out", str(out)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

@@ -303,12 +303,16 @@ def _assess(
     states = steps[list(MEAS_COLUMNS)].to_numpy(float)  # the states the solver solved from
     cost = np.full(len(steps), np.nan)
     grad_inf = np.full(len(steps), np.nan)
-    for j, u in enumerate(returned):
-        if np.all(np.isfinite(u)):
-            J, g = ocp.cost_grad(u, ocp.param(states[j], windows[j]))
-            cost[j] = float(J)
-            if not hard:
-                grad_inf[j] = float(np.max(np.abs(np.asarray(g))))
+    finite = [j for j, u in enumerate(returned) if np.all(np.isfinite(u))]
+    if finite:  # one mapped call of the shared function (the same arithmetic as one call a step)
+        batch = ocp.cost_grad.map(len(finite))
+        J, g = batch(
+            np.column_stack([returned[j] for j in finite]),
+            np.column_stack([ocp.param(states[j], windows[j]) for j in finite]),
+        )
+        cost[finite] = np.asarray(J, float).ravel()
+        if not hard:
+            grad_inf[finite] = np.max(np.abs(np.asarray(g, float)), axis=0)
     if ref_cost is None:
         ref_cost = (
             reference.costs(states, windows, returned)

@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import os
 import sys
 from typing import TYPE_CHECKING, Any
 
 from benchmarks.harness.choices import CHOICES, TIMING
 from benchmarks.harness.plan import RunSpec
-from benchmarks.harness.reference import ReferencePool
+from benchmarks.harness.reference import ReferencePool, wants_workers
 from benchmarks.harness.units import IN_PROCESS, Unit, UnitOutput, UnitRunner, plan_units
 from benchmarks.store import Results, ResultsFolder, RunKey, RunMeta, RunRecord
 from benchmarks.store.provenance import (
@@ -122,10 +123,12 @@ class Executor:
     """Runs plans into results folders, sharing built problems and references between them.
 
     Args:
-        reference: solve every step again with the tight IPOPT reference (scenarios may turn it
-            off with ``suboptimality = false``).
+        reference: solve every step again with the tight reference (scenarios may turn it off
+            with ``suboptimality = false``).
         jobs: worker processes for the reference solves in this process (1: in this process;
-            on a cluster each worker solves its units' references itself).
+            None: one per core if the plan holds a problem whose reference solves take
+            milliseconds, :func:`~benchmarks.harness.reference.wants_workers`, else 1; on a
+            cluster each worker solves its units' references itself).
         trace: after each run, a separate pass that times every solver iteration.
         progress: draw a progress bar on stderr.
         rotate: unit ``i`` runs its solvers starting at the ``i mod n``-th (:func:`plan_units`);
@@ -137,7 +140,7 @@ class Executor:
         self,
         *,
         reference: bool = True,
-        jobs: int = 1,
+        jobs: int | None = 1,
         trace: bool = False,
         progress: bool = False,
         rotate: bool = False,
@@ -326,9 +329,13 @@ class Executor:
                 progress=self.progress,
             )
             return
-        wants_pool = self.jobs > 1 and self._use_reference and self._runner.pool is None
-        if wants_pool and any(r.scenario.suboptimality for u in todo for r in u.runs):
-            self._runner.pool = ReferencePool(self.jobs)  # before the first timed step
+        referenced = [r for u in todo for r in u.runs if r.scenario.suboptimality]
+        jobs = self.jobs
+        if jobs is None:  # workers cost seconds to start: only where reference solves are slow
+            slow = any(wants_workers(r.scenario.problem(r.solver)) for r in referenced)
+            jobs = (os.cpu_count() or 1) if slow else 1
+        if jobs > 1 and self._use_reference and self._runner.pool is None and referenced:
+            self._runner.pool = ReferencePool(jobs)  # before the first timed step
         total = sum(r.scenario.n_steps for u in todo for r in u.runs)
         bar = tqdm(
             total=total,

@@ -1,0 +1,92 @@
+"""The tight reference: the compiled Newton method against IPOPT at tolerance 1e-10, on the same
+steps of every scenario; its stop on the exact gradient; IPOPT where Newton cannot serve."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from sampling import sampled_steps
+
+from benchmarks.harness.reference import REFERENCE_TOL, Reference, wants_workers
+from scenarios.scenario import load, scenario_names
+from solvers.newton_kernel import EXIT_CONVERGED, O_MAX_ITER, newton_solve
+from solvers.problem import OCP
+from solvers.registry import make_solver
+
+
+def _steps(name: str):
+    """Sampled steps of scenario ``name``, each with a warm start: the answer of a 3-iteration
+    RCPROP (an input under test is near, not at, the optimum)."""
+    sc = load(name)
+    ocp = OCP(sc.problem())
+    ip = make_solver("ipopt", ocp, {})
+    rc = make_solver("rcprop", ocp, {"I_max": 3})
+    out = []
+    for q, window, warm, _ in sampled_steps(sc, ocp, ip):
+        out.append((q, window, rc.solve(q, window, warm).u))
+    return ocp, out
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_newton_and_ipopt_give_the_same_reference(name: str) -> None:
+    """The two methods, each best of the same warm and cold start, agree to the resolution of the
+    cost (a few 1e-16 absolute: the last bits of a sum of squares)."""
+    ocp, steps = _steps(name)
+    newton, ipopt = Reference(ocp, "newton"), Reference(ocp, "ipopt")
+    assert newton.newton is not None and ipopt.newton is None
+    states = np.array([s[0] for s in steps])
+    windows = [s[1] for s in steps]
+    warm = [s[2] for s in steps]
+    a = newton.costs(states, windows, warm)
+    b = ipopt.costs(states, windows, warm)
+    assert np.all(np.isfinite(a)) and np.all(np.isfinite(b))
+    np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-15)
+    assert newton.fallbacks == 0  # Newton converged at every step: IPOPT solved none of them
+
+
+def test_newton_stops_on_the_exact_gradient() -> None:
+    """At the point Newton returns, the shared CasADi gradient (not the generated C the loop
+    calls) is within the tolerance, from zeros and from a perturbed state."""
+    sc = load("eight_constrained")
+    ocp = OCP(sc.problem())
+    ref = Reference(ocp)
+    refs = sc.reference_trajectory(200)
+    rng = np.random.default_rng(0)
+    for j in (0, 40, 120):
+        q = refs[j] + rng.normal(scale=[0.1, 0.1, 0.1, 0.5, 0.5, 0.5])  # limits active
+        p = ocp.param(q, refs[j : j + sc.spec.Np + 1])
+        w, J, gmax, it, code = newton_solve(
+            ref.newton._fg, np.zeros(ocp.spec.n_u), p, ref.newton._opt
+        )
+        assert code == EXIT_CONVERGED and gmax <= REFERENCE_TOL and it >= 1
+        J_vm, g = ocp.cost_grad(w, p)
+        assert np.abs(np.asarray(g)).max() <= 10 * REFERENCE_TOL
+        assert float(J_vm) == pytest.approx(J, rel=1e-13)
+
+
+def test_where_newton_does_not_converge_ipopt_solves_the_step() -> None:
+    sc = load("eight")
+    ocp = OCP(sc.problem())
+    capped = Reference(ocp)
+    capped.newton._opt[O_MAX_ITER] = 0  # no step at all: converged only if started at the optimum
+    ipopt = Reference(ocp, "ipopt")
+    q, window = np.array(sc.q0), sc.reference_trajectory(sc.spec.Np + 1)
+    states = np.array([q, q])
+    got = capped.costs(states, [window, window], [None, None])
+    assert capped.fallbacks == 2
+    np.testing.assert_array_equal(got, ipopt.costs(states, [window, window], [None, None]))
+
+
+def test_hard_limits_are_solved_by_ipopt_in_workers() -> None:
+    sc = load("eight_constrained")
+    hard = dataclasses.replace(sc.problem(), constraints="hard")
+    assert Reference(OCP(hard)).newton is None
+    assert wants_workers(hard) and not wants_workers(sc.problem())
+    assert wants_workers(dataclasses.replace(sc.problem(), Np=50, Nc=25))
+
+
+def test_an_unknown_method_is_refused() -> None:
+    with pytest.raises(ValueError, match="reference method must be one of"):
+        Reference(OCP(load("eight").problem()), "bfgs")
