@@ -87,17 +87,8 @@ def strict_json(o: Any) -> Any:
 
 
 def csv_text(df: pd.DataFrame) -> str:
-    """A table as the folder's CSV text: floats as ``FLOAT_FORMAT``, NaN as an empty field.
-
-    The same text as ``df.to_csv(index=False, float_format=FLOAT_FORMAT)``, with the float columns
-    formatted first by one list comprehension each (a third faster than pandas's formatter, which
-    checks every value on its own)."""
-    isnan = math.isnan
-    out = df.copy(deep=False)
-    for c in df.columns:
-        if df[c].dtype.kind == "f":
-            out[c] = ["" if isnan(x) else FLOAT_FORMAT % x for x in df[c].tolist()]
-    return out.to_csv(index=False)
+    """A table as the folder's CSV text."""
+    return df.to_csv(index=False, float_format=FLOAT_FORMAT)
 
 
 def write_text(path: Path, text: str) -> None:
