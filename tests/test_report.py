@@ -230,7 +230,7 @@ def _failing_after(n: int, error: BaseException):
     """A drawing step that draws the first ``n`` figures, then raises ``error``."""
     real = draw.draw_figures
 
-    def draw_figures(figures, folder, workers=None):
+    def draw_figures(figures, folder, workers=None, stop=None):
         real(figures[:n], folder, 1)
         raise error
 

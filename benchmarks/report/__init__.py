@@ -8,7 +8,7 @@ figures (:file:`paper_figures.toml`), and writes ``DIR/report.md``, ``DIR/report
 measured ones), :mod:`~benchmarks.report.settings`, :mod:`~benchmarks.report.figures` and
 :mod:`~benchmarks.report.limitations`; :mod:`~benchmarks.report.document` puts them together
 without drawing, :mod:`~benchmarks.report.draw` draws the figures (:mod:`~benchmarks.report.plots`)
-and :mod:`~benchmarks.report.pdf` typesets the Markdown. The report is written aside and swapped in
+in worker processes while :mod:`~benchmarks.report.pdf` typesets the Markdown. The report is written aside and swapped in
 whole (:mod:`~benchmarks.report.publish`). The same folder gives the same report, apart from the
 line that dates the report itself.
 """
@@ -50,16 +50,27 @@ def write_report(
     doc = build(results, now.strftime("%Y-%m-%d %H:%M %Z").strip(), precision=precision)
     try:
         with publish.aside(results.path) as tmp:
-            draw.draw_figures(doc.figures, tmp, jobs)
-            (tmp / REPORT_MD).write_text(doc.markdown, encoding="utf-8")
-            title = f"nmpcbench report: {results.path.name}"
+            # the figures are drawn in worker processes while this process typesets the PDF,
+            # which waits for each figure where it comes
+            drawing = draw.start(doc.figures, tmp, jobs)
             try:
-                markdown_to_pdf(doc.markdown, tmp, tmp / REPORT_PDF, title=title)
-            except (ValueError, RuntimeError) as e:  # fpdf2 refusing a layout: one line
-                raise ResultsError(
-                    f"{results.path}: typesetting {REPORT_PDF} failed ({type(e).__name__}: {e}); "
-                    "the previous report is unchanged"
-                ) from None
+                (tmp / REPORT_MD).write_text(doc.markdown, encoding="utf-8")
+                title = f"nmpcbench report: {results.path.name}"
+                try:
+                    markdown_to_pdf(
+                        doc.markdown, tmp, tmp / REPORT_PDF, title=title, wait=drawing.wait_for
+                    )
+                except (ValueError, RuntimeError) as e:  # fpdf2 refusing a layout: one line
+                    if drawing.raised(e):  # the drawing failed: its own error, as it is
+                        raise
+                    raise ResultsError(
+                        f"{results.path}: typesetting {REPORT_PDF} failed "
+                        f"({type(e).__name__}: {e}); the previous report is unchanged"
+                    ) from None
+                drawing.finish()
+            except BaseException:
+                drawing.stop()
+                raise
             publish.swap_in(tmp, results.path)
     except OSError as e:  # a read-only folder, a full disk: the previous report stays
         where = f" {e.filename}" if e.filename else ""

@@ -1,13 +1,20 @@
-"""The report's drawing step: every figure of section 5 into PNG files, in worker processes.
+"""The report's drawing step: every figure of section 5 into PNG files, in worker processes, while
+the PDF is typeset.
 
 The figures are independent and drawing them is the slowest part of a report, so several are
 drawn by a pool of spawned workers (:func:`benchmarks.workers.spawn_pool`, which die with the
-command); a few are drawn in this process.
+command); a few are drawn in this process. :func:`start` runs the drawing from a thread, so that
+this process typesets the PDF meanwhile (one core would otherwise sit idle through the
+typesetting), waiting for each figure only when the PDF reaches it (:meth:`Drawing.wait_for`).
+Each figure is written aside and renamed into place, so a figure that exists is whole.
 """
 
 from __future__ import annotations
 
 import os
+import threading
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 from benchmarks.report import FIGURES_DIR
@@ -17,26 +24,90 @@ from benchmarks.report.figures import Figure
 _POOL_FROM = 4
 
 
-def draw_figures(figures: list[Figure], folder: Path, workers: int | None = None) -> None:
+def draw_figures(
+    figures: list[Figure],
+    folder: Path,
+    workers: int | None = None,
+    stop: threading.Event | None = None,
+) -> None:
     """Draw ``figures`` into ``folder`` (each to ``folder / figure.rel``), in ``workers`` processes
-    (default: one per core; 1: in this process)."""
+    (default: one per core; 1: in this process), in order; once ``stop`` is set, no further
+    figure is started."""
     (folder / FIGURES_DIR).mkdir(parents=True, exist_ok=True)
     jobs = [(f, folder / f.rel) for f in figures]
     workers = min(workers or os.cpu_count() or 1, len(jobs))
+    stopped = stop.is_set if stop is not None else lambda: False
     if workers <= 1 or len(jobs) < _POOL_FROM:
         for job in jobs:
+            if stopped():
+                return
             draw_one(job)
         return
     from benchmarks.workers import spawn_pool
 
     with spawn_pool(workers) as pool:
-        list(pool.map(draw_one, jobs))
+        futures = [pool.submit(draw_one, job) for job in jobs]
+        try:
+            for f in futures:
+                while not f.done():
+                    if stopped():
+                        return
+                    time.sleep(0.01)
+                f.result()
+        finally:
+            for f in futures:
+                f.cancel()
 
 
 def draw_one(job: tuple[Figure, Path]) -> None:
-    """Draw one figure into its file (run in a worker process)."""
+    """Draw one figure into its file (run in a worker process): written aside, then renamed."""
     from benchmarks.report import plots, precision_plots
 
     figure, path = job
     module = plots if hasattr(plots, figure.drawer) else precision_plots
-    getattr(module, figure.drawer)(*figure.args, path, **figure.kwargs)
+    part = path.with_name(path.name + ".part")
+    getattr(module, figure.drawer)(*figure.args, part, **figure.kwargs)
+    os.replace(part, path)
+
+
+class Drawing:
+    """Figures being drawn by :func:`draw_figures` in a background thread (see :func:`start`)."""
+
+    def __init__(self, figures: list[Figure], folder: Path, workers: int | None) -> None:
+        self._stop = threading.Event()
+        self._thread = ThreadPoolExecutor(1, thread_name_prefix="nmpcbench-draw")
+        # draw_figures is looked up when called, so that it can be replaced (tests do)
+        self._future: Future = self._thread.submit(
+            lambda: draw_figures(figures, folder, workers, stop=self._stop)
+        )
+
+    def wait_for(self, path: Path) -> None:
+        """Return once the figure ``path`` is drawn; raise what the drawing raised, if it failed
+        first (or :class:`RuntimeError` if it ended without drawing ``path``)."""
+        while not path.exists():
+            if self._future.done():
+                self._future.result()  # the drawing's own exception, if any
+                if not path.exists():
+                    raise RuntimeError(f"the drawing ended without {path.name}")
+            time.sleep(0.005)
+
+    def raised(self, error: BaseException) -> bool:
+        """Whether ``error`` is the drawing's own failure (passed on by :meth:`wait_for`)."""
+        return self._future.done() and self._future.exception() is error
+
+    def finish(self) -> None:
+        """Wait until every figure is drawn; raise what the drawing raised."""
+        try:
+            self._future.result()
+        finally:
+            self._thread.shutdown(wait=True)
+
+    def stop(self) -> None:
+        """Start no further figure and wait for the drawing to end, whatever it raised."""
+        self._stop.set()
+        self._thread.shutdown(wait=True)
+
+
+def start(figures: list[Figure], folder: Path, workers: int | None = None) -> Drawing:
+    """Start drawing ``figures`` into ``folder`` (as :func:`draw_figures`) and return at once."""
+    return Drawing(figures, folder, workers)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from fpdf import FPDF
@@ -87,9 +87,16 @@ class _ReportPDF(FPDF):
         self.set_text_color(0)
 
 
-def markdown_to_pdf(markdown: str, base_dir: Path, out_path: Path, title: str) -> None:
+def markdown_to_pdf(
+    markdown: str,
+    base_dir: Path,
+    out_path: Path,
+    title: str,
+    wait: Callable[[Path], None] | None = None,
+) -> None:
     """Typeset the report's ``markdown`` into ``out_path``; image paths are relative to
-    ``base_dir``."""
+    ``base_dir``. ``wait(path)``, if given, is called before an image is read (the figures may
+    still be being drawn)."""
     tokens = MarkdownIt("commonmark", {"html": False}).enable("table").parse(markdown)
     pdf = _ReportPDF(title)
     pdf.add_page()
@@ -102,6 +109,8 @@ def markdown_to_pdf(markdown: str, base_dir: Path, out_path: Path, title: str) -
         elif t.type == "paragraph_open":
             image = _image(tokens[i + 1])
             if image:
+                if wait is not None:
+                    wait(base_dir / image[0])
                 _picture(pdf, base_dir / image[0], image[1])
             else:
                 _paragraph(pdf, Inline(tokens[i + 1]))

@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.ticker import MaxNLocator
+from PIL import Image
 
 from benchmarks.report.names import display_name
 from benchmarks.report.style import LIMIT_STYLE, REFERENCE_STYLE, SUBOPT_FLOOR, solver_style
@@ -58,8 +59,19 @@ def _legend(fig: Any, handles: Sequence[Any], labels: Sequence[str]) -> None:
 
 
 def _save(fig: Any, path: Path) -> None:
-    fig.savefig(path, dpi=_DPI, metadata={"Software": None})
+    """Draw ``fig`` once and write its pixels as an RGB PNG.
+
+    The same pixels as ``fig.savefig(path, dpi=_DPI)``, for less work: with a layout engine,
+    savefig draws the figure twice (a dry run for the layout, then the drawing), where one drawing
+    lays it out and draws it; and the figure is opaque, so its alpha channel is dropped (a smaller
+    file, and less for the PDF to re-encode)."""
+    fig.set_dpi(_DPI)
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
     plt.close(fig)
+    if not (rgba[..., 3] == 255).all():  # never with the white figures drawn here
+        raise ValueError(f"{path.name}: the figure is not opaque")
+    Image.fromarray(np.ascontiguousarray(rgba[..., :3])).save(path, format="png")
 
 
 def _solvers(steps: pd.DataFrame, order: Sequence[str]) -> list[str]:
