@@ -42,7 +42,7 @@ class Scenario:
     Attributes: ``spec`` the problem every solver gets (unless ``weights`` gives one its own),
     ``reference`` (a name of :data:`~scenarios.references.REFERENCES` or a CSV file), ``period``
     (s), ``duration`` (s; 0: one period), ``q0`` initial state, ``suboptimality`` (solve each step
-    again with a tight IPOPT reference; off for long sweeps), and what makes the plant differ from
+    again with the tight reference; off for long sweeps), and what makes the plant differ from
     the controller's model: ``noise_std`` (Gaussian noise on the state the controller measures,
     drawn from ``seed``, the same for every solver) and ``actuator_gain`` (the plant applies this
     times the commanded input). ``replay``: empty for a closed loop; a solver's name to solve, instead,

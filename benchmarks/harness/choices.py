@@ -90,6 +90,8 @@ TIMING = {
     "replay": "a scenario with replay = SOLVER solves that solver's recorded closed-loop states "
     "(each step warm-started from its shifted plan of the step before) instead of a plant: every "
     "solver solves the same problems; rows say mode = replay",
-    "suboptimality": "a tight IPOPT reference (tol 1e-10, best of warm and cold start) re-solves "
-    "each step after its loop has finished, in worker processes that are idle while a loop is timed",
+    "suboptimality": "a tight reference re-solves each step to max|g| <= 1e-10 (best of a warm "
+    "start from the answer under test and a cold start) after its loop has finished: a compiled "
+    "Newton method on the shared cost and exact gradient, IPOPT at tol 1e-10 with hard limits or "
+    "where Newton converges from neither start; never while a loop is timed",
 }

@@ -4,7 +4,7 @@ Per step: the reference window is cut from the precomputed trajectory, the warm 
 previous solution shifted by one stage (zeros at step 0), and then **only** ``solver.solve(...)`` runs
 between two ``perf_counter_ns`` calls, with the garbage collector off. The per-iteration trace and
 the plant step happen outside that region; the quality figures (the shared problem's cost and
-gradient at the returned input, the tight IPOPT reference) only after the loop, so that nothing
+gradient at the returned input, the tight reference) only after the loop, so that nothing
 heavy runs between two timed steps.
 
 A step whose solve raises or returns an unusable input is recorded as a failure (its time counts, its

@@ -151,7 +151,7 @@ def scenario_figures(run: Run, scenario: str, settings: str) -> list[Figure]:
             fig(
                 "suboptimality",
                 "suboptimality_along_run",
-                f"Suboptimality against the tight IPOPT reference along the run, {where} "
+                f"Suboptimality against the tight reference along the run, {where} "
                 f"(values at or below {SUBOPT_FLOOR * 100:g}% drawn at that floor); beyond the "
                 "paper.",
                 floor=SUBOPT_FLOOR,

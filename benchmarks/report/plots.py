@@ -285,7 +285,7 @@ def step_time_along_run(steps: pd.DataFrame, order: Sequence[str], path: Path) -
 def suboptimality_along_run(
     steps: pd.DataFrame, order: Sequence[str], path: Path, floor: float = SUBOPT_FLOOR
 ) -> None:
-    """Relative suboptimality against the tight IPOPT reference along the run, log axis, in %;
+    """Relative suboptimality against the tight reference along the run, log axis, in %;
     values at or below ``floor`` (a fraction) are drawn at it."""
     fig, axes = _new(1, 1, (8.0, 3.8))
     ax = axes[0, 0]
