@@ -115,20 +115,7 @@ def gn_solve(fr, w0, p, opt, r, jac, trace):
                     lam = lm
                     continue
                 return w, J, gmax, it - 1, rejected, EXIT_SINGULAR
-            # d = -(L L')^-1 g
-            for a in range(n):
-                s = -g[a]
-                for b in range(a):
-                    s -= L[a, b] * d[b]
-                d[a] = s * inv[a]
-            for a in range(n - 1, -1, -1):
-                s = d[a]
-                for b in range(a + 1, n):
-                    s -= L[b, a] * d[b]
-                d[a] = s * inv[a]
-            slope = 0.0
-            for a in range(n):
-                slope += g[a] * d[a]
+            slope = newton_step(L, inv, g, d, n)
             if armijo and not slope < 0.0:  # not a descent direction (rounding at the optimum)
                 _trace_row(trace, it, J, gmax, k, t, lam)
                 return w, J, gmax, it, rejected, EXIT_STALLED
@@ -219,6 +206,25 @@ def _cholesky(L, inv, n):
                 v -= L[i, k] * L[j, k]
             L[i, j] = v * q
     return True
+
+
+@njit(cache=True)
+def newton_step(L, inv, g, d, n):
+    """``d = -(L L')^-1 g`` from the factor of :func:`_cholesky`; returns the slope ``g'd``."""
+    for a in range(n):
+        s = -g[a]
+        for b in range(a):
+            s -= L[a, b] * d[b]
+        d[a] = s * inv[a]
+    for a in range(n - 1, -1, -1):
+        s = d[a]
+        for b in range(a + 1, n):
+            s -= L[b, a] * d[b]
+        d[a] = s * inv[a]
+    slope = 0.0
+    for a in range(n):
+        slope += g[a] * d[a]
+    return slope
 
 
 @njit(cache=True)

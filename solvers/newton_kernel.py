@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from solvers.gn_kernel import _cholesky
+from solvers.gn_kernel import _cholesky, newton_step
 from solvers.rcprop_kernel import _absmax, call_fg
 
 # Layout of the packed option vector.
@@ -109,20 +109,7 @@ def newton_solve(fg, w0, p, opt):
             tau = max(10.0 * tau, beta)
             if not tau < 1e300:
                 return w, J, gmax, it, EXIT_NONFINITE
-        # d = -(L L')^-1 g
-        for a in range(n):
-            s = -g[a]
-            for b in range(a):
-                s -= L[a, b] * d[b]
-            d[a] = s * inv[a]
-        for a in range(n - 1, -1, -1):
-            s = d[a]
-            for b in range(a + 1, n):
-                s -= L[b, a] * d[b]
-            d[a] = s * inv[a]
-        slope = 0.0
-        for a in range(n):
-            slope += g[a] * d[a]
+        slope = newton_step(L, inv, g, d, n)  # d = -(L L')^-1 g
         if not slope < 0.0:
             return w, J, gmax, it, EXIT_STALLED
         t = 1.0
