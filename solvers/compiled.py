@@ -20,11 +20,11 @@ class CompiledLoop:
     through the function pointer ``fn``: the cost and gradient (RPROP, RCPROP, iRprop-, gradient
     descent, Nesterov) or the residuals and their Jacobian (Gauss-Newton, RTI).
 
-    A subclass's ``__init__`` sets ``_solve`` (the kernel), ``_status`` (exit code -> Status),
-    ``_fg`` (the function's address), ``_p`` (the parameter buffer, the state and window from
-    ``_p0`` on), ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration cap),
-    ``_buffers`` (work arrays the kernel fills, if any), ``_trace`` and ``_zeros``; and declares
-    ``TRACE_FIELDS`` (the trace array's columns).
+    A subclass's ``__init__`` sets ``ocp``, ``_solve`` (the kernel), ``_status`` (exit code ->
+    Status), ``_fg`` (the function's address), ``_p`` (the parameter buffer, the state and window
+    from ``_p0`` on), ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration cap),
+    ``_buffers`` (work arrays the kernel fills, if any) and ``_trace``, then calls
+    :meth:`_load_kernel`; and declares ``TRACE_FIELDS`` (the trace array's columns).
     """
 
     TRACE_FIELDS: ClassVar[tuple[str, ...]] = ()
@@ -37,6 +37,13 @@ class CompiledLoop:
     _iters = 0
     _p0 = 0  # where the state starts in the parameter vector
     _buffers: tuple[np.ndarray, ...] = ()
+
+    def _load_kernel(self) -> None:
+        """The zero warm start, and one solve from it at rest: numba compiles the kernel now (or
+        loads it from its cache), so that build time is not charged to step 1."""
+        self._zeros = np.zeros(self.ocp.spec.n_u)
+        p = self._param(np.zeros(NX), np.zeros((self.ocp.spec.Np + 1, NX)))
+        self._solve(self._fg, self._zeros, p, self._opt, *self._buffers, self._trace)
 
     @property
     def native_options(self) -> dict[str, Any]:

@@ -45,7 +45,6 @@ import numpy as np
 
 from solvers.base import Status
 from solvers.compiled import CompiledLoop, exit_statuses
-from solvers.model import NX
 from solvers.registry import require
 
 if TYPE_CHECKING:
@@ -146,11 +145,7 @@ class GaussNewton(CompiledLoop):
         self._trace = np.full((o["max_iter"] + 1, TRACE_COLS), np.nan)
         self._buffers = (self._r, self._jac)
         self._cap = O_MAX_ITER
-        self._zeros = np.zeros(n_u)
-        self._iters = 0
-        # compile (or load from numba's cache) now, so that build time is not charged to step 1
-        p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
-        gn_solve(self._fg, self._zeros, p, self._opt, self._r, self._jac, self._trace)
+        self._load_kernel()
 
 
 class Rti(GaussNewton):

@@ -59,7 +59,8 @@ def newton_solve(fg, w0, p, opt):
     w = w0.copy()
     wt = np.empty(n)
     g = np.empty(n)
-    gt = np.empty(n)
+    gt = np.empty(n)  # the gradient at a trial point, or at w + h e_j
+    gb = np.empty(n)  # the gradient at w - h e_j
     d = np.empty(n)
     inv = np.empty(n)
     H = np.empty((n, n))
@@ -82,10 +83,10 @@ def newton_solve(fg, w0, p, opt):
             call_fg(fg, w.ctypes.data, p.ctypes.data, gt.ctypes.data)
             w[j] = wj - h
             hm = wj - w[j]
-            call_fg(fg, w.ctypes.data, p.ctypes.data, d.ctypes.data)
+            call_fg(fg, w.ctypes.data, p.ctypes.data, gb.ctypes.data)
             w[j] = wj
             for i in range(n):
-                H[i, j] = (gt[i] - d[i]) / (hp + hm)
+                H[i, j] = (gt[i] - gb[i]) / (hp + hm)
         dmax = 0.0
         dmin = np.inf
         for i in range(n):

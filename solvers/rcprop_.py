@@ -41,7 +41,6 @@ import numpy as np
 
 from solvers.base import Status
 from solvers.compiled import CompiledLoop, exit_statuses
-from solvers.model import NX
 from solvers.registry import require
 
 if TYPE_CHECKING:
@@ -169,11 +168,7 @@ class Rprop(CompiledLoop):
         )
         self._trace = np.full((o["I_max"] + 1, TRACE_COLS), np.nan)
         self._cap = O_IMAX
-        self._zeros = np.zeros(ocp.spec.n_u)
-        self._iters = 0
-        # compile (or load from numba's cache) now, so that build time is not charged to step 1
-        p = self._param(np.zeros(NX), np.zeros((ocp.spec.Np + 1, NX)))
-        self._solve(self._fg, self._zeros, p, self._opt, self._trace)
+        self._load_kernel()
 
 
 class Irprop(Rprop):

@@ -361,3 +361,34 @@ def test_a_pdf_layout_failure_is_one_line_and_keeps_the_previous_report(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "typesetting report.pdf failed (ValueError" in err[0]
     assert _snapshot(folder) == before
+
+
+def test_a_figure_is_written_with_the_pixels_savefig_gives(tmp_path: Path) -> None:
+    """plots._save draws once and writes RGB: the same pixels as matplotlib's savefig (which lays
+    a constrained figure out in a dry draw first), on a figure with a log axis and an outside
+    legend like the report's."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from PIL import Image
+
+    from benchmarks.report import plots
+
+    def figure():
+        fig, axes = plots._new(1, 2, (6.0, 3.0))
+        h = axes[0, 0].plot([1, 2, 3], [1e-3, 1e-1, 1.0], marker="o")[0]
+        axes[0, 0].set_yscale("log")
+        axes[0, 0].set_ylabel("suboptimality (%, log scale)")
+        axes[0, 1].plot([0, 1], [1, 0])
+        axes[0, 1].set_xlabel("time t (s)")
+        plots._legend(fig, [h], ["RCPROP"])
+        return fig
+
+    fig = figure()
+    fig.savefig(tmp_path / "savefig.png", dpi=plots._DPI)
+    plt.close(fig)
+    plots._save(figure(), tmp_path / "save.png")
+    a = np.asarray(Image.open(tmp_path / "savefig.png").convert("RGB"))
+    with Image.open(tmp_path / "save.png") as im:
+        assert im.mode == "RGB"
+        b = np.asarray(im)
+    assert a.shape == b.shape and np.array_equal(a, b)

@@ -114,13 +114,11 @@ class Reference:
         warm = candidate is not None and bool(np.all(np.isfinite(candidate)))
         return [candidate, None] if warm else [None]
 
-    def cost(self, state: np.ndarray, window: np.ndarray, candidate: np.ndarray | None) -> float:
-        """The best cost of a warm start from ``candidate`` and a cold start (NaN if both fail)."""
-        return float(self.costs(np.asarray([state]), [window], [candidate])[0])
-
     def costs(self, states: np.ndarray, windows: list, candidates: list) -> np.ndarray:
-        """:meth:`cost` of many steps: Newton from every start, one evaluation of every point it
-        reached, then IPOPT from both starts at each step Newton converged on from neither."""
+        """The reference cost of each step: the best of a warm start from its candidate (the
+        answer under test) and a cold start, NaN if both fail. Newton from every start, one
+        evaluation of every point it reached, then IPOPT from both starts at each step Newton
+        converged on from neither."""
         n = len(states)
         best = np.full(n, np.inf)
         todo = list(range(n))  # the steps IPOPT solves
