@@ -17,7 +17,9 @@ Every JSON file is strict (NaN and infinities are ``null``).
 
 from __future__ import annotations
 
+import csv
 import hashlib
+import io
 import json
 import math
 import os
@@ -87,8 +89,27 @@ def strict_json(o: Any) -> Any:
 
 
 def csv_text(df: pd.DataFrame) -> str:
-    """A table as the folder's CSV text."""
-    return df.to_csv(index=False, float_format=FLOAT_FORMAT)
+    """A table as the folder's CSV text: the same text as
+    ``df.to_csv(index=False, float_format=FLOAT_FORMAT)`` (floats by ``FLOAT_FORMAT``, missing
+    values empty, everything else by ``str``, quoted where the csv module must), in half the time:
+    pandas checks each value for missingness and formats it through a Python callable, and this
+    was most of the cost of writing a run."""
+    columns = []
+    for name in df.columns:
+        col = df[name]
+        if col.dtype.kind == "f":
+            cells = [FLOAT_FORMAT % x for x in col.to_numpy(dtype=float).tolist()]
+        else:
+            cells = [str(x) for x in col.astype(object).tolist()]
+        missing = col.isna().to_numpy(dtype=bool)
+        if missing.any():
+            cells = ["" if m else c for c, m in zip(cells, missing.tolist(), strict=True)]
+        columns.append(cells)
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow([str(c) for c in df.columns])
+    writer.writerows(zip(*columns, strict=True))
+    return out.getvalue()
 
 
 def write_text(path: Path, text: str) -> None:
