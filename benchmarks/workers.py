@@ -1,6 +1,7 @@
 """Worker processes that never outlive the command that started them.
 
-The reference solves and the report's figures run in spawned processes. If the command is killed
+The reference solves run in spawned processes (nothing of CasADi's or numba's state is forked);
+the report's figures in forked ones where the platform allows it (:func:`fork_pool`). If the command is killed
 outright (SIGKILL, the OOM killer), a pool's workers would otherwise stay behind, idle, holding
 memory: here each worker asks the kernel for SIGTERM when its parent dies (Linux ``prctl``), and
 elsewhere watches its parent from a thread.
@@ -45,6 +46,23 @@ def spawn_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("spawn"),
+        initializer=_die_with,
+        initargs=(os.getpid(),),
+    )
+
+
+def can_fork() -> bool:
+    """Whether :func:`fork_pool` may be used here: Linux only (macOS's system libraries are not
+    safe to use in a forked child)."""
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+
+
+def fork_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` forked processes (they start with what this process has imported)
+    that exit when this process does. Start it from the main thread, before other threads."""
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("fork"),
         initializer=_die_with,
         initargs=(os.getpid(),),
     )

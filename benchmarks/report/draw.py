@@ -2,8 +2,10 @@
 the PDF is typeset.
 
 The figures are independent and drawing them is the slowest part of a report, so several are
-drawn by a pool of spawned workers (:func:`benchmarks.workers.spawn_pool`, which die with the
-command); a few are drawn in this process. :func:`start` runs the drawing from a thread, so that
+drawn by a pool of worker processes (:func:`benchmarks.workers.figure_pool`, which die with the
+command); a few are drawn in this process. The pool is forked where the platform allows it, from
+this process's main thread before any other thread starts, with matplotlib and the drawing
+modules already imported: a worker starts drawing at once instead of importing them again. :func:`start` runs the drawing from a thread, so that
 this process typesets the PDF meanwhile (one core would otherwise sit idle through the
 typesetting), waiting for each figure only when the PDF reaches it (:meth:`Drawing.wait_for`).
 Each figure is written aside and renamed into place, so a figure that exists is whole.
@@ -14,7 +16,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 
 from benchmarks.report import FIGURES_DIR
@@ -24,39 +26,62 @@ from benchmarks.report.figures import Figure
 _POOL_FROM = 4
 
 
+def pool_size(workers: int | None, n_figures: int) -> int:
+    """How many worker processes draw ``n_figures`` figures when asked for ``workers`` (default:
+    one per core); 0: they are drawn in this process."""
+    n = min(workers or os.cpu_count() or 1, n_figures)
+    return n if n > 1 and n_figures >= _POOL_FROM else 0
+
+
 def draw_figures(
     figures: list[Figure],
     folder: Path,
-    workers: int | None = None,
+    workers: int | ProcessPoolExecutor | None = None,
     stop: threading.Event | None = None,
 ) -> None:
-    """Draw ``figures`` into ``folder`` (each to ``folder / figure.rel``), in ``workers`` processes
-    (default: one per core; 1: in this process), in order; once ``stop`` is set, no further
-    figure is started."""
+    """Draw ``figures`` into ``folder`` (each to ``folder / figure.rel``), in order, in
+    ``workers`` processes (a count, default one per core, 1: in this process; or a pool already
+    started, which is left running); once ``stop`` is set, no further figure is started."""
     (folder / FIGURES_DIR).mkdir(parents=True, exist_ok=True)
     jobs = [(f, folder / f.rel) for f in figures]
-    workers = min(workers or os.cpu_count() or 1, len(jobs))
     stopped = stop.is_set if stop is not None else lambda: False
-    if workers <= 1 or len(jobs) < _POOL_FROM:
+    pool = workers if isinstance(workers, ProcessPoolExecutor) else None
+    if pool is None and not (size := pool_size(workers, len(jobs))):
         for job in jobs:
             if stopped():
                 return
             draw_one(job)
         return
-    from benchmarks.workers import spawn_pool
+    own = pool is None
+    pool = pool or figure_pool(size)
+    futures = [pool.submit(draw_one, job) for job in jobs]
+    try:
+        for f in futures:
+            while not f.done():
+                if stopped():
+                    return
+                time.sleep(0.01)
+            f.result()
+    finally:
+        for f in futures:
+            f.cancel()
+        if own:
+            pool.shutdown(wait=True)
 
-    with spawn_pool(workers) as pool:
-        futures = [pool.submit(draw_one, job) for job in jobs]
-        try:
-            for f in futures:
-                while not f.done():
-                    if stopped():
-                        return
-                    time.sleep(0.01)
-                f.result()
-        finally:
-            for f in futures:
-                f.cancel()
+
+def figure_pool(workers: int) -> ProcessPoolExecutor:
+    """``workers`` drawing processes, started now: forked (with the drawing modules imported
+    first) where the platform allows it, else spawned. Call it from the main thread, before
+    other threads start, so that nothing is forked halfway through another thread's work."""
+    from benchmarks import workers as w
+
+    if not w.can_fork():
+        return w.spawn_pool(workers)
+    from benchmarks.report import plots, precision_plots  # noqa: F401 -- imported once, then forked
+
+    pool = w.fork_pool(workers)
+    pool.submit(int).result()  # the workers are forked at the first task, here, not in a thread
+    return pool
 
 
 def draw_one(job: tuple[Figure, Path]) -> None:
@@ -75,10 +100,13 @@ class Drawing:
 
     def __init__(self, figures: list[Figure], folder: Path, workers: int | None) -> None:
         self._stop = threading.Event()
+        size = pool_size(workers, len(figures))
+        # the pool is started here, in the calling (main) thread, before the drawing thread
+        self._pool = figure_pool(size) if size else None
         self._thread = ThreadPoolExecutor(1, thread_name_prefix="nmpcbench-draw")
         # draw_figures is looked up when called, so that it can be replaced (tests do)
         self._future: Future = self._thread.submit(
-            lambda: draw_figures(figures, folder, workers, stop=self._stop)
+            lambda: draw_figures(figures, folder, self._pool or 1, stop=self._stop)
         )
 
     def wait_for(self, path: Path) -> None:
@@ -101,11 +129,18 @@ class Drawing:
             self._future.result()
         finally:
             self._thread.shutdown(wait=True)
+            self._close_pool()
 
     def stop(self) -> None:
         """Start no further figure and wait for the drawing to end, whatever it raised."""
         self._stop.set()
         self._thread.shutdown(wait=True)
+        self._close_pool()
+
+    def _close_pool(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
 
 def start(figures: list[Figure], folder: Path, workers: int | None = None) -> Drawing:
