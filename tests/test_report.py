@@ -383,12 +383,30 @@ def test_a_figure_is_written_with_the_pixels_savefig_gives(tmp_path: Path) -> No
         plots._legend(fig, [h], ["RCPROP"])
         return fig
 
-    fig = figure()
-    fig.savefig(tmp_path / "savefig.png", dpi=plots._DPI)
+    for _ in range(2):  # the second _save uses the mathtext parser the first one kept
+        fig = figure()
+        plots._wide_log_axes_without_minor_ticks(fig)  # what _save does before drawing
+        fig.savefig(tmp_path / "savefig.png", dpi=plots._DPI)
+        plt.close(fig)
+        plots._save(figure(), tmp_path / "save.png")
+        a = np.asarray(Image.open(tmp_path / "savefig.png").convert("RGB"))
+        with Image.open(tmp_path / "save.png") as im:
+            assert im.mode == "RGB"
+            b = np.asarray(im)
+        assert a.shape == b.shape and np.array_equal(a, b)
+
+
+@pytest.mark.parametrize(("top", "minor_ticks"), [(1e-2, True), (1.0, False)])
+def test_a_log_axis_of_more_than_three_decades_has_no_minor_ticks(top, minor_ticks) -> None:
+    import matplotlib.pyplot as plt
+
+    from benchmarks.report import plots
+
+    fig, axes = plots._new(1, 1, (4.0, 3.0))
+    ax = axes[0, 0]
+    ax.plot([1, 2], [1e-4, top])  # 2 decades (2.2 with the margins), or 4
+    ax.set_yscale("log")
+    plots._wide_log_axes_without_minor_ticks(fig)
+    assert (len(ax.yaxis.get_minorticklocs()) > 0) == minor_ticks
+    assert len(ax.yaxis.get_majorticklocs()) > 0
     plt.close(fig)
-    plots._save(figure(), tmp_path / "save.png")
-    a = np.asarray(Image.open(tmp_path / "savefig.png").convert("RGB"))
-    with Image.open(tmp_path / "save.png") as im:
-        assert im.mode == "RGB"
-        b = np.asarray(im)
-    assert a.shape == b.shape and np.array_equal(a, b)
