@@ -40,9 +40,13 @@ class CompiledLoop:
 
     def _load_kernel(self) -> None:
         """The zero warm start, and one solve from it at rest: numba compiles the kernel now (or
-        loads it from its cache), so that build time is not charged to step 1."""
-        self._zeros = np.zeros(self.ocp.spec.n_u)
-        p = self._param(np.zeros(NX), np.zeros((self.ocp.spec.Np + 1, NX)))
+        loads it from its cache), so that build time is not charged to step 1. Then the kernel's
+        compiled entry point for exactly the argument types :meth:`solve` passes (see there)."""
+        n_u, o = self.ocp.spec.n_u, self._p0
+        self._zeros = np.zeros(n_u)
+        self._p_state = self._p[o : o + NX]  # views of the parameter buffer, written per solve
+        self._p_ref = self._p[o + NX :].reshape(self.ocp.spec.Np + 1, NX)
+        p = self._param(np.zeros(NX), np.zeros(self._p_ref.shape))
         self._solve(self._fg, self._zeros, p, self._opt, *self._buffers, self._trace)
 
     @property
@@ -51,10 +55,13 @@ class CompiledLoop:
 
     def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
         """The parameter vector, written into one reused buffer (no allocation)."""
-        p, o = self._p, self._p0
-        p[o : o + NX] = state
-        p[o + NX :] = ref_window.reshape(-1)
-        return p
+        if ref_window.shape != self._p_ref.shape:  # it would broadcast, silently
+            raise ValueError(
+                f"reference window of shape {ref_window.shape}, not {self._p_ref.shape}"
+            )
+        self._p_state[:] = state
+        self._p_ref[:] = ref_window
+        return self._p
 
     @property
     def kernel(self) -> Any:
@@ -71,11 +78,12 @@ class CompiledLoop:
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
     ) -> SolveResult:
         w0 = self._zeros if warm is None else warm
+        p = self._param(state, ref_window)
         w, J, gmax, it, bt, code = self._solve(
-            self._fg, w0, self._param(state, ref_window), self._opt, *self._buffers, self._trace
+            self._fg, w0, p, self._opt, *self._buffers, self._trace
         )
         self._iters = it
-        return SolveResult(w, J, self._status[code], it, kkt=gmax, extras={"backtracks": bt})
+        return SolveResult(w, J, self._status[code], it, _NAN, gmax, {"backtracks": bt})
 
     def iteration_times(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
@@ -106,6 +114,9 @@ class CompiledLoop:
         """:meth:`trace` of the solve ``snapshot`` was taken after."""
         trace, iters = snapshot
         return trace_rows(trace, iters, self.TRACE_FIELDS)
+
+
+_NAN = float("nan")
 
 
 def exit_statuses(kernel: Any) -> dict[int, Any]:
