@@ -16,6 +16,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 
 _PR_SET_PDEATHSIG = 1
@@ -52,17 +53,28 @@ def spawn_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def can_fork() -> bool:
-    """Whether :func:`fork_pool` may be used here: Linux only (macOS's system libraries are not
-    safe to use in a forked child)."""
-    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+    """Whether :func:`fork_pool` may be used here and now: on Linux (macOS's system libraries are
+    not safe to use in a forked child), from a process with no other thread running (a lock held
+    by another thread at the fork would stay held in the child forever)."""
+    return (
+        sys.platform.startswith("linux")
+        and "fork" in multiprocessing.get_all_start_methods()
+        and threading.active_count() == 1
+    )
 
 
-def fork_pool(workers: int) -> ProcessPoolExecutor:
-    """A pool of ``workers`` forked processes (they start with what this process has imported)
-    that exit when this process does. Start it from the main thread, before other threads."""
+def _die_with_then(parent: int, prepare: Callable[[], None]) -> None:
+    _die_with(parent)
+    prepare()
+
+
+def fork_pool(workers: int, prepare: Callable[[], None] | None = None) -> ProcessPoolExecutor:
+    """A pool of ``workers`` forked processes (they start with what this process has imported;
+    each runs ``prepare`` first, if given) that exit when this process does. Start it from the main
+    thread, before other threads."""
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("fork"),
-        initializer=_die_with,
-        initargs=(os.getpid(),),
+        initializer=_die_with if prepare is None else _die_with_then,
+        initargs=(os.getpid(),) if prepare is None else (os.getpid(), prepare),
     )

@@ -44,15 +44,24 @@ def write_report(
     from benchmarks.store import ResultsFolder
     from solvers.errors import ResultsError
 
-    results = ResultsFolder(folder).read()
-    precision = read_precision(results, precision_from)
-    now = now or dt.datetime.now().astimezone()
-    doc = build(results, now.strftime("%Y-%m-%d %H:%M %Z").strip(), precision=precision)
+    store = ResultsFolder(folder)
+    store.read_meta()  # what is not a results folder is one line, before any worker starts
+    pool = draw.prepare(jobs)  # its workers import matplotlib while this process reads
+    try:
+        results = store.read()
+        precision = read_precision(results, precision_from)
+        now = now or dt.datetime.now().astimezone()
+        doc = build(results, now.strftime("%Y-%m-%d %H:%M %Z").strip(), precision=precision)
+    except BaseException:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    drawing = None
     try:
         with publish.aside(results.path) as tmp:
             # the figures are drawn in worker processes while this process typesets the PDF,
-            # which waits for each figure where it comes
-            drawing = draw.start(doc.figures, tmp, jobs)
+            # which waits for each figure where it comes; the drawing shuts the pool down
+            drawing = draw.start(doc.figures, tmp, jobs, pool)
             try:
                 (tmp / REPORT_MD).write_text(doc.markdown, encoding="utf-8")
                 title = f"nmpcbench report: {results.path.name}"
@@ -75,6 +84,9 @@ def write_report(
     except OSError as e:  # a read-only folder, a full disk: the previous report stays
         where = f" {e.filename}" if e.filename else ""
         raise ResultsError(f"{results.path}: writing{where} failed ({e.strerror or e})") from None
+    finally:
+        if pool is not None and drawing is None:  # failed before the drawing took the pool
+            pool.shutdown(wait=False, cancel_futures=True)
     return results.path / REPORT_MD, results.path / REPORT_PDF
 
 

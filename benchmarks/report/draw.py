@@ -2,10 +2,10 @@
 the PDF is typeset.
 
 The figures are independent and drawing them is the slowest part of a report, so several are
-drawn by a pool of worker processes (:func:`benchmarks.workers.figure_pool`, which die with the
-command); a few are drawn in this process. The pool is forked where the platform allows it, from
-this process's main thread before any other thread starts, with matplotlib and the drawing
-modules already imported: a worker starts drawing at once instead of importing them again. :func:`start` runs the drawing from a thread, so that
+drawn by a pool of worker processes (:func:`figure_pool`, which die with the command); a few are
+drawn in this process. The pool is forked where the platform allows it, from this process's main
+thread before any other thread starts, and as the report begins (:func:`prepare`): its workers
+import matplotlib while this process reads the results. :func:`start` runs the drawing from a thread, so that
 this process typesets the PDF meanwhile (one core would otherwise sit idle through the
 typesetting), waiting for each figure only when the PDF reaches it (:meth:`Drawing.wait_for`).
 Each figure is written aside and renamed into place, so a figure that exists is whole.
@@ -70,18 +70,29 @@ def draw_figures(
 
 
 def figure_pool(workers: int) -> ProcessPoolExecutor:
-    """``workers`` drawing processes, started now: forked (with the drawing modules imported
-    first) where the platform allows it, else spawned. Call it from the main thread, before
-    other threads start, so that nothing is forked halfway through another thread's work."""
+    """``workers`` drawing processes, started now (each imports the drawing modules first, while
+    this process goes on): forked where the platform allows it, else spawned. Call it from the main
+    thread before other threads start, so that nothing is forked halfway through another thread's
+    work."""
     from benchmarks import workers as w
 
     if not w.can_fork():
         return w.spawn_pool(workers)
-    from benchmarks.report import plots, precision_plots  # noqa: F401 -- imported once, then forked
-
-    pool = w.fork_pool(workers)
-    pool.submit(int).result()  # the workers are forked at the first task, here, not in a thread
+    pool = w.fork_pool(workers, prepare=_import_drawing)
+    pool.submit(int)  # forks the workers now, in this thread, not in the drawing thread
     return pool
+
+
+def _import_drawing() -> None:
+    from benchmarks.report import plots, precision_plots  # noqa: F401 -- imported before drawing
+
+
+def prepare(workers: int | None) -> ProcessPoolExecutor | None:
+    """The drawing pool of a report started before its figures are known (:func:`start` takes
+    it): its workers import matplotlib while this process reads the results. None where the
+    figures will be drawn in this process (``workers`` = 1, or one core)."""
+    size = min(workers or os.cpu_count() or 1, _POOL_FROM)
+    return figure_pool(size) if size > 1 else None
 
 
 def draw_one(job: tuple[Figure, Path]) -> None:
@@ -98,11 +109,18 @@ def draw_one(job: tuple[Figure, Path]) -> None:
 class Drawing:
     """Figures being drawn by :func:`draw_figures` in a background thread (see :func:`start`)."""
 
-    def __init__(self, figures: list[Figure], folder: Path, workers: int | None) -> None:
+    def __init__(
+        self,
+        figures: list[Figure],
+        folder: Path,
+        workers: int | None,
+        pool: ProcessPoolExecutor | None = None,
+    ) -> None:
         self._stop = threading.Event()
-        size = pool_size(workers, len(figures))
-        # the pool is started here, in the calling (main) thread, before the drawing thread
-        self._pool = figure_pool(size) if size else None
+        if pool is None and (size := pool_size(workers, len(figures))):
+            # started here, in the calling (main) thread, before the drawing thread
+            pool = figure_pool(size)
+        self._pool = pool  # shut down by finish() or stop()
         self._thread = ThreadPoolExecutor(1, thread_name_prefix="nmpcbench-draw")
         # draw_figures is looked up when called, so that it can be replaced (tests do)
         self._future: Future = self._thread.submit(
@@ -143,6 +161,12 @@ class Drawing:
             self._pool = None
 
 
-def start(figures: list[Figure], folder: Path, workers: int | None = None) -> Drawing:
-    """Start drawing ``figures`` into ``folder`` (as :func:`draw_figures`) and return at once."""
-    return Drawing(figures, folder, workers)
+def start(
+    figures: list[Figure],
+    folder: Path,
+    workers: int | None = None,
+    pool: ProcessPoolExecutor | None = None,
+) -> Drawing:
+    """Start drawing ``figures`` into ``folder`` (as :func:`draw_figures`) and return at once; in
+    ``pool`` (from :func:`prepare`, then shut down with the drawing) if given."""
+    return Drawing(figures, folder, workers, pool)
