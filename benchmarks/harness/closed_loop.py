@@ -29,7 +29,15 @@ import pandas as pd
 
 from benchmarks.harness.reference import References
 from benchmarks.harness.replay import recording, reference_costs
-from benchmarks.store.schema import ITERATION_COLUMNS, MEAS_COLUMNS, STEP_COLUMNS
+from benchmarks.store.schema import (
+    INPUT_COLUMNS,
+    ITERATION_COLUMNS,
+    KEY_COLUMNS,
+    MEAS_COLUMNS,
+    REF_COLUMNS,
+    STATE_COLUMNS,
+    STEP_COLUMNS,
+)
 from scenarios import Scenario
 from solvers.base import SolveResult
 from solvers.model import NU, NX, plant_step
@@ -84,11 +92,14 @@ def call_cost(solver: Any, ocp: OCP, repeats: int = CALL_COST_REPEATS) -> float:
     return float(np.median(times))
 
 
-def violation(state: np.ndarray, u: np.ndarray, sc: Scenario) -> float:
-    """Largest breach of the eq. 13 limits by a state and an input (0 when within)."""
+def violations(states: np.ndarray, u: np.ndarray, sc: Scenario) -> np.ndarray:
+    """Per row: the largest breach of the eq. 13 limits by a state (a row of ``states``, ``n x 6``)
+    and the input applied with it (the same row of ``u``), 0 when within."""
     lim = sc.spec.limits
-    v = np.concatenate([np.abs(state[3:6]) - lim.state_bounds(), np.abs(u) - lim.input_bounds()])
-    return float(max(0.0, np.max(v)))
+    v = np.concatenate(
+        [np.abs(states[:, 3:6]) - lim.state_bounds(), np.abs(u) - lim.input_bounds()], axis=1
+    )
+    return np.maximum(0.0, np.max(v, axis=1))
 
 
 def run_closed_loop(
@@ -197,10 +208,9 @@ def run_closed_loop(
         if gc_was_enabled:
             gc.enable()
     key = [sc.name, settings, solver_name]
-    rows, trace_rows = _rows(done, refs, solver, snapshot is not None, sc, key, mode)
+    steps, trace_rows = _rows(done, refs, solver, snapshot is not None, sc, key, mode)
     measured = call_cost_too and run_status == "done" and not traced
     cost_s = call_cost(solver, ocp) if measured else math.nan
-    steps = pd.DataFrame(rows, columns=STEP_COLUMNS)
     windows = [refs[j : j + Np + 1] for j in range(len(returned))]
     ref_cost = None
     if rec is not None and reference is not None:
@@ -227,13 +237,12 @@ def _rows(
     sc: Scenario,
     key: list[str],
     mode: str,
-) -> tuple[list[list[Any]], list[list[Any]]]:
-    """The step rows and iteration rows of a finished loop, from what each step kept (``key``:
-    scenario, settings, solver)."""
-    rows: list[list[Any]] = []
+) -> tuple[pd.DataFrame, list[list[Any]]]:
+    """The step table and the iteration rows of a finished loop, from what each step kept
+    (``key``: scenario, settings, solver). The step table is built column by column."""
     trace_rows: list[list[Any]] = []
-    T = sc.spec.T
-    for j, (q, meas, u_apply, ns, res, trace, times) in enumerate(done):
+    kkts = np.empty(len(done))
+    for j, (_q, _meas, _u, _ns, res, trace, times) in enumerate(done):
         it_rows = solver.trace_from(trace) if snapshots else trace
         if times is not None:
             if not it_rows:
@@ -243,6 +252,7 @@ def _rows(
         kkt = res.kkt
         if math.isnan(kkt) and it_rows:
             kkt = it_rows[-1].get("measure", np.nan)
+        kkts[j] = kkt
         for r in it_rows:
             trace_rows.append(
                 key
@@ -257,31 +267,35 @@ def _rows(
                     r.get("time_s", np.nan),
                 ]
             )
-        rows.append(
-            key
-            + [
-                j,
-                j * T,
-                *q,
-                *refs[j],
-                *u_apply,
-                *meas,
-                ns * 1e-9,
-                res.solver_time_s,
-                res.iterations,
-                np.nan,
-                np.nan,
-                np.nan,
-                np.nan,
-                kkt,
-                violation(q, u_apply, sc),
-                res.success,
-                res.converged,
-                res.status.value,
-                mode,
-            ]
-        )
-    return rows, trace_rows
+    n = len(done)
+    if not n:
+        return pd.DataFrame(columns=STEP_COLUMNS), trace_rows
+    q = np.array([d[0] for d in done], dtype=float)
+    u = np.array([d[2] for d in done], dtype=float)
+    results = [d[4] for d in done]
+    steps = np.arange(n)
+    columns: dict[str, Any] = dict(zip(KEY_COLUMNS, key, strict=True))
+    columns["step"] = steps
+    columns["t"] = steps * sc.spec.T
+    for block, values in (
+        (STATE_COLUMNS, q),
+        (REF_COLUMNS, refs[:n]),
+        (INPUT_COLUMNS, u),
+        (MEAS_COLUMNS, np.array([d[1] for d in done], dtype=float)),
+    ):
+        columns.update(zip(block, values.T, strict=True))
+    columns["solve_time_s"] = np.array([d[3] for d in done], dtype=np.int64) * 1e-9
+    columns["solver_time_s"] = np.array([r.solver_time_s for r in results], dtype=float)
+    columns["iterations"] = np.array([r.iterations for r in results], dtype=np.int64)
+    for c in ("cost", "reference_cost", "suboptimality", "grad_inf"):
+        columns[c] = np.full(n, np.nan)
+    columns["kkt"] = kkts
+    columns["violation"] = violations(q, u, sc)
+    columns["success"] = np.array([r.success for r in results], dtype=bool)
+    columns["converged"] = np.array([r.converged for r in results], dtype=bool)
+    columns["status"] = [r.status.value for r in results]
+    columns["mode"] = mode
+    return pd.DataFrame(columns, index=pd.RangeIndex(n))[STEP_COLUMNS], trace_rows
 
 
 def _assess(
