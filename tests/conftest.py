@@ -3,12 +3,30 @@
 ``tests/plugin_dist`` holds the package ``nmpcbench_toy`` and its distribution metadata (an entry
 point in the ``nmpcbench.solvers`` group). With it on ``sys.path`` the registry finds ``toy_lbfgs``
 exactly as it would find a pip-installed plugin, so the conformance suite covers it too.
+
+Bytecode is cached even where ``PYTHONDONTWRITEBYTECODE`` is set: pytest rewrites the asserts of
+every module of a distribution that registers a pytest plugin (Hypothesis: about a hundred
+modules), and without its cache each test process parses and rewrites them all again, about a
+second each. The cache (``__pycache__``, ignored by git) changes nothing a test sees.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
+
+sys.dont_write_bytecode = False
+
+# One OpenBLAS thread in every test process and every process a test starts, as the harness
+# itself limits the BLAS pools for a whole sweep (threadpoolctl): on a machine with few cores, a
+# second thread per process only spins beside the test worker next to it. The variable is read
+# when OpenBLAS loads, which is after this (numpy is not imported yet: checked below).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+if "numpy" in sys.modules:  # a plugin imported it first: limit the pools already loaded
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
 
 PLUGIN_DIST = Path(__file__).resolve().parent / "plugin_dist"
 if str(PLUGIN_DIST) not in sys.path:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -17,10 +18,8 @@ import warnings
 from pathlib import Path
 
 import cloudpickle
-import dask
 import pandas as pd
 import pytest
-from distributed import Client, LocalCluster
 
 import benchmarks.harness.cluster as cluster_mod
 from benchmarks.cli import main
@@ -112,30 +111,100 @@ def scheduler(running):
 @pytest.fixture(scope="module")
 def running():
     """A running scheduler with two single-threaded workers, as `dask scheduler` and two
-    `dask worker --nthreads 1` would be."""
-    with dask.config.set(cluster_mod.WORKER_CONFIG), warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the HTTP server's port 8787 in use by another cluster
-        cluster = LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
-    client = Client(cluster)
-    yield cluster, client
-    client.close()
-    cluster.close()
+    `dask worker --nthreads 1` would be. Dask is imported here, not at the top: collecting the
+    suite in a process that runs none of these tests need not import it.
+
+    Its worker processes, and the one the nanny starts again after a test kills a worker, are
+    forked from a server process that imported Dask, CasADi, numba and the harness once (Dask's
+    ``forkserver`` start method): each is still a process of its own, started without the 1-2 s
+    of imports a fresh interpreter spends."""
+    import dask
+    from distributed import Client, LocalCluster
+    forkserver = {"distributed.worker.multiprocessing-method": "forkserver"}
+    try:  # distributed.utils is Dask's own module: without it, the workers import all themselves
+        from distributed.utils import get_mp_context
+
+        with dask.config.set(forkserver):
+            get_mp_context().set_forkserver_preload(FORKSERVER_PRELOAD)
+    except (ImportError, AttributeError):
+        pass
+    with dask.config.set(forkserver):  # the nanny's restart of a killed worker too
+        with dask.config.set(cluster_mod.WORKER_CONFIG), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the HTTP server's port 8787 in use by another one
+            cluster = LocalCluster(
+                n_workers=2,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+        client = Client(cluster)
+        yield cluster, client
+        client.close()
+        cluster.close()
+
+
+#: What the workers' server process imports before it forks a worker.
+FORKSERVER_PRELOAD = [
+    "distributed",
+    "pandas",
+    "casadi",
+    "numba",
+    "benchmarks.harness.cluster",
+    "benchmarks.harness.units",
+    "solvers.registry",
+    "solvers.rcprop_",
+    "solvers.ipopt_",
+]
+
+
+def _imports_dask() -> bool:
+    return any(m.split(".")[0] in ("dask", "distributed") for m in sys.modules)
+
+
+def _plain_run(argv: list[str]) -> None:
+    """In a forked child: the sweep in-process; exit 10 if it imported Dask."""
+    rc = main(argv)
+    sys.exit(rc or 10 * _imports_dask())
+
+
+class PlainRun:
+    """A plain (in-process) sweep in another process, beside the cluster run; its exit status is
+    its own, or 10 if it imported Dask. A forked copy of this process while this process has not
+    imported Dask itself (the same check as in a fresh interpreter, without its 1-2 s of imports),
+    else a fresh interpreter."""
+
+    def __init__(self, argv: list[str]) -> None:
+        self._proc: subprocess.Popen | None = None
+        self._fork = None
+        if _imports_dask():
+            code = (
+                "import sys; from benchmarks.cli import main; "
+                f"rc = main({argv!r}); "
+                "sys.exit(rc or 10 * any(m.split('.')[0] in ('dask', 'distributed') "
+                "for m in sys.modules))"
+            )
+            self._proc = subprocess.Popen([sys.executable, "-c", code])
+        else:
+            self._fork = multiprocessing.get_context("fork").Process(
+                target=_plain_run, args=(argv,)
+            )
+            self._fork.start()
+
+    def wait(self, timeout: float) -> int | None:
+        if self._proc is not None:
+            return self._proc.wait(timeout=timeout)
+        self._fork.join(timeout)
+        if self._fork.exitcode is None:
+            self._fork.kill()
+            self._fork.join()
+            raise TimeoutError(f"the in-process run still running after {timeout} s")
+        return self._fork.exitcode
 
 
 def test_local_cluster_equals_in_process_and_plain_runs_import_no_dask(tmp_path):
     here = tmp_path / "in-process"
-    code = (
-        "import sys; from benchmarks.cli import main; "
-        f"rc = main({[*SWEEP, '--out', str(here)]!r}); "
-        "sys.exit(rc or 10 * any(m.split('.')[0] in ('dask', 'distributed') for m in sys.modules))"
-    )
-    plain = subprocess.Popen([sys.executable, "-c", code])  # beside the cluster run
+    plain = PlainRun([*SWEEP, "--out", str(here)])  # beside the cluster run
     there = tmp_path / "local2"
     assert main([*SWEEP, "--out", str(there), "--cluster", "local:2"]) == 0
     assert plain.wait(timeout=120) == 0, "an in-process run failed or imported Dask"

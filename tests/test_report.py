@@ -11,9 +11,7 @@ report is written whole, for the tests of the PDF, the figures and the swap.
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -227,11 +225,18 @@ def test_a_run_json_lacking_what_the_report_reads_is_one_line_exit_2(
 
 
 def _failing_after(n: int, error: BaseException):
-    """A drawing step that draws the first ``n`` figures, then raises ``error``."""
+    """A drawing step that draws the first ``n`` figures, then raises ``error`` (the figures at a
+    lower resolution, as in ``reported``: the same drawing, fewer pixels, a faster test)."""
+    from benchmarks.report import plots
+
     real = draw.draw_figures
 
     def draw_figures(figures, folder, workers=None, stop=None):
-        real(figures[:n], folder, 1)
+        dpi, plots._DPI = plots._DPI, 40
+        try:
+            real(figures[:n], folder, 1)
+        finally:
+            plots._DPI = dpi
         raise error
 
     return draw_figures
@@ -268,24 +273,23 @@ def test_ctrl_c_keeps_the_previous_report_exit_130(
 def test_a_killed_report_leaves_the_previous_one(reported: Path, tmp_path: Path) -> None:
     """SIGKILL while the figures are being drawn: the old report.md, report.pdf and figures/ stay
     (only the temporary folder is left behind, for the next report to remove)."""
+    from guarantees_helpers import Child
+
     folder = tmp_path / "run"
     shutil.copytree(reported, folder)
     before = _snapshot(folder)
-    log = tmp_path / "stderr"  # the killed command's resource tracker warns of its semaphores
-    with open(log, "w") as err:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "benchmarks", "report", str(folder)], stderr=err
-        )
+    # `nmpcbench report` in a forked copy of this process: a real separate process, as the
+    # command is, without a fresh interpreter's imports (`python -m benchmarks`: test_cli); its
+    # stderr to a file (the killed command's resource tracker warns of its semaphores)
+    proc = Child(["report", folder], tmp_path / "stderr")
     deadline = time.monotonic() + 120
     try:
         while not list(folder.glob(f"{TMP_PREFIX}*/{report.FIGURES_DIR}/*.png")):
-            assert proc.poll() is None, f"finished before a figure was drawn: {log.read_text()}"
+            assert proc.poll() is None, f"finished before a figure was drawn: {proc.err}"
             assert time.monotonic() < deadline
             time.sleep(0.01)
     finally:
-        if proc.poll() is None:
-            os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
+        proc.kill()
     assert _snapshot(folder) == before
     assert [p.name for p in folder.glob(TMP_PREFIX + "*")] == [f"{TMP_PREFIX}{proc.pid}"]
 

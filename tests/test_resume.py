@@ -1,15 +1,17 @@
 """A killed sweep keeps every finished run; --resume finishes the rest, redoing and duplicating none."""
 
 import json
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pandas as pd
+from guarantees_helpers import Child
 
 from benchmarks.cli import main
+
+#: 2 s of eight and eight_constrained (40 steps a run): a run lasts long enough for the kill to
+#: come between the first finished run and the last.
+STEPS = 40
 
 SWEEP = [
     "run",
@@ -20,7 +22,7 @@ SWEEP = [
     "--solver",
     "ipopt",
     "--set",
-    "duration=4",
+    "duration=2",
     "--quiet",
 ]
 DETERMINISTIC = [
@@ -64,18 +66,16 @@ def alive(pid):
 
 def test_kill_and_resume(tmp_path):
     out = tmp_path / "swept"
-    proc = subprocess.Popen(
-        # --jobs 2: reference workers, which must die with the killed sweep
-        [sys.executable, "-m", "benchmarks", *SWEEP, "--jobs", "2", "--out", str(out)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    # the sweep in a forked copy of this process, a real separate process as an `nmpcbench run`
+    # is (`python -m benchmarks` itself: test_cli), without a fresh interpreter's imports;
+    # --jobs 2: reference workers, which must die with the killed sweep
+    proc = Child([*SWEEP, "--jobs", "2", "--out", out], tmp_path / "stderr")
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
+        assert proc.poll() is None, f"the sweep ended before it was killed: {proc.err}"
         time.sleep(0.01)
     workers = children(proc.pid)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    proc.kill()
     # its reference workers do not outlive it
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and any(alive(w) for w in workers):
@@ -96,7 +96,7 @@ def test_kill_and_resume(tmp_path):
         assert (out / "runs" / name).stat().st_mtime_ns == mtime
     steps = pd.read_csv(out / "steps.csv")
     counts = steps.groupby(["scenario", "solver"]).size()
-    assert len(counts) == 4 and (counts == 80).all()  # every run once, no duplicate rows
+    assert len(counts) == 4 and (counts == STEPS).all()  # every run once, no duplicate rows
     assert len(pd.read_csv(out / "summary.csv")) == 4
 
     fresh = tmp_path / "fresh"  # compared on deterministic columns only: no reference needed
