@@ -414,3 +414,17 @@ def test_a_log_axis_of_more_than_three_decades_has_no_minor_ticks(top, minor_tic
     assert (len(ax.yaxis.get_minorticklocs()) > 0) == minor_ticks
     assert len(ax.yaxis.get_majorticklocs()) > 0
     plt.close(fig)
+
+
+def test_the_convergence_caption_names_the_solvers_without_a_trace(
+    results: Path, markdown: str, tmp_path: Path
+) -> None:
+    (caption,) = [line for line in markdown.splitlines() if "Convergence within" in line]
+    assert "Without a per-iteration trace" not in caption  # RCPROP and IPOPT both have one
+    folder = tmp_path / "run"
+    shutil.copytree(results, folder)
+    (path,) = (folder / schema.RUNS_DIR).glob("*-ipopt-*.iterations.csv")
+    path.write_text(path.read_text().splitlines()[0] + "\n")  # IPOPT's trace gone, header kept
+    ResultsFolder(folder).rebuild()
+    (caption,) = [line for line in _markdown(folder).splitlines() if "Convergence within" in line]
+    assert caption.endswith("Without a per-iteration trace (the solver reports none): IPOPT (IP).*")

@@ -161,12 +161,20 @@ def scenario_figures(run: Run, scenario: str, settings: str) -> list[Figure]:
     it = it[(it["scenario"] == scenario) & (it["settings"] == settings)]
     chosen = representative_steps(d, it)
     if chosen:
+        traced = set(it["solver"])
+        untraced = [display_name(s) for s in order if s in set(d["solver"]) and s not in traced]
+        absent = (
+            f" Without a per-iteration trace (the solver reports none): {', '.join(untraced)}."
+            if untraced
+            else ""
+        )
         out.append(
             fig(
                 "convergence",
                 "convergence_traces",
                 f"Convergence within representative steps of {where}: cost above the step's best "
-                "and each solver's own optimality measure against iteration; beyond the paper.",
+                f"and each solver's own optimality measure against iteration; beyond the paper."
+                f"{absent}",
                 it,
                 order,
                 chosen,
@@ -202,9 +210,7 @@ def swept_parameters(run: Run, scenario: str) -> dict[str, dict[str, Any]]:
     takes the scenario's or the solver's recorded value (the default it ran with).
     """
     # replayed runs and a work-precision study's closed-loop rungs have their own section
-    ran = [
-        s for s in run.ran_settings(scenario) if not _STUDY_KEYS & parse_settings(s).keys()
-    ]
+    ran = [s for s in run.ran_settings(scenario) if not _STUDY_KEYS & parse_settings(s).keys()]
     if len(ran) < 2:
         return {}
     keys = list(dict.fromkeys(k for s in ran for k in parse_settings(s)))
