@@ -400,10 +400,10 @@ def test_the_document_carries_the_section_and_numbers_its_figures_on() -> None:
 
 
 def test_each_kind_of_figure_draws(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from benchmarks.report import plots
+    from benchmarks.report import canvas
     from benchmarks.report.draw import draw_figures
 
-    monkeypatch.setattr(plots, "_DPI", 40)  # the same drawing, fewer pixels: a faster test
+    monkeypatch.setattr(canvas, "DPI", 40)  # the same drawing, fewer pixels: a faster test
 
     steps = _precision_steps()
     success = [True] * 10

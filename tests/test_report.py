@@ -69,15 +69,15 @@ def markdown(results: Path) -> str:
 @pytest.fixture(scope="module")
 def reported(results: Path, tmp_path_factory) -> Path:
     """The same run, reported once, whole, through the command line."""
-    from benchmarks.report import plots
+    from benchmarks.report import canvas
 
     folder = tmp_path_factory.mktemp("reported") / "run"
     shutil.copytree(results, folder)
-    dpi, plots._DPI = plots._DPI, 40  # the same drawing, fewer pixels: a faster test
+    dpi, canvas.DPI = canvas.DPI, 40  # the same drawing, fewer pixels: a faster test
     try:
         assert main(["report", str(folder), "--jobs", "1"]) == 0
     finally:
-        plots._DPI = dpi
+        canvas.DPI = dpi
     return folder
 
 
@@ -227,16 +227,16 @@ def test_a_run_json_lacking_what_the_report_reads_is_one_line_exit_2(
 def _failing_after(n: int, error: BaseException):
     """A drawing step that draws the first ``n`` figures, then raises ``error`` (the figures at a
     lower resolution, as in ``reported``: the same drawing, fewer pixels, a faster test)."""
-    from benchmarks.report import plots
+    from benchmarks.report import canvas
 
     real = draw.draw_figures
 
     def draw_figures(figures, folder, workers=None, stop=None):
-        dpi, plots._DPI = plots._DPI, 40
+        dpi, canvas.DPI = canvas.DPI, 40
         try:
             real(figures[:n], folder, 1)
         finally:
-            plots._DPI = dpi
+            canvas.DPI = dpi
         raise error
 
     return draw_figures
@@ -368,31 +368,31 @@ def test_a_pdf_layout_failure_is_one_line_and_keeps_the_previous_report(
 
 
 def test_a_figure_is_written_with_the_pixels_savefig_gives(tmp_path: Path) -> None:
-    """plots._save draws once and writes RGB: the same pixels as matplotlib's savefig (which lays
+    """canvas.save draws once and writes RGB: the same pixels as matplotlib's savefig (which lays
     a constrained figure out in a dry draw first), on a figure with a log axis and an outside
     legend like the report's."""
     import matplotlib.pyplot as plt
     import numpy as np
     from PIL import Image
 
-    from benchmarks.report import plots
+    from benchmarks.report import canvas
 
     def figure():
-        fig, axes = plots._new(1, 2, (6.0, 3.0))
+        fig, axes = canvas.new_figure(1, 2, (6.0, 3.0))
         h = axes[0, 0].plot([1, 2, 3], [1e-3, 1e-1, 1.0], marker="o")[0]
         axes[0, 0].set_yscale("log")
         axes[0, 0].set_ylabel("suboptimality (%, log scale)")
         axes[0, 1].plot([0, 1], [1, 0])
         axes[0, 1].set_xlabel("time t (s)")
-        plots._legend(fig, [h], ["RCPROP"])
+        canvas.legend(fig, [h], ["RCPROP"])
         return fig
 
     for _ in range(2):  # the second _save uses the mathtext parser the first one kept
         fig = figure()
-        plots._wide_log_axes_without_minor_ticks(fig)  # what _save does before drawing
-        fig.savefig(tmp_path / "savefig.png", dpi=plots._DPI)
+        canvas.wide_log_axes_without_minor_ticks(fig)  # what _save does before drawing
+        fig.savefig(tmp_path / "savefig.png", dpi=canvas.DPI)
         plt.close(fig)
-        plots._save(figure(), tmp_path / "save.png")
+        canvas.save(figure(), tmp_path / "save.png")
         a = np.asarray(Image.open(tmp_path / "savefig.png").convert("RGB"))
         with Image.open(tmp_path / "save.png") as im:
             assert im.mode == "RGB"
@@ -404,13 +404,13 @@ def test_a_figure_is_written_with_the_pixels_savefig_gives(tmp_path: Path) -> No
 def test_a_log_axis_of_more_than_three_decades_has_no_minor_ticks(top, minor_ticks) -> None:
     import matplotlib.pyplot as plt
 
-    from benchmarks.report import plots
+    from benchmarks.report import canvas
 
-    fig, axes = plots._new(1, 1, (4.0, 3.0))
+    fig, axes = canvas.new_figure(1, 1, (4.0, 3.0))
     ax = axes[0, 0]
     ax.plot([1, 2], [1e-4, top])  # 2 decades (2.2 with the margins), or 4
     ax.set_yscale("log")
-    plots._wide_log_axes_without_minor_ticks(fig)
+    canvas.wide_log_axes_without_minor_ticks(fig)
     assert (len(ax.yaxis.get_minorticklocs()) > 0) == minor_ticks
     assert len(ax.yaxis.get_majorticklocs()) > 0
     plt.close(fig)

@@ -4,7 +4,8 @@ Every function takes the rows of one scenario (and one settings key) of ``steps.
 ``iterations.csv``, writes one PNG and returns nothing; the report decides names and captions. One
 colour and one line style per solver, the same in every figure
 (:func:`benchmarks.report.style.solver_style`); legends sit above the axes, off the data; every axis
-is labelled with its unit. Only :mod:`benchmarks.report.draw` imports this module (and matplotlib).
+is labelled with its unit (:mod:`benchmarks.report.canvas` has what the figures share). Only
+:mod:`benchmarks.report.draw` imports this module (and matplotlib).
 """
 
 from __future__ import annotations
@@ -13,106 +14,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-from matplotlib.ticker import MaxNLocator, NullLocator
-from PIL import Image
+from matplotlib.ticker import MaxNLocator
 
+from benchmarks.report.canvas import legend as _legend
+from benchmarks.report.canvas import line_kw as _line_kw
+from benchmarks.report.canvas import new_figure as _new
+from benchmarks.report.canvas import save as _save
 from benchmarks.report.names import display_name
 from benchmarks.report.style import LIMIT_STYLE, REFERENCE_STYLE, SUBOPT_FLOOR, solver_style
-
-_DPI = 150
-#: A log axis spanning more decades than this has no minor ticks: ticks at 2..9 x 10^k of every
-#: decade would crowd it (matplotlib itself drops them above ten decades), and creating and
-#: laying out those tick objects was a fifth of the drawing time of a report.
-_MINOR_TICKS_UP_TO_DECADES = 3
-#: zlib level of the PNG files: 3 writes them about as fast as 1 and 8% larger than the default 6,
-#: which took a tenth of the drawing time (fpdf2 re-compresses the pixels for the PDF anyway).
-_PNG_COMPRESS_LEVEL = 3
-#: One mathtext parser for every figure drawn by this process (the first renderer's). Each Agg
-#: renderer makes its own, and a parser caches what it parsed: log-axis labels such as 10^-5 were
-#: parsed anew for every figure (pyparsing, about a tenth of the drawing time). Same pixels.
-_MATHTEXT: list[Any] = []
-
-
-#: Wider lines underneath: where solvers' curves coincide (IPOPT and the active-set SQP solve the
-#: same problem to the same optimum) each one still shows around the next.
-_WIDTHS = {"rcprop": 2.4, "ipopt": 1.7}
-
-
-def _line_kw(solver: str) -> dict[str, Any]:
-    s = solver_style(solver)
-    return {"color": s["color"], "linestyle": s["linestyle"], "linewidth": _WIDTHS.get(solver, 1.2)}
-
-
-def _new(nrows: int, ncols: int, size: tuple[float, float], **kw: Any) -> tuple[Any, Any]:
-    fig, axes = plt.subplots(nrows, ncols, figsize=size, layout="constrained", squeeze=False, **kw)
-    for ax in axes.flat:
-        ax.grid(True, color="0.88", linewidth=0.6)
-        ax.tick_params(labelsize=8)
-    return fig, axes
-
-
-def _legend_columns(fig: Any, labels: Sequence[str], fontsize: float, most: int = 5) -> int:
-    """The most legend columns (up to ``most``) that fit across ``fig``. matplotlib fills the
-    columns top to bottom, each as wide as its widest entry: about 4.8 font sizes of handle and
-    gaps, and half a font size a character."""
-    width_pt = 0.95 * fig.get_figwidth() * 72.0
-    for ncol in range(min(most, len(labels)), 1, -1):
-        columns = np.array_split(np.array([len(s) for s in labels]), ncol)
-        if fontsize * sum(4.8 + 0.5 * c.max() for c in columns) <= width_pt:
-            return ncol
-    return 1
-
-
-def _legend(fig: Any, handles: Sequence[Any], labels: Sequence[str]) -> None:
-    fig.legend(
-        handles,
-        labels,
-        loc="outside upper center",
-        ncol=_legend_columns(fig, labels, 8.5),
-        fontsize=8.5,
-        frameon=False,
-    )
-
-
-def _wide_log_axes_without_minor_ticks(fig: Any) -> None:
-    """No minor ticks on a log axis of more than ``_MINOR_TICKS_UP_TO_DECADES`` decades."""
-    for ax in fig.axes:
-        for axis, lims in ((ax.xaxis, ax.get_xlim), (ax.yaxis, ax.get_ylim)):
-            if axis.get_scale() != "log":
-                continue
-            lo, hi = sorted(lims())
-            if lo > 0 and np.log10(hi / lo) > _MINOR_TICKS_UP_TO_DECADES:
-                axis.set_minor_locator(NullLocator())
-
-
-def _save(fig: Any, path: Path) -> None:
-    """Draw ``fig`` once and write its pixels as an RGB PNG.
-
-    The same pixels as ``fig.savefig(path, dpi=_DPI)``, for less work: with a layout engine,
-    savefig draws the figure twice (a dry run for the layout, then the drawing), where one drawing
-    lays it out and draws it; and the figure is opaque, so its alpha channel is dropped (a smaller
-    file, and less for the PDF to re-encode). Wide log axes lose their minor ticks first
-    (:func:`_wide_log_axes_without_minor_ticks`); mathtext is parsed by ``_MATHTEXT``."""
-    _wide_log_axes_without_minor_ticks(fig)
-    fig.set_dpi(_DPI)
-    renderer = fig.canvas.get_renderer()  # the one draw() will use, at this dpi
-    _MATHTEXT[:] = _MATHTEXT or [renderer.mathtext_parser]
-    renderer.mathtext_parser = _MATHTEXT[0]
-    fig.canvas.draw()
-    rgba = np.asarray(fig.canvas.buffer_rgba())
-    plt.close(fig)
-    if not (rgba[..., 3] == 255).all():  # never with the white figures drawn here
-        raise ValueError(f"{path.name}: the figure is not opaque")
-    Image.fromarray(np.ascontiguousarray(rgba[..., :3])).save(
-        path, format="png", compress_level=_PNG_COMPRESS_LEVEL
-    )
 
 
 def _solvers(steps: pd.DataFrame, order: Sequence[str]) -> list[str]:

@@ -24,9 +24,11 @@ import matplotlib.ticker
 import numpy as np
 import pandas as pd
 
+from benchmarks.report.canvas import line_kw as _line_kw
+from benchmarks.report.canvas import new_figure as _new
+from benchmarks.report.canvas import save as _save
 from benchmarks.report.model import as_number
 from benchmarks.report.names import display_name
-from benchmarks.report.plots import _line_kw, _new, _save
 from benchmarks.report.precision import PRECISION_FLOOR, PROFILE_THRESHOLD, profile_curve
 from benchmarks.report.style import solver_style
 
