@@ -1,10 +1,10 @@
 """Worker processes that never outlive the command that started them.
 
 The reference solves run in spawned processes (nothing of CasADi's or numba's state is forked);
-the report's figures in forked ones where the platform allows it (:func:`fork_pool`). If the command is killed
-outright (SIGKILL, the OOM killer), a pool's workers would otherwise stay behind, idle, holding
-memory: here each worker asks the kernel for SIGTERM when its parent dies (Linux ``prctl``), and
-elsewhere watches its parent from a thread.
+the report's figures in forked ones where the platform allows it (:func:`fork_pool`). If the
+command is killed outright (SIGKILL, the OOM killer), a pool's workers would otherwise stay
+behind, idle, holding memory: here each worker asks the kernel for SIGTERM when its parent dies
+(Linux ``prctl``), and elsewhere watches its parent from a thread.
 """
 
 from __future__ import annotations

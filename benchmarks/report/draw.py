@@ -5,9 +5,9 @@ The figures are independent and drawing them is the slowest part of a report, so
 drawn by a pool of worker processes (:func:`figure_pool`, which die with the command); a few are
 drawn in this process. The pool is forked where the platform allows it, from this process's main
 thread before any other thread starts, and as the report begins (:func:`prepare`): its workers
-import matplotlib while this process reads the results. :func:`start` runs the drawing from a thread, so that
-this process typesets the PDF meanwhile (one core would otherwise sit idle through the
-typesetting), waiting for each figure only when the PDF reaches it (:meth:`Drawing.wait_for`).
+import matplotlib while this process reads the results. :func:`start` runs the drawing from a
+thread, so that this process typesets the PDF meanwhile (one core would otherwise sit idle through
+the typesetting), waiting for each figure only when the PDF reaches it (:meth:`Drawing.wait_for`).
 Each figure is written aside and renamed into place, so a figure that exists is whole.
 """
 
