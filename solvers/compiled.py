@@ -40,8 +40,7 @@ class CompiledLoop:
 
     def _load_kernel(self) -> None:
         """The zero warm start, and one solve from it at rest: numba compiles the kernel now (or
-        loads it from its cache), so that build time is not charged to step 1. Then the kernel's
-        compiled entry point for exactly the argument types :meth:`solve` passes (see there)."""
+        loads it from its cache), so that build time is not charged to step 1."""
         n_u, o = self.ocp.spec.n_u, self._p0
         self._zeros = np.zeros(n_u)
         self._p_state = self._p[o : o + NX]  # views of the parameter buffer, written per solve

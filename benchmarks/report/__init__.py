@@ -38,29 +38,35 @@ def write_report(
     or ``precision_from`` not a study of the same commit and machine. Until the new report is
     complete the previous one stays as it was.
     """
-    from benchmarks.report import draw, publish
-    from benchmarks.report.document import build
-    from benchmarks.report.pdf import markdown_to_pdf
+    from benchmarks.report import draw
     from benchmarks.store import ResultsFolder
-    from solvers.errors import ResultsError
 
     store = ResultsFolder(folder)
     store.read_meta()  # what is not a results folder is one line, before any worker starts
     pool = draw.prepare(jobs)  # its workers import matplotlib while this process reads
     try:
-        results = store.read()
-        precision = read_precision(results, precision_from)
-        now = now or dt.datetime.now().astimezone()
-        doc = build(results, now.strftime("%Y-%m-%d %H:%M %Z").strip(), precision=precision)
-    except BaseException:
-        if pool is not None:
+        return _write(store, now, jobs, precision_from, pool)
+    finally:
+        if pool is not None:  # shut down by the drawing already, unless the report failed first
             pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    drawing = None
+
+
+def _write(store, now: dt.datetime | None, jobs: int | None, precision_from: Path | None, pool):
+    """:func:`write_report` of the results folder ``store``, its figures drawn in ``pool`` (or as
+    ``jobs`` says, without one)."""
+    from benchmarks.report import draw, publish
+    from benchmarks.report.document import build
+    from benchmarks.report.pdf import markdown_to_pdf
+    from solvers.errors import ResultsError
+
+    results = store.read()
+    precision = read_precision(results, precision_from)
+    now = now or dt.datetime.now().astimezone()
+    doc = build(results, now.strftime("%Y-%m-%d %H:%M %Z").strip(), precision=precision)
     try:
         with publish.aside(results.path) as tmp:
             # the figures are drawn in worker processes while this process typesets the PDF,
-            # which waits for each figure where it comes; the drawing shuts the pool down
+            # which waits for each figure where it comes
             drawing = draw.start(doc.figures, tmp, jobs, pool)
             try:
                 (tmp / REPORT_MD).write_text(doc.markdown, encoding="utf-8")
@@ -84,9 +90,6 @@ def write_report(
     except OSError as e:  # a read-only folder, a full disk: the previous report stays
         where = f" {e.filename}" if e.filename else ""
         raise ResultsError(f"{results.path}: writing{where} failed ({e.strerror or e})") from None
-    finally:
-        if pool is not None and drawing is None:  # failed before the drawing took the pool
-            pool.shutdown(wait=False, cancel_futures=True)
     return results.path / REPORT_MD, results.path / REPORT_PDF
 
 

@@ -91,8 +91,8 @@ def prepare(workers: int | None) -> ProcessPoolExecutor | None:
     """The drawing pool of a report started before its figures are known (:func:`start` takes
     it): its workers import matplotlib while this process reads the results. None where the
     figures will be drawn in this process (``workers`` = 1, or one core)."""
-    size = min(workers or os.cpu_count() or 1, _POOL_FROM)
-    return figure_pool(size) if size > 1 else None
+    size = pool_size(workers, _POOL_FROM)  # as for the fewest figures a pool draws
+    return figure_pool(size) if size else None
 
 
 def draw_one(job: tuple[Figure, Path]) -> None:

@@ -161,8 +161,8 @@ def scenario_figures(run: Run, scenario: str, settings: str) -> list[Figure]:
     it = it[(it["scenario"] == scenario) & (it["settings"] == settings)]
     chosen = representative_steps(d, it)
     if chosen:
-        traced = set(it["solver"])
-        untraced = [display_name(s) for s in order if s in set(d["solver"]) and s not in traced]
+        ran, traced = set(d["solver"]), set(it["solver"])
+        untraced = [display_name(s) for s in order if s in ran and s not in traced]
         absent = (
             f" Without a per-iteration trace (the solver reports none): {', '.join(untraced)}."
             if untraced
