@@ -94,10 +94,10 @@ class GradientDescent(CompiledLoop):
 
         require_penalties(self.name, ocp)
         from solvers.codegen import load_cost_grad
-        from solvers.first_order_kernel import O_MAX_ITER, TRACE_COLS, fo_solve
+        from solvers.first_order_kernel import O_MAX_ITER, TRACE_COLS, fo_entry, fo_solve
         from solvers.rcprop_kernel import function_address
 
-        self._solve = fo_solve
+        self._solve, self._entry = fo_solve, fo_entry
         self._status = exit_status()
         self.ocp = ocp
         self.options = dict(options)

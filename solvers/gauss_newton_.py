@@ -78,10 +78,10 @@ class GaussNewton(CompiledLoop):
     }
     #: What the harness's timer holds for this call path (the report prints it per solver).
     TIMED_REGION: ClassVar[str] = (
-        "the parameter vector (numpy) and one call of the numba-compiled loop, which calls the "
-        "generated C of the residuals and their Jacobian through a function pointer and returns "
-        "the input, cost, max|g|, iteration count and exit code; the trace array is read after "
-        "the timer"
+        "one call of numba-compiled code that writes the state and reference window into the "
+        "parameter vector and runs the loop, which calls the generated C of the residuals and "
+        "their Jacobian through a function pointer and returns the input, cost, max|g|, iteration "
+        "count and exit code; the trace array is read after the timer"
     )
     #: Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
     #: step taken), ``step`` (its length ``t``), ``damping`` (its Levenberg-Marquardt ``lam``).
@@ -116,10 +116,10 @@ class GaussNewton(CompiledLoop):
 
         require_penalties(self.name, ocp)
         from solvers.codegen import load_residual_jacobian, residual_jacobian_function
-        from solvers.gn_kernel import O_MAX_ITER, TRACE_COLS, gn_solve
+        from solvers.gn_kernel import O_MAX_ITER, TRACE_COLS, gn_entry, gn_solve
         from solvers.rcprop_kernel import function_address
 
-        self._solve = gn_solve
+        self._solve, self._entry = gn_solve, gn_entry
         self._status = exit_status()
         self.ocp = ocp
         self.options = dict(options)

@@ -22,6 +22,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from solvers.rcprop_kernel import put_param, table_matrix, table_vector
+
 # Layout of the packed option vector.
 O_MAX_ITER, O_TOL, O_ARMIJO, O_MAX_LS, O_REG, O_LM, O_C1 = range(7)
 EXIT_CONVERGED, EXIT_BUDGET, EXIT_STALLED, EXIT_NONFINITE, EXIT_SINGULAR = range(5)
@@ -154,6 +156,16 @@ def gn_solve(fr, w0, p, opt, r, jac, trace):
 # (fastmath reassoc/contract only: NaN and inf keep their meaning) and so vectorise: about four
 # times faster here than the same loops in strict order, or than loops over the structural nonzeros.
 _FAST = {"reassoc", "contract"}
+
+
+@njit(cache=True)
+def gn_entry(table, w0, state, window):
+    """:func:`gn_solve` as :func:`solvers.rcprop_kernel.rprop_entry` runs RCPROP's loop: ``table``
+    holds ``fr``, where the state goes in ``p``, and ``p``, ``opt``, ``r``, ``jac`` and ``trace``."""
+    p, opt = table_vector(table, 0), table_vector(table, 1)
+    r, jac, trace = table_vector(table, 2), table_vector(table, 3), table_matrix(table, 4)
+    put_param(p, table[1], state, window)
+    return gn_solve(table[0], w0, p, opt, r, jac, trace)
 
 
 @njit(cache=True, fastmath=_FAST)

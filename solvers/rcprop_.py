@@ -130,14 +130,20 @@ class Rprop(CompiledLoop):
             O_IMAX,
             TRACE_COLS,
             function_address,
+            irprop_minus_entry,
             irprop_minus_solve,
+            rprop_entry,
             rprop_solve,
         )
 
         self.ocp = ocp
         self.options = dict(options)
         o = self.options
-        self._solve = irprop_minus_solve if o.get("variant") == "irprop-" else rprop_solve
+        self._solve, self._entry = (
+            (irprop_minus_solve, irprop_minus_entry)
+            if o.get("variant") == "irprop-"
+            else (rprop_solve, rprop_entry)
+        )
         self._status = exit_status()
         if o["gradient"] == "codegen":
             from solvers.codegen import load_cost_grad

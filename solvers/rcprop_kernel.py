@@ -11,7 +11,7 @@ import ctypes
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import carray, njit, types
 from numba.extending import intrinsic
 
 # Layout of the packed option vector.
@@ -43,6 +43,66 @@ def call_fg(typingctx, addr, w, p, g):
 def function_address(fn: ctypes._CFuncPtr) -> int:
     """The address of a ctypes function, for :func:`rprop_solve`."""
     return ctypes.cast(fn, ctypes.c_void_p).value
+
+
+def buffer_table(fn: int, offset: int, *arrays: np.ndarray) -> np.ndarray:
+    """The int64 table an ``*_entry`` function reads its fixed inputs from: ``[fn, offset]``, then
+    per array its address, its length (rows) and its columns (0 for a vector).
+
+    A compiled loop's ``solve`` passes this one array instead of its six or seven buffers: numba
+    unboxes each array argument at about 0.1 us, the views made from the table inside compiled
+    code cost nothing. The arrays must be float64 and C-contiguous. The table keeps them alive (its
+    memory is a ctypes array that holds them), so it never outlives what it points to.
+    """
+    row = [fn, offset]
+    for a in arrays:
+        if a.dtype != np.float64 or not a.flags.c_contiguous or a.ndim > 2:
+            raise ValueError("a compiled loop's buffers are C-contiguous float64 vectors or matrices")
+        row += [a.ctypes.data, a.shape[0], a.shape[1] if a.ndim == 2 else 0]
+    memory = (ctypes.c_int64 * len(row))(*row)
+    memory.arrays = arrays  # the table's base is this memory: the arrays live as long as the table
+    return np.frombuffer(memory, dtype=np.int64)
+
+
+@intrinsic
+def _float_pointer(typingctx, addr):
+    """The integer ``addr`` as a ``double*`` (for :func:`numba.carray`)."""
+    sig = types.CPointer(types.float64)(addr)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def table_vector(table, k):
+    """The ``k``-th array of a :func:`buffer_table`, a vector, as an array over its memory."""
+    return carray(_float_pointer(table[2 + 3 * k]), (table[3 + 3 * k],))
+
+
+@njit(cache=True, inline="always")
+def table_matrix(table, k):
+    """The ``k``-th array of a :func:`buffer_table`, a matrix, as an array over its memory."""
+    return carray(_float_pointer(table[2 + 3 * k]), (table[3 + 3 * k], table[4 + 3 * k]))
+
+
+@njit(cache=True)
+def put_param(p, o, state, window):
+    """Write the measured state (6) at ``p[o:o+6]`` and the reference window ``(Np + 1, 6)`` row by
+    row after it, to the end of ``p``: the parameter vector of every compiled loop, written in
+    compiled code by the ``*_entry`` functions (a ValueError, not a broadcast, when the shapes do
+    not fill ``p`` exactly)."""
+    nx = state.shape[0]
+    if window.shape[1] != nx or o + nx + window.size != p.shape[0]:
+        raise ValueError("reference window or state of the wrong shape for the parameter vector")
+    for i in range(nx):
+        p[o + i] = state[i]
+    k = o + nx
+    for a in range(window.shape[0]):
+        for b in range(nx):
+            p[k] = window[a, b]
+            k += 1
 
 
 @njit(cache=True)
@@ -213,6 +273,24 @@ def irprop_minus_solve(fg, w0, p, opt, trace):
         backtracks += int(flips > 0.0)
         _trace_row(trace, it, J, gmax, d, flips)
     return ua, Ja, gmax_a, imax, backtracks, EXIT_BUDGET
+
+
+@njit(cache=True)
+def rprop_entry(table, w0, state, window):
+    """:func:`rprop_solve` from ``w0`` on the state and window, in one call from Python: ``table``
+    (:func:`buffer_table`) holds ``fg``, where the state goes in ``p``, and ``p``, ``opt`` and
+    ``trace``; :func:`put_param` writes ``p``, then the loop runs."""
+    p, opt, trace = table_vector(table, 0), table_vector(table, 1), table_matrix(table, 2)
+    put_param(p, table[1], state, window)
+    return rprop_solve(table[0], w0, p, opt, trace)
+
+
+@njit(cache=True)
+def irprop_minus_entry(table, w0, state, window):
+    """:func:`irprop_minus_solve` as :func:`rprop_entry` runs :func:`rprop_solve`."""
+    p, opt, trace = table_vector(table, 0), table_vector(table, 1), table_matrix(table, 2)
+    put_param(p, table[1], state, window)
+    return irprop_minus_solve(table[0], w0, p, opt, trace)
 
 
 @njit(cache=True, inline="always")

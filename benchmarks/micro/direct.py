@@ -9,8 +9,11 @@ scenario, warm start, plant) is run again, timing only the bare call:
   reading the input and the status out of CasADi (``direct+readout``), which every loop must do
   before it can apply the input and which the backend's ``solve`` does inside the timed call, and,
   for information, without that readout (``direct``);
-- the compiled backends (RCPROP, Gauss-Newton, RTI and any other with ``kernel`` and
-  ``kernel_inputs``): their numba kernel called with the backend's own inputs (``kernel``);
+- the compiled backends (RCPROP, Gauss-Newton, RTI and any other with ``entry``): the compiled
+  entry their ``solve`` calls, which writes the step's state and reference window into the
+  parameter vector and runs the loop, called with the backend's own buffer table (``entry``); and
+  the loop alone on a parameter vector packed before the timer (``kernel``, the numba dispatcher
+  unboxing each of its six or seven arrays);
 - RCPROP's floor: ``I_max + 1`` (21) bare cost-and-gradient evaluations through the same function
   pointer the kernel calls, from one compiled loop at the step's state and warm start.
 
@@ -196,6 +199,25 @@ def kernel_stepper(sc: Scenario, ocp: OCP, solver: str):
     return step
 
 
+def entry_stepper(sc: Scenario, ocp: OCP, solver: str):
+    """A bare call of the compiled entry a compiled backend's ``solve`` calls (the parameter write
+    and the loop, in compiled code), checked to return what the backend's ``solve`` returns."""
+    backend = make_solver(solver, ocp, sc.solver_options(solver))
+    f, table = backend.entry
+    q, ref = np.array(sc.q0, float), sc.reference_trajectory(sc.spec.Np + 1)
+    w0 = np.zeros(ocp.spec.n_u)
+    if not np.array_equal(backend.solve(q, ref, None).u, f(table, w0, q, ref)[0]):
+        raise RuntimeError(f"the direct {solver} entry call no longer matches the backend")
+
+    def step(q, window, warm):
+        t0 = time.perf_counter_ns()
+        w = f(table, warm, q, window)[0]
+        t1 = time.perf_counter_ns()
+        return w, bool(np.all(np.isfinite(w))), (t1 - t0) * 1e-9
+
+    return step
+
+
 def cost_grad_stepper(sc: Scenario, ocp: OCP):
     """``I_max + 1`` bare cost-and-gradient evaluations at the step's state and warm start; the loop
     itself follows RCPROP's solution so that the states are the same as RCPROP's."""
@@ -220,10 +242,14 @@ def harness_loop(sc: Scenario, ocp: OCP, solver: str) -> Loop:
     return Loop(out.steps["solve_time_s"].to_numpy(float), bool(out.steps["success"].all()))
 
 
-def direct_loop(sc: Scenario, ocp: OCP, solver: str, readout: bool = False) -> Loop:
-    """The bare loop of ``solver``: ``nlpsol`` for IPOPT/active set, the kernel for a compiled one."""
+def direct_loop(
+    sc: Scenario, ocp: OCP, solver: str, readout: bool = False, packed: bool = False
+) -> Loop:
+    """The bare loop of ``solver``: ``nlpsol`` for IPOPT/active set; for a compiled one its entry,
+    or with ``packed`` its kernel on a parameter vector packed before the timer."""
     if solver in COMPILED_SOLVERS:
-        stepper = kernel_stepper(sc, ocp, solver)
+        step = kernel_stepper if packed else entry_stepper
+        stepper = step(sc, ocp, solver)
     else:
         stepper = nlpsol_stepper(sc, ocp, solver, readout)
     return _closed_loop(sc, ocp, stepper)
@@ -238,7 +264,7 @@ def cost_grad_loop(sc: Scenario, ocp: OCP) -> Loop:
 class Comparison:
     scenario: str
     solver: str
-    versus: str  # "direct", "direct+readout", "kernel" or "21 cost_grad"
+    versus: str  # "direct", "direct+readout", "entry", "kernel" or "21 cost_grad"
     harness_s: float  # median over repeats of the harness's median step
     other_s: float
     ratio: float  # median over repeats of (harness median / other median)
@@ -262,7 +288,8 @@ def compare(scenarios: list[str], repeats: int = 5, duration: float = 6.0) -> li
                     (s, "direct+readout", partial(direct_loop, sc, ocp, s, True), AIM_PEER)
                 )
             for s in COMPILED_SOLVERS:
-                pairs.append((s, "kernel", partial(direct_loop, sc, ocp, s), AIM_PEER))
+                pairs.append((s, "entry", partial(direct_loop, sc, ocp, s), AIM_PEER))
+                pairs.append((s, "kernel", partial(direct_loop, sc, ocp, s, packed=True), AIM_PEER))
             pairs.append(("rcprop", "21 cost_grad", partial(cost_grad_loop, sc, ocp), AIM_RCPROP))
             for solver, versus, other, aim in pairs:
                 h, o, ratios, ok = [], [], [], True

@@ -17,9 +17,7 @@ from solvers.problem import OCP
 PAIRS = [
     ("ipopt", "direct+readout"),
     ("active_set", "direct+readout"),
-    ("rcprop", "kernel"),
-    ("gauss_newton", "kernel"),
-    ("rti", "kernel"),
+    *((s, v) for s in direct.COMPILED_SOLVERS for v in ("entry", "kernel")),
     ("rcprop", "cost_grad"),
 ]
 
@@ -32,7 +30,7 @@ def test_harness_over_direct(benchmark, scenario: str, solver: str, versus: str)
     other = (
         (lambda: direct.cost_grad_loop(sc, ocp))
         if versus == "cost_grad"
-        else (lambda: direct.direct_loop(sc, ocp, solver, readout=True))
+        else (lambda: direct.direct_loop(sc, ocp, solver, readout=True, packed=versus == "kernel"))
     )
     h_med, o_med, ok = [], [], []
 
