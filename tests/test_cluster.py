@@ -120,14 +120,8 @@ def running():
     of imports a fresh interpreter spends."""
     import dask
     from distributed import Client, LocalCluster
-    forkserver = {"distributed.worker.multiprocessing-method": "forkserver"}
-    try:  # distributed.utils is Dask's own module: without it, the workers import all themselves
-        from distributed.utils import get_mp_context
 
-        with dask.config.set(forkserver):
-            get_mp_context().set_forkserver_preload(FORKSERVER_PRELOAD)
-    except (ImportError, AttributeError):
-        pass
+    forkserver = cluster_mod.local_start_config()  # as --cluster local:N starts its workers
     with dask.config.set(forkserver):  # the nanny's restart of a killed worker too
         with dask.config.set(cluster_mod.WORKER_CONFIG), warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the HTTP server's port 8787 in use by another one
@@ -142,20 +136,6 @@ def running():
         yield cluster, client
         client.close()
         cluster.close()
-
-
-#: What the workers' server process imports before it forks a worker.
-FORKSERVER_PRELOAD = [
-    "distributed",
-    "pandas",
-    "casadi",
-    "numba",
-    "benchmarks.harness.cluster",
-    "benchmarks.harness.units",
-    "solvers.registry",
-    "solvers.rcprop_",
-    "solvers.ipopt_",
-]
 
 
 def _imports_dask() -> bool:

@@ -52,6 +52,41 @@ WORKER_CONFIG = {
 }
 
 
+#: What the server process that forks ``--cluster local:N`` workers imports once, before it forks
+#: any (Dask's ``forkserver`` start method, where the platform has one): each worker, and the one a
+#: nanny starts again after a worker died, is still a process of its own, started without the 1-2 s
+#: of imports a fresh interpreter spends. Nothing in it starts a thread or opens a solver.
+FORKSERVER_PRELOAD = (
+    "distributed",
+    "pandas",
+    "casadi",
+    "numba",
+    "benchmarks.harness.cluster",
+    "solvers.registry",
+)
+
+
+def local_start_config() -> dict[str, Any]:
+    """The Dask setting under which local workers start from a forkserver that imported
+    :data:`FORKSERVER_PRELOAD` (set here, once per process), or nothing where the platform or
+    this Dask lacks one (the workers then import everything themselves, as before)."""
+    import multiprocessing
+
+    import dask
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return {}
+    config = {"distributed.worker.multiprocessing-method": "forkserver"}
+    try:  # Dask's own module; it sets a preload of its own on its first call, replaced here
+        from distributed.utils import get_mp_context
+
+        with dask.config.set(config):
+            get_mp_context().set_forkserver_preload(list(FORKSERVER_PRELOAD))
+    except (ImportError, AttributeError):
+        return {}
+    return config
+
+
 @dataclass(frozen=True)
 class Engine:
     """Where a sweep's units run: ``local`` workers of a cluster started here, or ``scheduler``."""
@@ -144,7 +179,8 @@ class Cluster:
             ) from None
         logging.getLogger("distributed").setLevel(logging.ERROR)
         owned = None
-        with dask.config.set(WORKER_CONFIG):
+        local = local_start_config() if engine.local else {}
+        with dask.config.set({**WORKER_CONFIG, **local}):
             if engine.local:
                 try:
                     with warnings.catch_warnings():  # "port 8787 is already in use": another one's
