@@ -1,7 +1,7 @@
 """Each backend's declaration of which CasADi plugins work here matches what a probe finds.
 
-Every declared plugin is built and solves the first step of ``eight_constrained`` in a subprocess
-(hpipm segfaults in-process): a declared-working plugin must converge, a declared-failing one must
+Every declared plugin is built and solves the first step of ``eight_constrained`` in another
+process (hpipm segfaults in-process; a forked copy of this one on Linux): a declared-working plugin must converge, a declared-failing one must
 crash, raise or fail there, not in this process. The declared-working ones share one subprocess,
 each declared-failing one has its own.
 """
@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import json
 import os
+import select
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -19,25 +23,76 @@ from benchmarks.cli import main
 from solvers import plugins
 from solvers.registry import available_solvers, solver_class
 
-PROBE = """
-import json, sys
-import numpy as np
-from scenarios import load
-from solvers.problem import OCP
-from solvers.registry import solver_class
 
-sc = load("eight_constrained")
-ocp = OCP(sc.problem())
-ref, q0 = sc.reference_trajectory(sc.spec.Np + 1), np.array(sc.q0)
-for name, options in json.loads(sys.argv[1]):
-    cls = solver_class(name)
-    try:  # built directly: resolve_options would refuse a declared-failing plugin
-        r = cls(ocp, {**cls.DEFAULTS, **options}).solve(q0, ref, None)
-        outcome = "converged" if r.converged else f"{r.status.value} {r.extras}"
-    except Exception as e:  # a build or solve error is a failure the declaration may claim
-        outcome = f"raised {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
-    print("PROBE", json.dumps([name, options, outcome]), flush=True)
+def _probe(cases: list, out) -> None:
+    """Build and solve each ``(backend, options)`` at the first step of ``eight_constrained``,
+    writing one ``PROBE [name, options, outcome]`` line to ``out`` after each."""
+    import numpy as np
+
+    from scenarios import load
+    from solvers.problem import OCP
+
+    sc = load("eight_constrained")
+    ocp = OCP(sc.problem())
+    ref, q0 = sc.reference_trajectory(sc.spec.Np + 1), np.array(sc.q0)
+    for name, options in cases:
+        cls = solver_class(name)
+        try:  # built directly: resolve_options would refuse a declared-failing plugin
+            r = cls(ocp, {**cls.DEFAULTS, **options}).solve(q0, ref, None)
+            outcome = "converged" if r.converged else f"{r.status.value} {r.extras}"
+        except Exception as e:  # noqa: BLE001 -- a build or solve error the declaration may claim
+            outcome = f"raised {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+        out.write("PROBE " + json.dumps([name, options, outcome]) + "\n")
+        out.flush()
+
+
+PROBE = f"""
+import json, sys
+sys.path[:0] = {[str(Path(__file__).parent)]!r}
+from test_probe import _probe
+_probe(json.loads(sys.argv[1]), sys.stdout)
 """
+
+
+class _Forked:
+    """:func:`_probe` in a forked copy of this process (CasADi, numpy and the harness already
+    imported, so a probe costs no fresh interpreter's imports): its lines through a pipe, the
+    plugins' own output to /dev/null; ``returncode`` negative when a signal ended it."""
+
+    def __init__(self, cases: list) -> None:
+        r, w = os.pipe()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # the child: never returns into pytest
+            code = 0
+            try:
+                os.close(r)
+                null = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(null, 1)  # what a plugin prints, from C too
+                os.dup2(null, 2)
+                with os.fdopen(w, "w") as out:
+                    _probe(cases, out)
+            except BaseException:  # noqa: BLE001 -- the parent sees the exit status
+                code = 1
+            finally:
+                os._exit(code)
+        os.close(w)
+        self._pid, self._r = pid, r
+        self.returncode: int | None = None
+
+    def communicate(self, timeout: float) -> tuple[str, None]:
+        chunks, deadline = [], time.monotonic() + timeout
+        with os.fdopen(self._r, "rb") as f:
+            while select.select([f], [], [], max(0.0, deadline - time.monotonic()))[0]:
+                chunk = os.read(f.fileno(), 65536)
+                if not chunk:
+                    break
+                chunks.append(chunk)
+        if time.monotonic() >= deadline:
+            os.kill(self._pid, signal.SIGKILL)
+        self.returncode = os.waitstatus_to_exitcode(os.waitpid(self._pid, 0)[1])
+        return b"".join(chunks).decode(), None
 
 
 def _declared() -> tuple[list, list]:
@@ -53,11 +108,15 @@ def _declared() -> tuple[list, list]:
     return working, failing
 
 
-def _run(cases: list) -> subprocess.Popen:
-    arg = json.dumps([[name, options] for name, options, _ in cases])
+def _run(cases: list) -> _Forked | subprocess.Popen:
+    """The probe of ``cases`` in another process: forked on Linux, a fresh interpreter elsewhere
+    (macOS's system libraries are not safe in a forked child)."""
+    pairs = [[name, options] for name, options, _ in cases]
+    if sys.platform.startswith("linux"):
+        return _Forked(pairs)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONFAULTHANDLER"}
     return subprocess.Popen(
-        [sys.executable, "-c", PROBE, arg],
+        [sys.executable, "-c", PROBE, json.dumps(pairs)],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,  # plugins' own output: not the probe's concern
         text=True,
