@@ -53,7 +53,7 @@ WORKER_CONFIG = {
 
 
 #: What the server process that forks ``--cluster local:N`` workers imports once, before it forks
-#: any (Dask's ``forkserver`` start method, where the platform has one): each worker, and the one a
+#: any (Dask's ``forkserver`` start method, on Linux): each worker, and the one a
 #: nanny starts again after a worker died, is still a process of its own, started without the 1-2 s
 #: of imports a fresh interpreter spends. Nothing in it starts a thread or opens a solver.
 FORKSERVER_PRELOAD = (
@@ -68,13 +68,11 @@ FORKSERVER_PRELOAD = (
 
 def local_start_config() -> dict[str, Any]:
     """The Dask setting under which local workers start from a forkserver that imported
-    :data:`FORKSERVER_PRELOAD` (set here, once per process), or nothing where the platform or
-    this Dask lacks one (the workers then import everything themselves, as before)."""
-    import multiprocessing
-
+    :data:`FORKSERVER_PRELOAD` (set here, once per process), or nothing off Linux or where this
+    Dask lacks the means (the workers then import everything themselves)."""
     import dask
 
-    if "forkserver" not in multiprocessing.get_all_start_methods():
+    if not sys.platform.startswith("linux"):  # macOS's system libraries: not safe in a fork
         return {}
     config = {"distributed.worker.multiprocessing-method": "forkserver"}
     try:  # Dask's own module; it sets a preload of its own on its first call, replaced here
