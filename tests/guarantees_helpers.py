@@ -191,6 +191,21 @@ def steps_key_duplicates(steps_csv: Path) -> int:
 
 
 # -- concurrent writers --------------------------------------------------------------------------
+def fork(body: Callable[[], int]) -> int:
+    """``body()`` in a forked copy of this process, which exits with the code it returns (70 if it
+    raises) and never returns into pytest; the child's pid."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:
+        code = 70
+        try:
+            code = body()
+        finally:
+            os._exit(code)
+    return pid
+
+
 class Child:
     """``nmpcbench ARGV`` in a forked copy of this process; its stderr goes to a file."""
 
@@ -198,35 +213,32 @@ class Child:
         self.argv = [str(a) for a in argv]
         self.err_path = Path(err_path)
         self.code: int | None = None
-        sys.stdout.flush()
-        sys.stderr.flush()
-        pid = os.fork()
-        if pid == 0:  # the child: never returns into pytest
-            code = 70
+        self.pid = fork(lambda: self._command(gate))
+
+    def _command(self, gate: int | None) -> int:
+        """In the child: the command with pytest's signal handlers undone, stdout to /dev/null,
+        stderr (and any traceback) to the file."""
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)
+        if gate is not None:
+            os.read(gate, 1)
+        with (
+            open(self.err_path, "w", encoding="utf-8") as f,
+            open(os.devnull, "w", encoding="utf-8") as null,
+        ):
+            sys.stdout, sys.stderr = null, f
             try:
-                signal.setitimer(signal.ITIMER_REAL, 0)
-                signal.signal(signal.SIGINT, signal.default_int_handler)
-                signal.signal(signal.SIGTERM, signal.SIG_DFL)
-                signal.signal(signal.SIGALRM, signal.SIG_DFL)
-                if gate is not None:
-                    os.read(gate, 1)
-                with (
-                    open(self.err_path, "w", encoding="utf-8") as f,
-                    open(os.devnull, "w", encoding="utf-8") as null,
-                ):
-                    sys.stdout, sys.stderr = null, f
-                    try:
-                        code = main(self.argv)
-                        code = 0 if code is None else int(code)
-                    except SystemExit as e:
-                        code = e.code if isinstance(e.code, int) else 1
-                    except BaseException:  # noqa: BLE001
-                        f.write(traceback.format_exc())
-                        code = 1
-                    f.flush()
-            finally:
-                os._exit(code)
-        self.pid = pid
+                code = main(self.argv)
+                code = 0 if code is None else int(code)
+            except SystemExit as e:
+                code = e.code if isinstance(e.code, int) else 1
+            except BaseException:  # noqa: BLE001
+                f.write(traceback.format_exc())
+                code = 1
+            f.flush()
+        return code
 
     def poll(self) -> int | None:
         if self.code is None:

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from guarantees_helpers import fork
 
 from benchmarks.cli import main
 from solvers import plugins
@@ -61,24 +62,19 @@ class _Forked:
 
     def __init__(self, cases: list) -> None:
         r, w = os.pipe()
-        sys.stdout.flush()
-        sys.stderr.flush()
-        pid = os.fork()
-        if pid == 0:  # the child: never returns into pytest
-            code = 0
-            try:
-                os.close(r)
-                null = os.open(os.devnull, os.O_WRONLY)
-                os.dup2(null, 1)  # what a plugin prints, from C too
-                os.dup2(null, 2)
-                with os.fdopen(w, "w") as out:
-                    _probe(cases, out)
-            except BaseException:  # noqa: BLE001 -- the parent sees the exit status
-                code = 1
-            finally:
-                os._exit(code)
+
+        def child() -> int:
+            os.close(r)
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, 1)  # what a plugin prints, from C too
+            os.dup2(null, 2)
+            with os.fdopen(w, "w") as out:
+                _probe(cases, out)
+            return 0
+
+        self._pid = fork(child)
         os.close(w)
-        self._pid, self._r = pid, r
+        self._r = r
         self.returncode: int | None = None
 
     def communicate(self, timeout: float) -> tuple[str, None]:
