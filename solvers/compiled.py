@@ -20,12 +20,12 @@ class CompiledLoop:
     through the function pointer ``fn``: the cost and gradient (RPROP, RCPROP, iRprop-, gradient
     descent, Nesterov) or the residuals and their Jacobian (Gauss-Newton, RTI).
 
-    A subclass's ``__init__`` sets ``ocp``, ``_solve`` (the kernel), ``_entry`` (the same loop called as
-    ``entry(table, warm, state, window)``, which writes the parameter vector first, see
-    :func:`solvers.rcprop_kernel.rprop_entry`: what :meth:`solve` calls), ``_status`` (exit code ->
-    Status), ``_fg`` (the function's address), ``_p`` (the parameter buffer, the state and window
-    from ``_p0`` on), ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration cap),
-    ``_buffers`` (work arrays the kernel fills, if any) and ``_trace``, then calls
+    A subclass's ``__init__`` sets ``ocp``, ``_solve`` (the kernel), ``_entry`` (the same loop
+    called as ``entry(table, warm, state, window)``, which writes the parameter vector first, see
+    :func:`solvers.rcprop_kernel.rprop_entry`: what :meth:`solve` calls), ``_status`` (exit code
+    -> Status), ``_fg`` (the function's address), ``_p`` (the parameter buffer, the state and
+    window from ``_p0`` on), ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration
+    cap), ``_buffers`` (work arrays the kernel fills, if any) and ``_trace``, then calls
     :meth:`_load_kernel`; and declares ``TRACE_FIELDS`` (the trace array's columns).
     """
 
@@ -53,7 +53,7 @@ class CompiledLoop:
         self._p_ref = self._p[o + NX :].reshape(self.ocp.spec.Np + 1, NX)
         p = self._param(np.zeros(NX), np.zeros(self._p_ref.shape))
         self._solve(self._fg, self._zeros, p, self._opt, *self._buffers, self._trace)
-        # the fixed inputs of _entry, one int64 array (the arrays stay attributes of self)
+        # the fixed inputs of _entry in one int64 array, which keeps the arrays it points to
         self._table = buffer_table(self._fg, o, self._p, self._opt, *self._buffers, self._trace)
         self._entry(self._table, self._zeros, np.zeros(NX), np.zeros(self._p_ref.shape))
 
@@ -84,8 +84,8 @@ class CompiledLoop:
         return self._entry, self._table
 
     def kernel_inputs(self, state: np.ndarray, ref_window: np.ndarray) -> tuple[Any, ...]:
-        """``(fn, p, opt, *buffers, trace)``: what :meth:`solve` hands its kernel after the warm
-        start, for benchmarks that call the kernel with no backend around it (``p`` is a copy)."""
+        """``(fn, p, opt, *buffers, trace)``: what :attr:`kernel` takes after the warm start, for
+        benchmarks that call it with no backend around it (``p`` is a packed copy)."""
         p = self._param(state, ref_window).copy()
         return (self._fg, p, self._opt, *self._buffers, self._trace)
 

@@ -57,7 +57,9 @@ def buffer_table(fn: int, offset: int, *arrays: np.ndarray) -> np.ndarray:
     row = [fn, offset]
     for a in arrays:
         if a.dtype != np.float64 or not a.flags.c_contiguous or a.ndim > 2:
-            raise ValueError("a compiled loop's buffers are C-contiguous float64 vectors or matrices")
+            raise ValueError(
+                "a compiled loop's buffers are C-contiguous float64 vectors or matrices"
+            )
         row += [a.ctypes.data, a.shape[0], a.shape[1] if a.ndim == 2 else 0]
     memory = (ctypes.c_int64 * len(row))(*row)
     memory.arrays = arrays  # the table's base is this memory: the arrays live as long as the table

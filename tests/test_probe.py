@@ -1,9 +1,9 @@
 """Each backend's declaration of which CasADi plugins work here matches what a probe finds.
 
 Every declared plugin is built and solves the first step of ``eight_constrained`` in another
-process (hpipm segfaults in-process; a forked copy of this one on Linux): a declared-working plugin must converge, a declared-failing one must
-crash, raise or fail there, not in this process. The declared-working ones share one subprocess,
-each declared-failing one has its own.
+process (hpipm segfaults in-process; on Linux a forked copy of this one): a declared-working plugin
+must converge, a declared-failing one must crash, raise or fail there, not in this process. The
+declared-working ones share one process, each declared-failing one has its own.
 """
 
 from __future__ import annotations

@@ -53,9 +53,9 @@ WORKER_CONFIG = {
 
 
 #: What the server process that forks ``--cluster local:N`` workers imports once, before it forks
-#: any (Dask's ``forkserver`` start method, on Linux): each worker, and the one a
-#: nanny starts again after a worker died, is still a process of its own, started without the 1-2 s
-#: of imports a fresh interpreter spends. Nothing in it starts a thread or opens a solver.
+#: any (Dask's ``forkserver`` start method, on Linux): each worker, and the one a nanny starts
+#: again after a worker died, is still a process of its own, started without the 1-2 s of imports
+#: a fresh interpreter spends. Nothing in it starts a thread or opens a solver.
 FORKSERVER_PRELOAD = (
     "distributed",
     "pandas",
