@@ -7,7 +7,9 @@ CasADi expression IPOPT and the SQP solver evaluate, with no Python between iter
 The Gauss-Newton backends (:mod:`solvers.gauss_newton_`) call ``double fr(w, p, r, J)`` instead
 (:func:`load_residual_jacobian`): returns ``J = 1/2 ||r||^2``, writes the residual vector ``r`` and
 its dense Jacobian ``dr/dw`` (``n_r x n_u``, column-major: ``J[i + j n_r] = dr_i/dw_j``, CasADi's
-own layout).
+own layout). The harness's Newton reference (:mod:`solvers.newton_kernel`) calls
+``double fh(w, p, g, H)`` (:func:`load_cost_grad_hess`): the cost, its gradient and its dense
+Hessian, where the Hessian's C is small enough to compile in moments (:func:`hessian_function`).
 
 Compiled libraries are cached by the hash of their source under ``$NMPCBENCH_CACHE`` (default
 ``~/.cache/nmpcbench``): a repeat build only loads the library.
@@ -55,6 +57,26 @@ double nmpcbench_residual_jacobian(const double* w, const double* p, double* r, 
   return 0.5 * c;
 }}
 """
+
+
+_WRAPPER_H = """
+double nmpcbench_cost_grad_hess(const double* w, const double* p, double* g, double* H) {{
+  static casadi_int iw[{n_iw}];
+  static casadi_real work[{n_w}];
+  casadi_real J;
+  const casadi_real* arg[2] = {{w, p}};
+  casadi_real* res[3] = {{&J, g, H}};
+  if ({name}(arg, res, iw, work, 0)) return 0.0 / 0.0;
+  return J;
+}}
+"""
+
+#: The most instructions the Hessian's function may have for :func:`hessian_function` to build it.
+#: Measured with gcc -O2 on eight_constrained: at the paper's horizon (Np = 6, Nc = 3) 3,501
+#: instructions, 77 kB of C, compiled in 0.9 s; at Np = 12, Nc = 6 11,880, 250 kB, 5.1 s; at
+#: Np = 50 two and a half minutes. Beyond the bound the Newton reference takes its Hessian by
+#: differences of the gradient instead.
+HESSIAN_MAX_INSTRUCTIONS = 10_000
 
 
 def cache_dir() -> Path:
@@ -109,6 +131,21 @@ def residual_jacobian_function(ocp) -> ca.Function:
     )
 
 
+def hessian_function(ocp) -> ca.Function | None:
+    """``J_grad_hess(w, p) -> (J, dJ/dw, d2J/dw2)`` of the shared cost, the Hessian dense; None
+    where it has more than :data:`HESSIAN_MAX_INSTRUCTIONS` instructions (long horizons: its C
+    would take minutes to compile)."""
+    H = ca.densify(ca.hessian(ocp.J, ocp.w)[0])
+    f = ca.Function(
+        "J_grad_hess",
+        [ocp.w, ocp.p],
+        [ocp.J, ca.gradient(ocp.J, ocp.w), H],
+        ["w", "p"],
+        ["J", "g", "H"],
+    )
+    return f if f.n_instructions() <= HESSIAN_MAX_INSTRUCTIONS else None
+
+
 def c_source_residual_jacobian(f: ca.Function) -> str:
     """C source of ``f(w, p) -> (r, J)`` plus the flat wrapper ``double fr(w, p, r, J)``."""
     if f.n_in() != 2 or f.n_out() != 2 or not f.sparsity_out(1).is_dense():
@@ -153,6 +190,22 @@ def load_residual_jacobian(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPt
     """
     lib = _compiled(c_source_residual_jacobian(f), "rj")
     fn = lib.nmpcbench_residual_jacobian
+    fn.argtypes = [ctypes.c_void_p] * 4
+    fn.restype = ctypes.c_double
+    return lib, fn
+
+
+def load_cost_grad_hess(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
+    """Compile (or take from the cache) and load ``f(w, p) -> (J, g, H)`` (see
+    :func:`hessian_function`); returns the library and ``double fh(w, p, g, H)``. Keep the library
+    alive while the pointer is used."""
+    if f.n_in() != 2 or f.n_out() != 3 or not f.sparsity_out(2).is_dense():
+        raise ValueError("need f(w, p) -> (J, g, H) with a dense H (see hessian_function)")
+    src = _generated(f) + _WRAPPER_H.format(
+        n_iw=max(1, f.sz_iw()), n_w=max(1, f.sz_w()), name=f.name()
+    )
+    lib = _compiled(src, "fh")
+    fn = lib.nmpcbench_cost_grad_hess
     fn.argtypes = [ctypes.c_void_p] * 4
     fn.restype = ctypes.c_double
     return lib, fn

@@ -6,16 +6,21 @@ or eq. 16 with its exterior penalties) and calls the same generated C of the cos
 gradient as RCPROP (``double fg(w, p, g)``, :func:`solvers.codegen.load_cost_grad`) through a
 function pointer, in a numba loop. Each iteration:
 
-1. the Hessian by central differences of the exact gradient (``2 n`` more gradient evaluations,
-   column ``j`` from the steps ``+-h_j``, ``h_j = eps^(1/3) max(1, |w_j|)``), symmetrised;
+1. the Hessian: exact, from the generated C of the cost's Hessian (``double fh(w, p, g, H)``,
+   :func:`solvers.codegen.load_cost_grad_hess`) where the problem is small enough for it
+   (:func:`solvers.codegen.hessian_function`; ``fh = 0`` otherwise), else by central differences
+   of the exact gradient (``2 n`` more gradient evaluations, column ``j`` from the steps
+   ``+-h_j``, ``h_j = eps^(1/3) max(1, |w_j|)``); symmetrised. Where an exterior penalty is at its
+   kink, the exact Hessian is that of one side;
 2. ``H + tau I`` factorised by Cholesky, ``tau = 0`` when ``H`` is positive definite, else grown
    from ``1e-3 max|diag H|`` by tens until it is (Nocedal and Wright's Algorithm 3.3);
 3. the step ``d = -(H + tau I)^-1 g``, with Armijo backtracking ``J(w + t d) <= J(w) + c1 t g'd``
    (``t`` halved; compared within ``10 eps |J|`` as IPOPT compares), or, within the cost's
    rounding noise (``1000 eps |J|``), a trial that lowers ``max|g|``.
 
-It stops when ``max|g| <= tol`` on the exact gradient (CONVERGED) and nowhere else: the Hessian's
-difference error only slows convergence, it never moves the point returned. Out of line-search
+It stops when ``max|g| <= tol`` on the exact gradient of ``fg`` (CONVERGED) and nowhere else: the
+Hessian (exact or by differences) only sets the steps, it never moves the point where the loop
+stops. Out of line-search
 trials or iterations, the answer is a failure, and the reference falls back to IPOPT for that
 step (:mod:`benchmarks.harness.reference`).
 """
@@ -25,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from solvers.gn_kernel import _cholesky, newton_step
+from solvers.gn_kernel import _cholesky, call_frj, newton_step
 from solvers.rcprop_kernel import _absmax, call_fg
 
 # Layout of the packed option vector.
@@ -43,10 +48,12 @@ FD_STEP = np.finfo(np.float64).eps ** (1.0 / 3.0)
 
 
 @njit(cache=True)
-def newton_solve(fg, w0, p, opt):
+def newton_solve(fg, fh, w0, p, opt):
     """Newton from ``w0``; returns ``(w, J, max|g|, iterations, exit code)``.
 
-    ``fg`` is the address of ``double fg(w, p, g)`` (the cost, its gradient written into ``g``).
+    ``fg`` is the address of ``double fg(w, p, g)`` (the cost, its gradient written into ``g``);
+    ``fh`` that of ``double fh(w, p, g, H)`` (also the Hessian, into ``H``), or 0: the Hessian by
+    central differences of ``fg``'s gradient.
     Exits: EXIT_CONVERGED ``max|g| <= tol``; EXIT_BUDGET ``max_iter`` steps taken; EXIT_STALLED no
     Armijo point in ``max_ls`` halvings, or no descent direction; EXIT_NONFINITE the cost or
     gradient is not finite at ``w0``, or no positive definite shift exists.
@@ -60,7 +67,7 @@ def newton_solve(fg, w0, p, opt):
     wt = np.empty(n)
     g = np.empty(n)
     gt = np.empty(n)  # the gradient at a trial point, or at w + h e_j
-    gb = np.empty(n)  # the gradient at w - h e_j
+    gb = np.empty(n)  # the gradient at w - h e_j (or fh's, unused)
     d = np.empty(n)
     inv = np.empty(n)
     H = np.empty((n, n))
@@ -74,8 +81,10 @@ def newton_solve(fg, w0, p, opt):
             return w, J, gmax, it, EXIT_CONVERGED
         if it == imax:
             break
-        # the Hessian: central differences of the exact gradient, column by column
-        for j in range(n):
+        if fh != 0:  # the exact Hessian (its J and g are not used: fg's are the loop's)
+            call_frj(fh, w.ctypes.data, p.ctypes.data, gb.ctypes.data, H.ctypes.data)
+        # or by central differences of the exact gradient, column by column
+        for j in range(n if fh == 0 else 0):
             h = FD_STEP * max(1.0, abs(w[j]))
             wj = w[j]
             w[j] = wj + h
@@ -137,3 +146,25 @@ def newton_solve(fg, w0, p, opt):
         if not np.isfinite(gmax):
             return w, J, gmax, it + 1, EXIT_NONFINITE
     return w, J, gmax, imax, EXIT_BUDGET
+
+
+@njit(cache=True)
+def newton_batch(fg, fh, P, W0, warm, opt):
+    """:func:`newton_solve` at many steps in one call: step ``i`` (parameters ``P[i]``) from its
+    warm start ``W0[i]`` where ``warm[i]``, and from zeros. Returns ``(W, codes)``: ``W[i, 0]``
+    the point reached from the warm start, ``W[i, 1]`` from zeros (NaN where the cost is not
+    finite there, or where that start was not run), ``codes[i, k]`` their exit codes (-1: not
+    run)."""
+    n, m = W0.shape
+    W = np.full((n, 2, m), np.nan)
+    codes = np.full((n, 2), -1, np.int64)
+    zeros = np.zeros(m)
+    for i in range(n):
+        for k in range(2):
+            if k == 0 and not warm[i]:
+                continue
+            w, J, _gmax, _it, code = newton_solve(fg, fh, W0[i] if k == 0 else zeros, P[i], opt)
+            codes[i, k] = code
+            if np.isfinite(J):
+                W[i, k] = w
+    return W, codes

@@ -58,7 +58,7 @@ def test_newton_stops_on_the_exact_gradient() -> None:
         q = refs[j] + rng.normal(scale=[0.1, 0.1, 0.1, 0.5, 0.5, 0.5])  # limits active
         p = ocp.param(q, refs[j : j + sc.spec.Np + 1])
         w, J, gmax, it, code = newton_solve(
-            ref.newton._fg, np.zeros(ocp.spec.n_u), p, ref.newton._opt
+            ref.newton._fg, ref.newton._fh, np.zeros(ocp.spec.n_u), p, ref.newton._opt
         )
         assert code == EXIT_CONVERGED and gmax <= REFERENCE_TOL and it >= 1
         J_vm, g = ocp.cost_grad(w, p)
@@ -90,3 +90,35 @@ def test_hard_limits_are_solved_by_ipopt_in_workers() -> None:
 def test_an_unknown_method_is_refused() -> None:
     with pytest.raises(ValueError, match="reference method must be one of"):
         Reference(OCP(load("eight").problem()), "bfgs")
+
+
+def test_the_exact_hessian_and_the_differenced_one_reach_the_same_optimum() -> None:
+    """Newton with the generated Hessian (the reference at the paper's horizon) and with its
+    central-difference Hessian (longer horizons) stop at the same cost on the exact gradient, at
+    steps with limits active; the exact one in fewer gradient evaluations, never more
+    iterations."""
+    sc = load("eight_constrained")
+    ocp = OCP(sc.problem())
+    nw = Reference(ocp).newton
+    assert nw._fh != 0  # Np = 6: the Hessian's C is small enough
+    refs = sc.reference_trajectory(200)
+    rng = np.random.default_rng(1)
+    for j in (10, 70, 150):
+        q = refs[j] + rng.normal(scale=[0.1, 0.1, 0.1, 0.5, 0.5, 0.5])
+        p = ocp.param(q, refs[j : j + sc.spec.Np + 1])
+        w0 = np.zeros(ocp.spec.n_u)
+        *_, it_fd, code_fd = fd = newton_solve(nw._fg, 0, w0, p, nw._opt)
+        *_, it_ex, code_ex = ex = newton_solve(nw._fg, nw._fh, w0, p, nw._opt)
+        assert code_fd == code_ex == EXIT_CONVERGED
+        assert ex[1] == pytest.approx(fd[1], rel=1e-12)
+        np.testing.assert_allclose(ex[0], fd[0], atol=1e-8)
+        assert it_ex <= it_fd
+
+
+def test_long_horizons_take_the_hessian_by_differences() -> None:
+    """Above the bound on its size the Hessian's C is not built (gcc would take minutes)."""
+    from solvers.codegen import hessian_function
+
+    spec = load("eight").problem()
+    assert hessian_function(OCP(spec)) is not None
+    assert hessian_function(OCP(dataclasses.replace(spec, Np=20, Nc=10))) is None

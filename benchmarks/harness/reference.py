@@ -3,12 +3,13 @@ worker processes.
 
 Each step's problem is solved again to ``max|g| <= 1e-10`` from the answer under test (warm) and
 from zeros (cold), and the lower cost is the reference. Without hard constraints (eq. 4, or eq. 16
-with penalties) the solver is a compiled Newton method on the shared cost and its exact gradient
-(:mod:`solvers.newton_kernel`); a step where it converges from neither start, and every step of a
-problem with hard limits, is solved by IPOPT at tolerance 1e-10 from the same two starts instead
+with penalties) the solver is a compiled Newton method on the shared cost, its exact gradient and
+(at short horizons) its exact Hessian (:mod:`solvers.newton_kernel`), every step of a closed loop
+in one compiled call; a step where it converges from neither start, and every step of a problem
+with hard limits, is solved by IPOPT at tolerance 1e-10 from the same two starts instead
 (``method = "ipopt"`` always uses IPOPT). Both give the same reference costs (the test suite
-compares them on sampled steps of every scenario); Newton takes tens of microseconds a solve where
-IPOPT takes a millisecond or more, most of it a fixed cost per call.
+compares them on sampled steps of every scenario); Newton takes microseconds a solve where IPOPT
+takes a millisecond or more, most of it a fixed cost per call.
 
 The reference solves run in this process after each closed loop, or, where they are slow
 (:func:`wants_workers`, or as ``--jobs`` says), in worker processes: only after a closed loop has
@@ -19,7 +20,6 @@ timed step, and are idle between batches).
 from __future__ import annotations
 
 import itertools
-import math
 from typing import Protocol
 
 import numpy as np
@@ -57,36 +57,40 @@ class Newton:
     """The compiled Newton method of :mod:`solvers.newton_kernel` on one problem's cost."""
 
     def __init__(self, ocp: OCP) -> None:
-        from solvers.codegen import load_cost_grad
-        from solvers.newton_kernel import newton_solve
+        from solvers.codegen import hessian_function, load_cost_grad, load_cost_grad_hess
         from solvers.rcprop_kernel import function_address
 
         self.ocp = ocp
         self._lib, fn = load_cost_grad(ocp.cost_grad)  # RCPROP's C: compiled once, cached
         self._fg = function_address(fn)
-        self._solve = newton_solve
+        # the exact Hessian's C where it is small (0: by differences of the gradient)
+        hess = hessian_function(ocp)
+        self._hess_lib, fh = load_cost_grad_hess(hess) if hess is not None else (None, None)
+        self._fh = function_address(fh) if fh is not None else 0
         self._opt = np.array([REFERENCE_MAX_ITER, REFERENCE_TOL, C1, NEWTON_MAX_LS], float)
-        self._zeros = np.zeros(ocp.spec.n_u)
 
-    def solve(self, p: np.ndarray, start: np.ndarray | None) -> tuple[np.ndarray, bool]:
-        """``(w, converged)`` from ``start`` (None: zeros) for the parameters ``p``; ``w`` is NaN
-        when the cost is not finite there."""
-        from solvers.newton_kernel import EXIT_CONVERGED
+    def solve_all(
+        self, P: np.ndarray, W0: np.ndarray, warm: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Newton at every step ``i`` (parameters ``P[i]``) from ``W0[i]`` where ``warm[i]``, and
+        from zeros, in one compiled call: ``(W, converged)``, ``W[i, k]`` the point reached from
+        the warm (``k = 0``) or cold (``k = 1``) start, NaN where that start was not run or the
+        cost is not finite there; ``converged[i, k]`` whether it met the tolerance."""
+        from solvers.newton_kernel import EXIT_CONVERGED, newton_batch
 
-        w0 = self._zeros if start is None else np.ascontiguousarray(start, dtype=float)
-        w, J, _, _, code = self._solve(self._fg, w0, p, self._opt)
-        if not math.isfinite(J):
-            return np.full_like(w0, np.nan), False
-        return w, code == EXIT_CONVERGED
+        W, codes = newton_batch(self._fg, self._fh, P, W0, warm, self._opt)
+        return W, codes == EXIT_CONVERGED
 
-    def costs(self, ws: list[np.ndarray], ps: list[np.ndarray]) -> np.ndarray:
-        """The cost at each ``(w, p)`` as every step's own cost is evaluated (the shared CasADi
-        function of cost and gradient, in one mapped call), so that a solver at the same point is
-        exactly at the reference: the generated C can differ from it in the last bits."""
-        if not ws:
+    def costs(self, W: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """The cost at each point ``W[k]`` with parameters ``P[k]`` as every step's own cost is
+        evaluated (the shared CasADi function of cost and gradient, in one mapped call), so that a
+        solver at the same point is exactly at the reference: the generated C can differ from it
+        in the last bits."""
+        if not len(W):
             return np.zeros(0)
-        batch = self.ocp.cost_grad.map(len(ws))
-        return np.asarray(batch(np.column_stack(ws), np.column_stack(ps))[0], float).ravel()
+        batch = self.ocp.cost_grad.map(len(W))
+        J = batch(np.ascontiguousarray(W.T), np.ascontiguousarray(P.T))[0]
+        return np.asarray(J, float).ravel()
 
 
 class Reference:
@@ -114,6 +118,22 @@ class Reference:
         warm = candidate is not None and bool(np.all(np.isfinite(candidate)))
         return [candidate, None] if warm else [None]
 
+    def _params(self, states: np.ndarray, windows: list) -> np.ndarray:
+        """Every step's parameter vector (:meth:`~solvers.problem.OCP.param`), one row each."""
+        n = len(states)
+        rows = [np.asarray(states, float).reshape(n, -1), np.asarray(windows, float).reshape(n, -1)]
+        return np.ascontiguousarray(np.hstack(rows))
+
+    def _warm_starts(self, candidates: list, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(W0, warm)``: each step's candidate as a warm start, where :meth:`_starts` takes it
+        (a row of zeros and ``warm`` False where there is none or it is not finite)."""
+        W0 = np.zeros((n, self.ocp.spec.n_u))
+        warm = np.zeros(n, bool)
+        for i, c in enumerate(candidates):
+            if self._starts(c)[0] is not None:
+                W0[i], warm[i] = c, True
+        return W0, warm
+
     def costs(self, states: np.ndarray, windows: list, candidates: list) -> np.ndarray:
         """The reference cost of each step: the best of a warm start from its candidate (the
         answer under test) and a cold start, NaN if both fail. Newton from every start, one
@@ -122,20 +142,14 @@ class Reference:
         n = len(states)
         best = np.full(n, np.inf)
         todo = list(range(n))  # the steps IPOPT solves
-        if self.newton is not None:
-            converged = np.zeros(n, bool)
-            points, params, owner = [], [], []
-            for i, (q, window, c) in enumerate(zip(states, windows, candidates)):
-                p = self.ocp.param(q, window)
-                for start in self._starts(c):
-                    w, ok = self.newton.solve(p, start)
-                    converged[i] |= ok
-                    if np.all(np.isfinite(w)):  # a point not converged still bounds the optimum
-                        points.append(w)
-                        params.append(p)
-                        owner.append(i)
-            np.minimum.at(best, np.asarray(owner, int), self.newton.costs(points, params))
-            todo = [i for i in range(n) if not converged[i]]
+        if self.newton is not None and n:
+            P = self._params(states, windows)
+            W0, warm = self._warm_starts(candidates, n)
+            W, converged = self.newton.solve_all(P, W0, warm)
+            # a point not converged still bounds the optimum: every finite one is evaluated
+            owner, start = np.nonzero(np.isfinite(W).all(axis=2))
+            np.minimum.at(best, owner, self.newton.costs(W[owner, start], P[owner]))
+            todo = np.flatnonzero(~converged.any(axis=1)).tolist()
             self.fallbacks += len(todo)
         for i in todo:
             for start in self._starts(candidates[i]):
