@@ -77,6 +77,9 @@ double nmpcbench_cost_grad_hess(const double* w, const double* p, double* g, dou
 #: Np = 50 two and a half minutes. Beyond the bound the Newton reference takes its Hessian by
 #: differences of the gradient instead.
 HESSIAN_MAX_INSTRUCTIONS = 10_000
+#: Above this many free inputs the Hessian is past the bound on every scenario (30 inputs, Np = 20
+#: and Nc = 10: 23,515 instructions), so it is not built to be counted.
+HESSIAN_MAX_INPUTS = 30
 
 
 def cache_dir() -> Path:
@@ -135,6 +138,8 @@ def hessian_function(ocp) -> ca.Function | None:
     """``J_grad_hess(w, p) -> (J, dJ/dw, d2J/dw2)`` of the shared cost, the Hessian dense; None
     where it has more than :data:`HESSIAN_MAX_INSTRUCTIONS` instructions (long horizons: its C
     would take minutes to compile)."""
+    if ocp.spec.n_u > HESSIAN_MAX_INPUTS:  # surely too large: not even built (0.7 s at Np = 100)
+        return None
     H = ca.densify(ca.hessian(ocp.J, ocp.w)[0])
     f = ca.Function(
         "J_grad_hess",

@@ -121,4 +121,5 @@ def test_long_horizons_take_the_hessian_by_differences() -> None:
 
     spec = load("eight").problem()
     assert hessian_function(OCP(spec)) is not None
-    assert hessian_function(OCP(dataclasses.replace(spec, Np=20, Nc=10))) is None
+    assert hessian_function(OCP(dataclasses.replace(spec, Np=20, Nc=10))) is None  # counted
+    assert hessian_function(OCP(dataclasses.replace(spec, Np=50, Nc=25))) is None  # not built
