@@ -20,9 +20,8 @@ function pointer, in a numba loop. Each iteration:
 
 It stops when ``max|g| <= tol`` on the exact gradient of ``fg`` (CONVERGED) and nowhere else: the
 Hessian (exact or by differences) only sets the steps, it never moves the point where the loop
-stops. Out of line-search
-trials or iterations, the answer is a failure, and the reference falls back to IPOPT for that
-step (:mod:`benchmarks.harness.reference`).
+stops. Out of line-search trials or iterations, the answer is a failure, and the reference falls
+back to IPOPT for that step (:mod:`benchmarks.harness.reference`).
 """
 
 from __future__ import annotations

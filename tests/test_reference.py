@@ -95,8 +95,7 @@ def test_an_unknown_method_is_refused() -> None:
 def test_the_exact_hessian_and_the_differenced_one_reach_the_same_optimum() -> None:
     """Newton with the generated Hessian (the reference at the paper's horizon) and with its
     central-difference Hessian (longer horizons) stop at the same cost on the exact gradient, at
-    steps with limits active; the exact one in fewer gradient evaluations, never more
-    iterations."""
+    steps with limits active; the exact one in no more iterations."""
     sc = load("eight_constrained")
     ocp = OCP(sc.problem())
     nw = Reference(ocp).newton
@@ -123,3 +122,36 @@ def test_long_horizons_take_the_hessian_by_differences() -> None:
     assert hessian_function(OCP(spec)) is not None
     assert hessian_function(OCP(dataclasses.replace(spec, Np=20, Nc=10))) is None  # counted
     assert hessian_function(OCP(dataclasses.replace(spec, Np=50, Nc=25))) is None  # not built
+
+
+def test_the_generated_hessian_is_the_gradient_s_derivative() -> None:
+    """The Hessian's C, called as the Newton loop calls it, against central differences of the
+    shared CasADi gradient, at a step with limits active; its J and g are the shared ones."""
+    import ctypes
+
+    sc = load("eight_constrained")
+    ocp = OCP(sc.problem())
+    nw = Reference(ocp).newton
+    refs = sc.reference_trajectory(100)
+    q = refs[40] + np.array([0.1, -0.1, 0.05, 0.6, -0.5, 0.4])
+    p = ocp.param(q, refs[40 : 40 + sc.spec.Np + 1])
+    w = np.random.default_rng(2).normal(scale=0.5, size=ocp.spec.n_u)
+    n = ocp.spec.n_u
+    g, H = np.empty(n), np.empty((n, n))
+    fh = nw._hess_lib.nmpcbench_cost_grad_hess
+    J = fh(*(a.ctypes.data_as(ctypes.c_void_p) for a in (w, p, g, H)))
+    J_vm, g_vm = ocp.cost_grad(w, p)
+    assert J == pytest.approx(float(J_vm), rel=1e-13)
+    np.testing.assert_allclose(g, np.asarray(g_vm).ravel(), rtol=1e-12, atol=1e-12)
+    h = 1e-6
+    fd = np.column_stack(
+        [
+            (
+                np.asarray(ocp.cost_grad(w + h * e, p)[1])
+                - np.asarray(ocp.cost_grad(w - h * e, p)[1])
+            ).ravel()
+            / (2 * h)
+            for e in np.eye(n)
+        ]
+    )
+    np.testing.assert_allclose(H, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
