@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.metadata
 import json
@@ -58,13 +59,21 @@ def machine() -> dict[str, Any]:
 
 
 def packages() -> dict[str, str]:
-    out = {}
+    """The installed version of each of :data:`PACKAGES` ("not installed" where it is not)."""
+    return dict(_installed_versions())
+
+
+@functools.cache
+def _installed_versions() -> tuple[tuple[str, str], ...]:
+    """Read once per process: the versions this process runs with (looking them up scans every
+    installed distribution, about 20 ms each time; the test suite asked 74 times)."""
+    out = []
     for name in PACKAGES:
         try:
-            out[name] = importlib.metadata.version(name)
+            out.append((name, importlib.metadata.version(name)))
         except importlib.metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+            out.append((name, "not installed"))
+    return tuple(out)
 
 
 def git_commit() -> str:

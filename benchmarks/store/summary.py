@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -73,27 +74,33 @@ def summarize_run(
 
 def add_ratios(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
     """The summary table: ``ratio_*`` = time over RCPROP's of the same scenario and settings (its
-    base run, without the solver's own options: :func:`~benchmarks.store.keys.base_settings`)."""
-    out = pd.DataFrame(list(rows))
-    if out.empty:
+    base run, without the solver's own options: :func:`~benchmarks.store.keys.base_settings`).
+
+    Built row by row and made a table once (a writer adds one row at a time: a table's index
+    machinery for one or two rows took ten times as long)."""
+    out = [dict(r) for r in rows]
+    if not out:
         return pd.DataFrame(columns=SUMMARY_COLUMNS)
     # each run over RCPROP at the scenario's own RCPROP options in the same scenario and settings
     # (a sweep of one solver's options varies that solver alone: its base run has none of them)
-    idx = pd.MultiIndex.from_arrays([out["scenario"], out["settings"].map(base_settings)])
+    bases = {(r["scenario"], r["settings"]): r for r in out if r["solver"] == RATIO_BASE}
+    base = [bases.get((r["scenario"], base_settings(r["settings"]))) for r in out]
+
+    def column(rs: list[dict[str, Any] | None], value: Callable[[dict[str, Any]], float]):
+        return np.array([value(r) if r is not None else math.nan for r in rs], dtype=float)
+
+    def own(r: dict[str, Any]) -> float:  # a backend without its own clock: the harness's
+        t = r["solver_time_median_s"]
+        return r["time_median_s"] if t is None or pd.isna(t) else t
+
+    ratios = {}
     for stat, col in (("mean", "ratio_mean"), ("median", "ratio_median"), ("max", "ratio_max")):
-        base = out[out["solver"] == RATIO_BASE].set_index(["scenario", "settings"])[
-            f"time_{stat}_s"
-        ]
-        out[col] = out[f"time_{stat}_s"].to_numpy() / base.reindex(idx).to_numpy()
-    # on the solvers' own clocks: a backend without one counts the harness's wall time
-    own = out["solver_time_median_s"].where(
-        out["solver_time_median_s"].notna(), out["time_median_s"]
-    )
-    base_own = own[(out["solver"] == RATIO_BASE).to_numpy()]
-    base_own.index = pd.MultiIndex.from_arrays(
-        [out.loc[base_own.index, "scenario"], out.loc[base_own.index, "settings"]]
-    )
-    out["ratio_solver_median"] = own.to_numpy() / base_own.reindex(idx).to_numpy()
+        time_of = itemgetter(f"time_{stat}_s")
+        ratios[col] = column(out, time_of) / column(base, time_of)
+    ratios["ratio_solver_median"] = column(out, own) / column(base, own)  # on the solvers' clocks
+    table = pd.DataFrame(out)
+    for col, values in ratios.items():
+        table[col] = values
     for c in KEY_COLUMNS:
-        out[c] = out[c].astype(str)
-    return out[SUMMARY_COLUMNS]
+        table[c] = table[c].astype(str)
+    return table[SUMMARY_COLUMNS]
