@@ -180,11 +180,7 @@ def load_cost_grad(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
 
     Keep the library object alive as long as the function pointer is used.
     """
-    lib = _compiled(c_source(f), "fg")
-    fn = lib.nmpcbench_cost_grad
-    fn.argtypes = [ctypes.c_void_p] * 3
-    fn.restype = ctypes.c_double
-    return lib, fn
+    return _loaded(c_source(f), "fg", "nmpcbench_cost_grad", 3)
 
 
 def load_residual_jacobian(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
@@ -193,11 +189,7 @@ def load_residual_jacobian(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPt
 
     ``J`` is written column-major, ``n_r x n_u``. Keep the library alive while the pointer is used.
     """
-    lib = _compiled(c_source_residual_jacobian(f), "rj")
-    fn = lib.nmpcbench_residual_jacobian
-    fn.argtypes = [ctypes.c_void_p] * 4
-    fn.restype = ctypes.c_double
-    return lib, fn
+    return _loaded(c_source_residual_jacobian(f), "rj", "nmpcbench_residual_jacobian", 4)
 
 
 def load_cost_grad_hess(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
@@ -209,9 +201,15 @@ def load_cost_grad_hess(f: ca.Function) -> tuple[ctypes.CDLL, ctypes._CFuncPtr]:
     src = _generated(f) + _WRAPPER_H.format(
         n_iw=max(1, f.sz_iw()), n_w=max(1, f.sz_w()), name=f.name()
     )
-    lib = _compiled(src, "fh")
-    fn = lib.nmpcbench_cost_grad_hess
-    fn.argtypes = [ctypes.c_void_p] * 4
+    return _loaded(src, "fh", "nmpcbench_cost_grad_hess", 4)
+
+
+def _loaded(src: str, prefix: str, symbol: str, n_pointers: int):
+    """The library of ``src`` (:func:`_compiled`) and its ``double symbol(double*, ...)`` of
+    ``n_pointers`` arguments."""
+    lib = _compiled(src, prefix)
+    fn = getattr(lib, symbol)
+    fn.argtypes = [ctypes.c_void_p] * n_pointers
     fn.restype = ctypes.c_double
     return lib, fn
 

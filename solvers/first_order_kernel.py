@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from solvers.rcprop_kernel import _absmax, call_fg, put_param, table_matrix, table_vector
+from solvers.rcprop_kernel import _absmax, call_fg, p_opt_trace
 
 # Layout of the packed option vector.
 O_MAX_ITER, O_TOL, O_T0, O_MAX_LS, O_C1, O_NESTEROV = range(6)
@@ -143,9 +143,7 @@ def fo_solve(fg, w0, p, opt, trace):
 @njit(cache=True)
 def fo_entry(table, w0, state, window):
     """:func:`fo_solve` as :func:`solvers.rcprop_kernel.rprop_entry` runs RCPROP's loop."""
-    p, opt, trace = table_vector(table, 0), table_vector(table, 1), table_matrix(table, 2)
-    put_param(p, table[1], state, window)
-    return fo_solve(table[0], w0, p, opt, trace)
+    return fo_solve(table[0], w0, *p_opt_trace(table, state, window))
 
 
 @njit(cache=True)

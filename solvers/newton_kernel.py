@@ -82,19 +82,19 @@ def newton_solve(fg, fh, w0, p, opt):
             break
         if fh != 0:  # the exact Hessian (its J and g are not used: fg's are the loop's)
             call_frj(fh, w.ctypes.data, p.ctypes.data, gb.ctypes.data, H.ctypes.data)
-        # or by central differences of the exact gradient, column by column
-        for j in range(n if fh == 0 else 0):
-            h = FD_STEP * max(1.0, abs(w[j]))
-            wj = w[j]
-            w[j] = wj + h
-            hp = w[j] - wj  # the steps actually represented
-            call_fg(fg, w.ctypes.data, p.ctypes.data, gt.ctypes.data)
-            w[j] = wj - h
-            hm = wj - w[j]
-            call_fg(fg, w.ctypes.data, p.ctypes.data, gb.ctypes.data)
-            w[j] = wj
-            for i in range(n):
-                H[i, j] = (gt[i] - gb[i]) / (hp + hm)
+        else:  # central differences of the exact gradient, column by column
+            for j in range(n):
+                h = FD_STEP * max(1.0, abs(w[j]))
+                wj = w[j]
+                w[j] = wj + h
+                hp = w[j] - wj  # the steps actually represented
+                call_fg(fg, w.ctypes.data, p.ctypes.data, gt.ctypes.data)
+                w[j] = wj - h
+                hm = wj - w[j]
+                call_fg(fg, w.ctypes.data, p.ctypes.data, gb.ctypes.data)
+                w[j] = wj
+                for i in range(n):
+                    H[i, j] = (gt[i] - gb[i]) / (hp + hm)
         dmax = 0.0
         dmin = np.inf
         for i in range(n):

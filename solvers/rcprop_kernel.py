@@ -107,6 +107,16 @@ def put_param(p, o, state, window):
             k += 1
 
 
+@njit(cache=True, inline="always")
+def p_opt_trace(table, state, window):
+    """``(p, opt, trace)`` of a :func:`buffer_table` of these three, ``p`` written with the state
+    and window (:func:`put_param`): the fixed inputs of every loop of the form
+    ``solve(fg, w0, p, opt, trace)``."""
+    p, opt, trace = table_vector(table, 0), table_vector(table, 1), table_matrix(table, 2)
+    put_param(p, table[1], state, window)
+    return p, opt, trace
+
+
 @njit(cache=True)
 def rprop_solve(fg, w0, p, opt, trace):
     """Algorithm 1 (``opt[O_ROBUST] = 1``) or plain RPROP eq. 19-20 (``0``) from the warm start ``w0``.
@@ -282,17 +292,13 @@ def rprop_entry(table, w0, state, window):
     """:func:`rprop_solve` from ``w0`` on the state and window, in one call from Python: ``table``
     (:func:`buffer_table`) holds ``fg``, where the state goes in ``p``, and ``p``, ``opt`` and
     ``trace``; :func:`put_param` writes ``p``, then the loop runs."""
-    p, opt, trace = table_vector(table, 0), table_vector(table, 1), table_matrix(table, 2)
-    put_param(p, table[1], state, window)
-    return rprop_solve(table[0], w0, p, opt, trace)
+    return rprop_solve(table[0], w0, *p_opt_trace(table, state, window))
 
 
 @njit(cache=True)
 def irprop_minus_entry(table, w0, state, window):
     """:func:`irprop_minus_solve` as :func:`rprop_entry` runs :func:`rprop_solve`."""
-    p, opt, trace = table_vector(table, 0), table_vector(table, 1), table_matrix(table, 2)
-    put_param(p, table[1], state, window)
-    return irprop_minus_solve(table[0], w0, p, opt, trace)
+    return irprop_minus_solve(table[0], w0, *p_opt_trace(table, state, window))
 
 
 @njit(cache=True, inline="always")

@@ -64,9 +64,10 @@ class Newton:
         self._lib, fn = load_cost_grad(ocp.cost_grad)  # RCPROP's C: compiled once, cached
         self._fg = function_address(fn)
         # the exact Hessian's C where it is small (0: by differences of the gradient)
-        hess = hessian_function(ocp)
-        self._hess_lib, fh = load_cost_grad_hess(hess) if hess is not None else (None, None)
-        self._fh = function_address(fh) if fh is not None else 0
+        self._hess_lib, self._fh = None, 0
+        if (hess := hessian_function(ocp)) is not None:
+            self._hess_lib, fh = load_cost_grad_hess(hess)
+            self._fh = function_address(fh)
         self._opt = np.array([REFERENCE_MAX_ITER, REFERENCE_TOL, C1, NEWTON_MAX_LS], float)
 
     def solve_all(
@@ -114,9 +115,13 @@ class Reference:
         return self._ipopt
 
     @staticmethod
-    def _starts(candidate: np.ndarray | None) -> list[np.ndarray | None]:
-        warm = candidate is not None and bool(np.all(np.isfinite(candidate)))
-        return [candidate, None] if warm else [None]
+    def _usable(candidate: np.ndarray | None) -> bool:
+        """Whether the answer under test can be a warm start: given, and finite."""
+        return candidate is not None and bool(np.all(np.isfinite(candidate)))
+
+    @classmethod
+    def _starts(cls, candidate: np.ndarray | None) -> list[np.ndarray | None]:
+        return [candidate, None] if cls._usable(candidate) else [None]
 
     def _params(self, states: np.ndarray, windows: list) -> np.ndarray:
         """Every step's parameter vector (:meth:`~solvers.problem.OCP.param`), one row each."""
@@ -125,12 +130,12 @@ class Reference:
         return np.ascontiguousarray(np.hstack(rows))
 
     def _warm_starts(self, candidates: list, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(W0, warm)``: each step's candidate as a warm start, where :meth:`_starts` takes it
-        (a row of zeros and ``warm`` False where there is none or it is not finite)."""
+        """``(W0, warm)``: each step's candidate as a warm start, where it is :meth:`_usable` (a
+        row of zeros and ``warm`` False where it is not)."""
         W0 = np.zeros((n, self.ocp.spec.n_u))
         warm = np.zeros(n, bool)
         for i, c in enumerate(candidates):
-            if self._starts(c)[0] is not None:
+            if self._usable(c):
                 W0[i], warm[i] = c, True
         return W0, warm
 
