@@ -8,6 +8,7 @@ declared-working ones share one process, each declared-failing one has its own.
 
 from __future__ import annotations
 
+import faulthandler
 import json
 import os
 import select
@@ -68,6 +69,9 @@ class _Forked:
             null = os.open(os.devnull, os.O_WRONLY)
             os.dup2(null, 1)  # what a plugin prints, from C too
             os.dup2(null, 2)
+            # pytest's fault handler writes to its own copy of stderr: the crash a declaration
+            # expects (hpipm's segfault) is read from the signal, not dumped into the test output
+            faulthandler.disable()
             with os.fdopen(w, "w") as out:
                 _probe(cases, out)
             return 0

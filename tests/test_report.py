@@ -11,10 +11,12 @@ report is written whole, for the tests of the PDF, the figures and the swap.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import pandas as pd
@@ -346,6 +348,62 @@ def test_a_long_list_is_cut_in_the_text_and_a_huge_cell_in_the_pdf(tmp_path: Pat
     markdown_to_pdf(md, tmp_path, out, title="t")
     pages = "".join(p.extract_text() for p in pypdf.PdfReader(out).pages)
     assert "next" in pages and "..." in pages
+
+
+def _pdf_pictures(pdf_path: Path) -> list:
+    """The pixels of every image in a PDF, in page order, as decoded by pypdf."""
+    import numpy as np
+    import pypdf
+
+    pages = pypdf.PdfReader(pdf_path).pages
+    return [np.asarray(im.image.convert("RGB")) for page in pages for im in page.images]
+
+
+def test_the_pdf_holds_every_figure_with_the_pixels_of_its_png(reported: Path) -> None:
+    """The figures go into the PDF as their PNG's compressed pixels (pdf.png_stream), decoded by
+    a PDF reader to exactly the pixels of the PNG file, in the order of the Markdown."""
+    import numpy as np
+    from PIL import Image
+
+    md = (reported / report.REPORT_MD).read_text()
+    files = re.findall(r"^!\[[^\]]*\]\(([^)]+)\)$", md, flags=re.MULTILINE)
+    pictures = _pdf_pictures(reported / report.REPORT_PDF)
+    assert len(files) >= 7 and len(pictures) == len(files)
+    for rel, pixels in zip(files, pictures, strict=True):
+        with Image.open(reported / rel) as im:
+            assert im.mode == "RGB"
+            assert np.array_equal(np.asarray(im), pixels), rel
+
+
+def test_a_png_of_another_kind_is_left_to_fpdf2_with_the_same_pixels(tmp_path: Path) -> None:
+    """Only 8-bit RGB, non-interlaced PNGs without colour chunks are taken as they are; a PNG
+    with alpha, a palette or a gamma chunk is decoded by fpdf2, and shows the same pixels."""
+    import numpy as np
+    from PIL import Image, PngImagePlugin
+
+    from benchmarks.report.pdf import markdown_to_pdf, png_stream
+
+    rng = np.random.default_rng(3)
+    rgb = rng.integers(0, 256, (24, 40, 3), dtype=np.uint8)
+    Image.fromarray(rgb).save(tmp_path / "rgb.png")
+    w, h, stream = png_stream(tmp_path / "rgb.png")
+    assert (w, h) == (40, 24) and len(zlib.decompress(stream)) == 24 * (1 + 3 * 40)
+    opaque = np.dstack([rgb, np.full((24, 40), 255, np.uint8)])
+    Image.fromarray(opaque).save(tmp_path / "rgba.png")
+    Image.fromarray(rgb).quantize(16).save(tmp_path / "palette.png")
+    gamma = PngImagePlugin.PngInfo()
+    gamma.add(b"gAMA", (45455).to_bytes(4, "big"))
+    Image.fromarray(rgb).save(tmp_path / "gamma.png", pnginfo=gamma)
+    others = ["rgba.png", "palette.png", "gamma.png"]
+    assert [png_stream(tmp_path / f) for f in others] == [None, None, None]
+    names = ["rgb.png", *others]
+    md = "# t\n\n" + "\n\n".join(f"![{n}]({n})" for n in names) + "\n"
+    markdown_to_pdf(md, tmp_path, tmp_path / "t.pdf", title="t")
+    pictures = _pdf_pictures(tmp_path / "t.pdf")
+    assert len(pictures) == len(names)
+    for name, pixels in zip(names, pictures, strict=True):
+        with Image.open(tmp_path / name) as im:
+            assert np.array_equal(np.asarray(im.convert("RGB")), pixels), name
 
 
 def test_a_pdf_layout_failure_is_one_line_and_keeps_the_previous_report(

@@ -26,9 +26,10 @@ DPI = 150
 #: decade would crowd it (matplotlib itself drops them above ten decades), and creating and
 #: laying out those tick objects was a fifth of the drawing time of a report.
 _MINOR_TICKS_UP_TO_DECADES = 3
-#: zlib level of the PNG files: 3 writes them about as fast as 1 and 8% larger than the default 6,
-#: which took a tenth of the drawing time (fpdf2 re-compresses the pixels for the PDF anyway).
-_PNG_COMPRESS_LEVEL = 3
+#: zlib level of the PNG files, whose compressed pixels the PDF takes as they are: 5 writes the
+#: 40 figures of a bench report in 10% less time than the default 6 (1.05 s against 1.17 s of CPU)
+#: and 0.5% larger; 3 would take 0.85 s but make them, and the PDF, 8% larger.
+_PNG_COMPRESS_LEVEL = 5
 #: One mathtext parser for every figure drawn by this process (the first renderer's). Each Agg
 #: renderer makes its own, and a parser caches what it parsed: log-axis labels such as 10^-5 were
 #: parsed anew for every figure (pyparsing, about a tenth of the drawing time). Same pixels.
