@@ -23,6 +23,7 @@ import io
 import json
 import math
 import os
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +49,8 @@ from benchmarks.store.summary import RATIO_BASE, add_ratios, summarize_run
 from solvers.errors import ConfigError, ResultsError
 
 FLOAT_FORMAT = "%.9g"  # enough digits to round-trip timings (ns) and states
+#: What makes the csv module quote a cell (its delimiter, quote character, line ends)
+_QUOTED = re.compile(r'[,"\r\n]')
 _KEY_CONVERTERS = {c: str for c in KEY_COLUMNS}  # read as text, never as NaN or numbers
 
 
@@ -94,7 +97,7 @@ def csv_text(df: pd.DataFrame) -> str:
     values empty, everything else by ``str``, quoted where the csv module must), in half the time:
     pandas checks each value for missingness and formats it through a Python callable, and this
     was most of the cost of writing a run."""
-    columns = []
+    columns, texts = [], []  # texts: the columns whose cells may need quotes
     for name in df.columns:
         col = df[name]
         if col.dtype.kind == "f":
@@ -105,9 +108,15 @@ def csv_text(df: pd.DataFrame) -> str:
         if missing.any():
             cells = ["" if m else c for c, m in zip(cells, missing.tolist(), strict=True)]
         columns.append(cells)
+        if col.dtype.kind not in "fiub":
+            texts.append(cells)
+    header = [str(c) for c in df.columns]
+    if len(header) > 1 and not any(_QUOTED.search("\x1f".join(c)) for c in (header, *texts)):
+        # nothing to quote: the csv module's text, joined here three times faster
+        return "\n".join([",".join(header), *map(",".join, zip(*columns, strict=True))]) + "\n"
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    writer.writerow([str(c) for c in df.columns])
+    writer.writerow(header)
     writer.writerows(zip(*columns, strict=True))
     return out.getvalue()
 
