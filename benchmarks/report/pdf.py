@@ -19,9 +19,13 @@ from pathlib import Path
 from fpdf import FPDF
 from fpdf.enums import XPos, YPos
 from fpdf.fonts import FontFace
-from fpdf.image_datastructures import RasterImageInfo
 from markdown_it import MarkdownIt
 from markdown_it.token import Token
+
+try:  # fpdf2's record of an image (moved between releases): without it fpdf2 reads every PNG
+    from fpdf.image_datastructures import RasterImageInfo
+except ImportError:  # an older fpdf2
+    RasterImageInfo = None
 
 
 def _font_dir() -> Path:
@@ -257,7 +261,7 @@ def _picture(pdf: FPDF, path: Path, alt: str) -> None:
     """A figure at the text width, at most 42% of the page high (two figures and their captions
     to a page), on a new page when it does not fit."""
     images = pdf.image_cache.images
-    stream = png_stream(path)
+    stream = png_stream(path) if RasterImageInfo is not None else None
     if stream is not None:  # the pixels as they are, for fpdf2 to find in its cache of images
         w_px, h_px, pixels = stream
         images[str(path)] = images.get(str(path)) or RasterImageInfo(
