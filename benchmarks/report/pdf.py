@@ -260,11 +260,11 @@ def _table(pdf: FPDF, rows: list[list[Inline]]) -> None:
 def _picture(pdf: FPDF, path: Path, alt: str) -> None:
     """A figure at the text width, at most 42% of the page high (two figures and their captions
     to a page), on a new page when it does not fit."""
-    images = pdf.image_cache.images
-    stream = png_stream(path) if RasterImageInfo is not None else None
-    if stream is not None:  # the pixels as they are, for fpdf2 to find in its cache of images
+    images, key = pdf.image_cache.images, str(path)
+    if key not in images and RasterImageInfo is not None and (stream := png_stream(path)):
+        # the pixels as they are, for fpdf2 to find in its cache of images
         w_px, h_px, pixels = stream
-        images[str(path)] = images.get(str(path)) or RasterImageInfo(
+        images[key] = RasterImageInfo(
             data=pixels,
             w=w_px,
             h=h_px,
@@ -279,6 +279,8 @@ def _picture(pdf: FPDF, path: Path, alt: str) -> None:
             i=len(images) + 1,
             usages=0,  # counted by pdf.image() below
         )
+    if key in images:
+        w_px, h_px = images[key]["w"], images[key]["h"]
     else:
         from PIL import Image  # fpdf2 depends on Pillow; only the size is read here
 
@@ -291,7 +293,7 @@ def _picture(pdf: FPDF, path: Path, alt: str) -> None:
         width, height = width * max_height / height, max_height
     if pdf.will_page_break(height + 2):
         pdf.add_page()
-    pdf.image(str(path), x=pdf.l_margin + (pdf.epw - width) / 2, w=width, h=height, alt_text=alt)
+    pdf.image(key, x=pdf.l_margin + (pdf.epw - width) / 2, w=width, h=height, alt_text=alt)
     pdf.set_xy(pdf.l_margin, pdf.get_y() + 1)
     pdf.set_font("Sans", "", _BODY_PT)
     pdf.cell(0, 0, "", new_x=XPos.LMARGIN, new_y=YPos.NEXT)
