@@ -120,6 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="check the whole sweep and print its runs; run nothing, write nothing",
     )
     _add_limits(p)
+    _add_timing(p, "--rounds")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -164,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--repeats",
         type=int,
         default=CHECK_REPEATS,
-        help=f"timing repeats (default {CHECK_REPEATS})",
+        help=f"timed solves of every step (default {CHECK_REPEATS}; the rounds of 'run')",
     )
     p.add_argument(
         "--duration",
@@ -180,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     _add_limits(p)
+    _add_timing(p, None)
     p.set_defaults(func=cmd_measure)
 
     p = sub.add_parser(
@@ -243,6 +245,46 @@ def _add_limits(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help=f"refuse a prediction horizon Np above N (default {d.max_horizon})",
     )
+
+
+def _add_timing(p: argparse.ArgumentParser, rounds: str | None) -> None:
+    """How every step is timed (docs/timing.md); ``rounds``: the option of the round count."""
+    from benchmarks.harness.timing import BLOCK, ROUNDS
+
+    if rounds is not None:
+        p.add_argument(
+            rounds,
+            type=int,
+            default=ROUNDS,
+            metavar="R",
+            help=f"timed solves of every step, interleaved with the unit's other runs "
+            f"(default {ROUNDS}): the loop's own, then R - 1 re-solves; a step's time is the "
+            "fastest",
+        )
+    p.add_argument(
+        "--block",
+        type=int,
+        default=BLOCK,
+        metavar="N",
+        help=f"steps of one run solved back to back before the next run's turn (default {BLOCK})",
+    )
+    p.add_argument(
+        "--cpu",
+        type=int,
+        default=None,
+        metavar="N",
+        help="pin the command's process to CPU N (Linux), so that no timed loop changes core",
+    )
+
+
+def _timing(args: argparse.Namespace, rounds: int, what: str):
+    """The checked timing plan of ``args``, this process pinned to ``--cpu`` if given."""
+    from benchmarks.harness.timing import pin_cpu, timing_plan
+
+    plan = timing_plan(rounds, args.block, what)
+    if args.cpu is not None:
+        pin_cpu(args.cpu)
+    return plan
 
 
 def _limits(args: argparse.Namespace):
@@ -381,6 +423,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     engine = engine_of(args.cluster, args.scheduler)
     runs = plan(args.scenarios, args.solver, args.set, _limits(args), _precision(args))
+    timing = _timing(args, args.rounds, "--rounds")
     if args.dry_run:
         for r in runs:
             print(f"{r.scenario.name}  {r.settings}  {r.solver}  ({r.scenario.n_steps} steps)")
@@ -408,6 +451,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             rotate=True,
             cluster=cluster,
+            timing=timing,
         ) as ex:
             t0 = time.perf_counter()
             ex.run(runs, folder, command=args.argv, resume=args.resume)
@@ -475,10 +519,11 @@ def cmd_measure(args: argparse.Namespace) -> int:
     from benchmarks.regress import CHECK_SCENARIOS, CHECK_SOLVERS
     from benchmarks.regress.measure import measure
 
+    timing = _timing(args, args.repeats, "--repeats")
     out = measure(
         args.scenarios or list(CHECK_SCENARIOS),
         Path(args.out),
-        repeats=args.repeats,
+        timing=timing,
         duration=args.duration,
         solvers=args.solver or list(CHECK_SOLVERS),
         quiet=args.quiet,

@@ -30,9 +30,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-import numpy as np
-
-from solvers.base import SolveResult, Status
+from solvers.base import Status
 from solvers.nlpsol_ import NlpsolBackend, jit_options
 from solvers.registry import require
 
@@ -77,12 +75,8 @@ class Alpaqa(NlpsolBackend):
         native = stats.get("unified_return_status", "")
         return self.STATUS_MAP.get(native, Status.FAILED), native
 
-    def solve(
-        self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
-    ) -> SolveResult:
-        r = super().solve(state, ref_window, warm)
-        r.iterations = int(self._stats.get("n_call_nlp_grad_psi", 0))
-        return r
+    def iterations_of(self, stats: Mapping[str, Any]) -> int:
+        return int(stats.get("n_call_nlp_grad_psi", 0))
 
     def native(self, nlp: dict) -> dict[str, Any]:
         o = self.options

@@ -69,8 +69,8 @@ class NlpsolBackend:
     TIMED_REGION: ClassVar[str] = (
         "through CasADi's Python binding: the parameter vector (numpy), the multiple-shooting lift "
         "where used, the nlpsol call (inputs converted to DM, the solve, outputs back), the input "
-        "read out, and stats() for the return status (CasADi returns status, iteration count and "
-        "t_wall_total in one dictionary); the per-iteration trace is read after the timer"
+        "read out; the return status, iteration count and t_wall_total (CasADi's stats()) are read "
+        "after the timer, before the next solve, and so is the per-iteration trace"
     )
     #: The transcriptions ``shooting`` may name (:meth:`transcription` builds them).
     SHOOTINGS: ClassVar[tuple[str, ...]] = ("single", "multiple")
@@ -117,6 +117,7 @@ class NlpsolBackend:
         self._u_at = nlp.get("u_index", slice(0, self._n_u))
         self._zeros = np.zeros(self._n_u)
         self._stats: dict[str, Any] = {}
+        self._pending: NlpsolResult | None = None  # the last result, until its stats are read
         self._traced: Any = None
 
     def native(self, nlp: dict) -> dict[str, Any]:
@@ -148,21 +149,23 @@ class NlpsolBackend:
     def solve(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
     ) -> SolveResult:
+        if self._pending is not None:  # a result nobody read yet keeps its own solve's stats
+            self._pending.settle()
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
         sol = self._solver(x0=self.start(w0, p), p=p, **self._bounds)
-        stats = self._solver.stats()
-        self._stats = stats
-        u = sol["x"].full().ravel()[self._u_at]
-        status, native = self.status(stats)
-        return SolveResult(
-            u,
-            float(sol["f"]),
-            status,
-            int(stats.get("iter_count", 0)),
-            solver_time_s=float(stats.get("t_wall_total", np.nan)),
-            extras={"native_status": native},
-        )
+        self._pending = res = NlpsolResult(sol["x"].full().ravel()[self._u_at], sol["f"], self)
+        return res
+
+    def read_stats(self) -> dict[str, Any]:
+        """The statistics of the last solve (``stats()``), read once per solve, after the timer."""
+        self._stats = self._solver.stats()
+        self._pending = None
+        return self._stats
+
+    def iterations_of(self, stats: Mapping[str, Any]) -> int:
+        """The iteration count a solve's ``stats`` report."""
+        return int(stats.get("iter_count", 0))
 
     def iteration_times(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
@@ -191,11 +194,13 @@ class NlpsolBackend:
         return [(t - t0) * 1e-9 for t in self._stamps]
 
     def trace(self) -> list[dict[str, float]]:
-        return self.trace_from(self._stats)
+        return self.trace_from(self.trace_snapshot())
 
     def trace_snapshot(self) -> dict[str, Any]:
         """The last solve's statistics as CasADi returned them (a new dictionary every solve), for
         :meth:`trace_from` after the loop."""
+        if self._pending is not None:
+            self._pending.settle()
         return self._stats
 
     def trace_from(self, stats: dict[str, Any]) -> list[dict[str, float]]:
@@ -212,6 +217,51 @@ class NlpsolBackend:
             }
             for i, f in enumerate(it["obj"])
         ]
+
+
+class NlpsolResult(SolveResult):
+    """A :class:`SolveResult` of an nlpsol solve whose status, iteration count and solver time
+    come from CasADi's ``stats()`` when first read, after the harness's timer has stopped: the
+    timed region holds the call and the input read out, as a controller's loop would, and no
+    dictionary of statistics. A failed solve is never read as a success: ``success`` reads the
+    return status like every other field. The backend reads the stats of a result nobody read
+    before its next solve, so each result keeps its own solve's."""
+
+    def __init__(self, u: np.ndarray, f: Any, backend: NlpsolBackend) -> None:
+        self.u = u
+        self._f = f
+        self._backend = backend
+        self._stats: dict[str, Any] | None = None
+
+    def settle(self) -> None:
+        """Read this solve's statistics now (the backend does before its next solve)."""
+        if self._stats is None:
+            self._stats = self._backend.read_stats()
+
+    @property
+    def stats(self) -> dict[str, Any]:
+        self.settle()
+        return self._stats  # type: ignore[return-value]
+
+    @property
+    def cost(self) -> float:
+        return float(self._f)
+
+    @property
+    def reported(self) -> Status:
+        return self._backend.status(self.stats)[0]
+
+    @property
+    def iterations(self) -> int:
+        return self._backend.iterations_of(self.stats)
+
+    @property
+    def solver_time_s(self) -> float:
+        return float(self.stats.get("t_wall_total", np.nan))
+
+    @property
+    def extras(self) -> dict[str, Any]:
+        return {"native_status": self._backend.status(self.stats)[1]}
 
 
 def _stamp_callback(stamps: list[int], solver: Any) -> Any:

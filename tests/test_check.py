@@ -14,7 +14,8 @@ import pytest
 from benchmarks.cli import main
 from benchmarks.regress import baseline as bl
 from benchmarks.regress import check
-from benchmarks.regress.measure import measure, rotated
+from benchmarks.harness.timing import TimingPlan
+from benchmarks.regress.measure import measure
 from benchmarks.store import ResultsFolder
 from benchmarks.store.schema import MEASURE_JSON
 
@@ -23,9 +24,9 @@ SETTINGS = "duration=1"
 
 @pytest.fixture(scope="module")
 def measurement(tmp_path_factory) -> Path:
-    """A real, tiny measurement: one scenario, 20 steps, two timing repeats."""
+    """A real, tiny measurement: one scenario, 20 steps, two timed solves of each."""
     out = tmp_path_factory.mktemp("check") / "m"
-    return measure(["eight"], out, repeats=2, duration=1.0)
+    return measure(["eight"], out, timing=TimingPlan(rounds=2), duration=1.0)
 
 
 @pytest.fixture(scope="module")
@@ -35,20 +36,17 @@ def baseline_file(measurement: Path, tmp_path_factory) -> Path:
     return f
 
 
-def doctored(measurement: Path, tmp_path: Path, folders: str, solver: str, edit) -> Path:
-    """A copy of ``measurement`` whose ``solver`` steps in ``folders`` ("timing" or "deterministic")
-    went through ``edit(steps) -> steps``, the tables rebuilt from the edited runs."""
+def doctored(measurement: Path, tmp_path: Path, solver: str, edit) -> Path:
+    """A copy of ``measurement`` whose ``solver`` steps went through ``edit(steps) -> steps``, the
+    tables rebuilt from the edited runs."""
     copy = tmp_path / "doctored"
     shutil.copytree(measurement, copy)
-    meta = json.loads((copy / MEASURE_JSON).read_text())
-    names = meta["timing"] if folders == "timing" else [meta["deterministic"]]
-    for name in names:
-        rd = ResultsFolder(copy / name)
-        for r in rd.records():
-            if r.key.solver == solver:
-                f = rd.runs / f"{r.id}.steps.csv"
-                f.write_text(edit(pd.read_csv(f)).to_csv(index=False))
-        rd.rebuild()
+    rd = ResultsFolder(copy)
+    for r in rd.records():
+        if r.key.solver == solver:
+            f = rd.runs / f"{r.id}.steps.csv"
+            f.write_text(edit(pd.read_csv(f)).to_csv(index=False))
+    rd.rebuild()
     return copy
 
 
@@ -78,7 +76,7 @@ def test_rcprop_three_times_slower_fails(measurement, baseline_file, tmp_path, c
         return s
 
     code, lines = run_check(
-        doctored(measurement, tmp_path, "timing", "rcprop", slower), baseline_file, capsys
+        doctored(measurement, tmp_path, "rcprop", slower), baseline_file, capsys
     )
     assert code == 1
     assert flagged(lines) == {
@@ -94,7 +92,7 @@ def test_rcprop_looking_faster_fails(measurement, baseline_file, tmp_path, capsy
         return s
 
     code, lines = run_check(
-        doctored(measurement, tmp_path, "timing", "rcprop", faster), baseline_file, capsys
+        doctored(measurement, tmp_path, "rcprop", faster), baseline_file, capsys
     )
     assert code == 1 and ("ipopt", "ratio_median") in flagged(lines)
 
@@ -105,7 +103,7 @@ def test_ipopt_iterations_doubled_fails(measurement, baseline_file, tmp_path, ca
         return s
 
     code, lines = run_check(
-        doctored(measurement, tmp_path, "deterministic", "ipopt", doubled), baseline_file, capsys
+        doctored(measurement, tmp_path, "ipopt", doubled), baseline_file, capsys
     )
     assert code == 1 and flagged(lines) == {("ipopt", "iterations_mean")}
 
@@ -116,7 +114,7 @@ def test_rms_drift_fails(measurement, baseline_file, tmp_path, capsys) -> None:
         return s
 
     code, lines = run_check(
-        doctored(measurement, tmp_path, "deterministic", "rcprop", drifted), baseline_file, capsys
+        doctored(measurement, tmp_path, "rcprop", drifted), baseline_file, capsys
     )
     assert code == 1 and flagged(lines) == {("rcprop", "rms_x")}
 
@@ -128,7 +126,7 @@ def test_failing_solver_fails(measurement, baseline_file, tmp_path, capsys) -> N
         return s
 
     code, lines = run_check(
-        doctored(measurement, tmp_path, "deterministic", "active_set", failing),
+        doctored(measurement, tmp_path, "active_set", failing),
         baseline_file,
         capsys,
     )
@@ -204,11 +202,12 @@ def test_timing_band_widens_with_measured_spread() -> None:
     assert entry["spread"]["max_deviation_factor"] == pytest.approx(1.5)
 
 
-def test_solver_order_rotates(measurement: Path) -> None:
+def test_measurement_describes_itself(measurement: Path) -> None:
     meta = json.loads((measurement / MEASURE_JSON).read_text())
-    orders = [meta["orders"][t] for t in meta["timing"]]
-    assert orders[0] != orders[1] and sorted(orders[0]) == sorted(orders[1])
-    assert rotated(["a", "b", "c"], 1) == ["b", "c", "a"]
+    assert meta["kind"] == "nmpcbench-measure"
+    assert (meta["repeats"], meta["block"], meta["duration_s"]) == (2, 40, 1.0)
+    summary = ResultsFolder(measurement).read().summary
+    assert (summary["rounds"] == 2).all()
 
 
 def test_not_a_results_folder(tmp_path: Path, baseline_file: Path, capsys) -> None:

@@ -49,11 +49,17 @@ RUNS, STEPS = 8, 10
 
 
 #: The columns that differ between two runs of one sweep, named in one place: clock readings (every
-#: column in seconds, ``*_s``, and the ratios of times) and where a run ran (a mark's ``where``).
-#: Every other column of steps.csv, iterations.csv and summary.csv, and every other field of a
-#: mark, is deterministic and must be equal whatever engine ran the sweep.
+#: column in seconds, ``*_s``, the ratios of times and the spread of a step's timed solves,
+#: ``noise_rel``, and a mark's ``timing`` figures, which hold them) and where a run ran (a mark's
+#: ``where``). Every other column of steps.csv,
+#: iterations.csv and summary.csv, and every other field of a mark, is deterministic and must be
+#: equal whatever engine ran the sweep.
 def nondeterministic(column: str) -> bool:
-    return column.endswith("_s") or column.startswith("ratio_") or column == "where"
+    return (
+        column.endswith("_s")
+        or column.startswith("ratio_")
+        or column in ("where", "noise_rel", "timing")
+    )
 
 
 def deterministic(folder: Path) -> dict[str, object]:
@@ -221,16 +227,17 @@ def _die_on_second_run(marker: str) -> None:
     """In one worker: the second closed loop it starts kills the process (mid-unit)."""
     import benchmarks.harness.units as ex
 
-    inner, calls = ex.run_closed_loop, []
+    inner, calls = ex.Loop, []
 
-    def dying(sc, solver, settings, *a, **k):
-        calls.append(solver)
-        if len(calls) == 2:
-            Path(marker).write_text(json.dumps([sc.name, settings, calls]))
-            os.kill(os.getpid(), signal.SIGKILL)
-        return inner(sc, solver, settings, *a, **k)
+    class Dying(inner):
+        def __init__(self, sc, solver, settings, *a, **k):
+            calls.append(solver)
+            if len(calls) == 2:
+                Path(marker).write_text(json.dumps([sc.name, settings, calls]))
+                os.kill(os.getpid(), signal.SIGKILL)
+            super().__init__(sc, solver, settings, *a, **k)
 
-    ex.run_closed_loop = dying
+    ex.Loop = Dying
 
 
 def test_a_worker_killed_mid_unit_loses_only_that_unit(scheduler, tmp_path):
@@ -299,14 +306,15 @@ def test_a_worker_of_another_version_is_refused(scheduler, tmp_path, capsys):
 
 def _fail_eight_constrained(on: bool) -> None:
     import benchmarks.harness.units as ex
-    from benchmarks.harness.closed_loop import run_closed_loop
+    from benchmarks.harness.closed_loop import Loop
 
-    def failing(sc, *a, **k):
-        if sc.name == "eight_constrained":
-            raise RuntimeError("this unit cannot run")
-        return run_closed_loop(sc, *a, **k)
+    class Failing(Loop):
+        def __init__(self, sc, *a, **k):
+            if sc.name == "eight_constrained":
+                raise RuntimeError("this unit cannot run")
+            super().__init__(sc, *a, **k)
 
-    ex.run_closed_loop = failing if on else run_closed_loop
+    ex.Loop = Failing if on else Loop
 
 
 def test_a_unit_failing_every_try_becomes_failed_runs(scheduler, tmp_path, capsys):

@@ -21,7 +21,7 @@ import pytest
 from benchmarks.cli import main
 from benchmarks.store import ResultsFolder, RunRecord, provenance, write_json
 from benchmarks.store import folder as folder_mod
-from benchmarks.store.schema import LOCK_FILE
+from benchmarks.store.schema import LOCK_FILE, SCHEMA_VERSION
 
 REPO = Path(__file__).resolve().parent.parent
 QUICK = ["--set", "duration=0.5", "--no-suboptimality", "--quiet"]
@@ -151,7 +151,8 @@ def test_a_schema_1_folder_is_refused(folder, mine, capsys):
     (folder / "run.json").write_text(json.dumps(meta))
     before = snapshot(folder)
     assert _main(["run", str(mine), *TWO, *QUICK, "--out", str(folder), "--resume"]) == 2
-    assert "schema_version 1, this nmpcbench reads 3; start a new folder" in one_error(capsys)
+    expected = f"schema_version 1, this nmpcbench reads {SCHEMA_VERSION}; start a new folder"
+    assert expected in one_error(capsys)
     assert snapshot(folder) == before
 
 

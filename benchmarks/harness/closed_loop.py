@@ -61,6 +61,9 @@ class RunOutput:
     native_options: dict[str, Any] = field(default_factory=dict)
     returned: list[np.ndarray] = field(default_factory=list)  # each step's returned input
     call_cost_s: float = math.nan  # the fixed per-call cost: :func:`call_cost`
+    #: each step's timed solves, ``steps x rounds`` in ns (the loop's, then each re-solve's)
+    timings: np.ndarray | None = None
+    resolve_max_du: float = math.nan  # the largest |re-solved input - loop's input|; NaN: none
 
 
 #: Solves of the trivial step behind one run's fixed per-call cost (their median).
@@ -113,7 +116,7 @@ def run_closed_loop(
     traced: bool = False,
     call_cost_too: bool = True,
 ) -> RunOutput:
-    """Run ``solver_name`` on scenario ``sc`` in closed loop.
+    """Run ``solver_name`` on scenario ``sc`` in closed loop, every step timed once inline.
 
     Args:
         sc: the scenario (overrides already applied).
@@ -128,105 +131,224 @@ def run_closed_loop(
             loop follows the same trajectory as an untraced one, since no result depends on it.
         call_cost_too: after the loop, measure the run's fixed per-call cost (:func:`call_cost`);
             off for a replay's source loop, whose figures nobody reads.
-    """
-    options = sc.solver_options(solver_name)
-    t0 = time.perf_counter()
-    try:
-        solver = make_solver(solver_name, ocp, options)
-    except Exception as e:  # noqa: BLE001 -- a backend that cannot be built is a failed run
-        return RunOutput(
-            pd.DataFrame(columns=STEP_COLUMNS),
-            pd.DataFrame(columns=ITERATION_COLUMNS),
-            time.perf_counter() - t0,
-            f"build failed: {type(e).__name__}: {e}".splitlines()[0],
-            dict(options),
-        )
-    build_time_s = time.perf_counter() - t0
 
-    try:  # a replay: the source's recorded states (made once, before any timed step of this run)
-        rec = recording(sc) if sc.replay else None
-    except Exception as e:  # noqa: BLE001 -- a source that cannot run fails this run, not the sweep
-        return RunOutput(
-            pd.DataFrame(columns=STEP_COLUMNS),
-            pd.DataFrame(columns=ITERATION_COLUMNS),
-            build_time_s,
-            f"replay failed: {type(e).__name__}: {e}".splitlines()[0],
-            dict(options),
+    A sweep times its runs with :class:`Loop` and :mod:`benchmarks.harness.timing` instead: the
+    same loop, advanced a block at a time beside the other runs of its unit, then re-solved.
+    """
+    loop = Loop(sc, solver_name, settings, ocp, on_step=on_step, traced=traced)
+    loop.advance(loop.n)
+    return loop.finish(reference, call_cost_too=call_cost_too)
+
+
+class Loop:
+    """One run's closed loop: built, advanced a block of steps at a time, its recorded steps
+    re-solved and timed again, then assessed.
+
+    Building the solver (timed apart, as build time) and, for a replay, recording the source's
+    closed loop happen in the constructor, before any timed step. :meth:`advance` runs the next
+    steps of the loop (each timed inline); :meth:`resolve` solves recorded steps again from the
+    inputs they had (measured state, reference window, warm start), times each, and records how
+    far the input it returns is from the loop's; :meth:`finish` builds the run's tables after
+    the last timed solve.
+    """
+
+    def __init__(
+        self,
+        sc: Scenario,
+        solver_name: str,
+        settings: str,
+        ocp: OCP,
+        *,
+        on_step: Any = None,
+        traced: bool = False,
+    ) -> None:
+        self.sc, self.solver_name, self.settings, self.ocp = sc, solver_name, settings, ocp
+        self.on_step, self.traced = on_step, traced
+        self.options = sc.solver_options(solver_name)
+        self.failure: str | None = None  # the run cannot step: why (its solver or source failed)
+        self.solver: Any = None
+        self.rec: Any = None
+        self.n = 0
+        t0 = time.perf_counter()
+        try:
+            self.solver = make_solver(solver_name, ocp, self.options)
+        except Exception as e:  # noqa: BLE001 -- a backend that cannot be built is a failed run
+            self.build_time_s = time.perf_counter() - t0
+            self.failure = f"build failed: {type(e).__name__}: {e}".splitlines()[0]
+            return
+        self.build_time_s = time.perf_counter() - t0
+        try:  # a replay: the source's recorded states (made once, before any timed step of this run)
+            self.rec = recording(sc) if sc.replay else None
+        except Exception as e:  # noqa: BLE001 -- a source that cannot run fails this run, not the sweep
+            self.failure = f"replay failed: {type(e).__name__}: {e}".splitlines()[0]
+            return
+        self.n = self.rec.n_steps if self.rec else sc.n_steps
+        self.Np, self.T = sc.spec.Np, sc.spec.T
+        self.mode = "replay" if self.rec else "closed_loop"
+        self.refs = sc.reference_trajectory(self.n + self.Np + 1)
+        self.q = np.array(sc.q0, dtype=float)
+        # the same noise sequence for every solver of the scenario: drawn up front from its seed
+        self.noise = np.random.default_rng(sc.seed).standard_normal((self.n, NX)) * np.asarray(
+            sc.noise_std
         )
-    n, Np, T = (rec.n_steps if rec else sc.n_steps), sc.spec.Np, sc.spec.T
-    mode = "replay" if rec else "closed_loop"
-    refs = sc.reference_trajectory(n + Np + 1)
-    hard = sc.spec.constraints == "hard"
-    q = np.array(sc.q0, dtype=float)
-    # the same noise sequence for every solver of the scenario: drawn up front from its seed
-    noise = np.random.default_rng(sc.seed).standard_normal((n, NX)) * np.asarray(sc.noise_std)
-    gain = np.asarray(sc.actuator_gain)
-    warm: np.ndarray | None = None
-    done: list[tuple[Any, ...]] = []  # per step, what its rows are built from after the loop
-    returned: list[np.ndarray] = []
-    run_status = "done"
-    gc_was_enabled = gc.isenabled()
-    snapshot = getattr(solver, "trace_snapshot", None)
-    try:
-        for j in range(n):
-            window = refs[j : j + Np + 1]
-            if rec is not None:
-                q, meas, warm = rec.states[j], rec.meas[j], rec.warm(ocp, j)
-            else:
-                meas = q + noise[j]
-            gc.disable()
-            start = time.perf_counter_ns()
-            try:
-                res = solver.solve(meas, window, warm)
-            except Exception as e:  # noqa: BLE001 -- any backend failure is a failed step, not a crash
-                stop = time.perf_counter_ns()
-                res = SolveResult.error(ocp.spec.n_u, f"{type(e).__name__}: {e}")
-            else:
-                stop = time.perf_counter_ns()
+        self.gain = np.asarray(sc.actuator_gain)
+        self.warm: np.ndarray | None = None
+        self.done: list[tuple[Any, ...]] = []  # per step, what its rows are built from
+        self.returned: list[np.ndarray] = []
+        self.inputs: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
+        self.run_status = "done"
+        self.ended = False  # the plant state became non-finite: no further step
+        self.snapshot = getattr(self.solver, "trace_snapshot", None)
+        self.resolved: list[np.ndarray] = []  # per re-solve round: each step's time (ns)
+        self.resolve_max_du = 0.0  # the largest |re-solved input - loop's input| of any repeat
+
+    @property
+    def steps_done(self) -> int:
+        return len(self.done)
+
+    def advance(self, stop: int) -> None:
+        """Run the loop's steps up to (not including) ``stop``, each timed inline."""
+        if self.failure is not None:
+            return
+        sc, ocp, solver, rec = self.sc, self.ocp, self.solver, self.rec
+        gc_was_enabled = gc.isenabled()
+        try:
+            for j in range(self.steps_done, min(stop, self.n)):
+                if self.ended:
+                    break
+                window = self.refs[j : j + self.Np + 1]
+                warm = self.warm
+                if rec is not None:
+                    q, meas, warm = rec.states[j], rec.meas[j], rec.warm(ocp, j)
+                else:
+                    q = self.q
+                    meas = q + self.noise[j]
+                gc.disable()
+                start = time.perf_counter_ns()
+                try:
+                    res = solver.solve(meas, window, warm)
+                except Exception as e:  # noqa: BLE001 -- any backend failure is a failed step
+                    stop_ns = time.perf_counter_ns()
+                    res = SolveResult.error(ocp.spec.n_u, f"{type(e).__name__}: {e}")
+                else:
+                    stop_ns = time.perf_counter_ns()
+                if gc_was_enabled:
+                    gc.enable()
+                # ---- outside the timed region: only what the next step needs; rows after the
+                # loop, so that as little as possible runs between two timed solves ----
+                ok = res.success
+                plan = res.u if ok else (warm if warm is not None else np.zeros(ocp.spec.n_u))
+                u_apply = plan[:NU]
+                self.returned.append(res.u)
+                self.inputs.append((meas, window, warm))
+                trace = self.snapshot() if self.snapshot is not None else solver.trace()
+                times = None
+                if self.traced and hasattr(solver, "iteration_times"):
+                    times = solver.iteration_times(meas, window, warm, res.iterations)
+                self.done.append((q, meas, u_apply, stop_ns - start, res, trace, times))
+                if self.on_step is not None:
+                    self.on_step()
+                if rec is not None:
+                    continue
+                self.warm = ocp.shift(plan)
+                self.q = plant_step(q, self.gain * u_apply, sc.spec.T)
+                if not np.all(np.isfinite(self.q)):
+                    self.run_status = f"aborted: the plant state became non-finite after step {j}"
+                    self.ended = True
+        finally:
             if gc_was_enabled:
                 gc.enable()
-            # ---- outside the timed region: only what the next step needs; rows after the loop,
-            # so that as little as possible runs between two timed solves ----
-            plan = res.u if res.success else (warm if warm is not None else np.zeros(ocp.spec.n_u))
-            u_apply = plan[:NU]
-            returned.append(res.u)
-            trace = snapshot() if snapshot is not None else solver.trace()
-            times = None
-            if traced and hasattr(solver, "iteration_times"):
-                times = solver.iteration_times(meas, window, warm, res.iterations)
-            done.append((q, meas, u_apply, stop - start, res, trace, times))
-            if on_step is not None:
-                on_step()
-            if rec is not None:
-                continue
-            warm = ocp.shift(plan)
-            q = plant_step(q, gain * u_apply, T)
-            if not np.all(np.isfinite(q)):
-                run_status = f"aborted: the plant state became non-finite after step {j}"
-                break
-    finally:
-        if gc_was_enabled:
-            gc.enable()
-    key = [sc.name, settings, solver_name]
-    steps, trace_rows = _rows(done, refs, solver, snapshot is not None, sc, key, mode)
-    measured = call_cost_too and run_status == "done" and not traced
-    cost_s = call_cost(solver, ocp) if measured else math.nan
-    windows = [refs[j : j + Np + 1] for j in range(len(returned))]
-    ref_cost = None
-    if rec is not None and reference is not None:
-        ref_cost = reference_costs(sc, rec, ocp, windows, reference)[: len(returned)]
-    _assess(steps, returned, windows, ocp, reference, hard, ref_cost)
-    iters = pd.DataFrame(trace_rows, columns=ITERATION_COLUMNS)
-    return RunOutput(
-        steps,
-        iters,
-        build_time_s,
-        run_status,
-        dict(solver.options),
-        solver.native_options,
-        returned,
-        cost_s,
-    )
+
+    def resolve(self, start: int, stop: int, times: np.ndarray) -> None:
+        """Solve the loop's recorded steps ``start .. stop - 1`` again, each from the inputs it had
+        in the loop, timed as the loop times a step, into ``times[j]`` (ns); the largest distance
+        of a re-solved input from the loop's goes into :attr:`resolve_max_du`."""
+        solver, n_u = self.solver, self.ocp.spec.n_u
+        gc_was_enabled = gc.isenabled()
+        worst = self.resolve_max_du
+        try:
+            for j in range(start, min(stop, self.steps_done)):
+                meas, window, warm = self.inputs[j]
+                gc.disable()
+                t0 = time.perf_counter_ns()
+                try:
+                    res = solver.solve(meas, window, warm)
+                except Exception as e:  # noqa: BLE001 -- as in the loop: a failed step
+                    t1 = time.perf_counter_ns()
+                    res = SolveResult.error(n_u, f"{type(e).__name__}: {e}")
+                else:
+                    t1 = time.perf_counter_ns()
+                if gc_was_enabled:
+                    gc.enable()
+                times[j] = t1 - t0
+                res.success  # noqa: B018 -- its status read now, outside the timer
+                worst = max(worst, input_distance(res.u, self.returned[j]))
+                if self.on_step is not None:
+                    self.on_step()
+        finally:
+            if gc_was_enabled:
+                gc.enable()
+        self.resolve_max_du = worst
+
+    def timings(self) -> np.ndarray:
+        """Each step's timed solves (``steps x rounds``, ns): the loop's, then each re-solve's."""
+        first = np.array([d[3] for d in self.done], dtype=float)
+        return np.column_stack([first, *(r[: self.steps_done] for r in self.resolved)])
+
+    def finish(self, reference: References | None, *, call_cost_too: bool = True) -> RunOutput:
+        """The run's tables, its per-call cost and its assessment, after its last timed solve.
+        Each step's ``solve_time_s`` is the fastest of its timed solves
+        (:mod:`benchmarks.harness.timing` says why)."""
+        if self.failure is not None:
+            return RunOutput(
+                pd.DataFrame(columns=STEP_COLUMNS),
+                pd.DataFrame(columns=ITERATION_COLUMNS),
+                self.build_time_s,
+                self.failure,
+                dict(self.options),
+            )
+        sc, ocp, solver = self.sc, self.ocp, self.solver
+        key = [sc.name, self.settings, self.solver_name]
+        timings = self.timings()
+        steps, trace_rows = _rows(
+            self.done, self.refs, solver, self.snapshot is not None, sc, key, self.mode
+        )
+        if len(steps):
+            steps["solve_time_s"] = np.min(timings, axis=1) * 1e-9
+        measured = call_cost_too and self.run_status == "done" and not self.traced
+        cost_s = call_cost(solver, ocp) if measured else math.nan
+        returned = self.returned
+        windows = [self.refs[j : j + self.Np + 1] for j in range(len(returned))]
+        ref_cost = None
+        if self.rec is not None and reference is not None:
+            ref_cost = reference_costs(sc, self.rec, ocp, windows, reference)[: len(returned)]
+        hard = sc.spec.constraints == "hard"
+        _assess(steps, returned, windows, ocp, reference, hard, ref_cost)
+        iters = pd.DataFrame(trace_rows, columns=ITERATION_COLUMNS)
+        return RunOutput(
+            steps,
+            iters,
+            self.build_time_s,
+            self.run_status,
+            dict(solver.options),
+            solver.native_options,
+            returned,
+            cost_s,
+            timings=timings,
+            resolve_max_du=self.resolve_max_du if self.resolved else math.nan,
+        )
+
+
+def input_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """``max |a - b|`` of two returned inputs: 0 when equal (NaN where both are NaN), infinity
+    when only one is finite there."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        return math.inf
+    both_nan = np.isnan(a) & np.isnan(b)
+    d = np.where(both_nan, 0.0, np.abs(a - b))
+    d = np.where(np.isnan(d), np.inf, d)
+    return float(d.max()) if d.size else 0.0
 
 
 def _rows(

@@ -33,6 +33,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from benchmarks.harness.timing import TimingPlan
 from benchmarks.harness.units import Unit, UnitOutput, UnitRunner, failed_unit
 from benchmarks.store.provenance import host_identity, invocation_fingerprint, worker_difference
 from solvers.errors import ConfigError, ResultsError
@@ -256,6 +257,7 @@ class Cluster:
         reference: bool,
         trace: bool,
         progress: bool,
+        timing: TimingPlan | None = None,
     ) -> list[float]:
         """Run ``units`` on the workers, handing each to ``write`` as it ends (in this process,
         in the order they end); returns each finished unit's own time on its worker.
@@ -275,6 +277,7 @@ class Cluster:
                 reference,
                 trace,
                 self.shared,
+                timing,
                 key=f"nmpcbench-unit-{u.index}-{token}",
                 pure=False,
                 retries=UNIT_RETRIES,
@@ -378,7 +381,11 @@ def _identity(dask_worker: Any = None) -> tuple[dict[str, str], dict[str, Any]]:
 
 
 def _run_unit(
-    unit: Unit, reference: bool, trace: bool, client: dict[str, Any]
+    unit: Unit,
+    reference: bool,
+    trace: bool,
+    client: dict[str, Any],
+    timing: TimingPlan | None = None,
 ) -> UnitOutput | Refused:
     """Run one unit in this worker process (a Dask task)."""
     global _RUNNER
@@ -391,4 +398,5 @@ def _run_unit(
     with _ONE_AT_A_TIME, threadpool_limits(limits=1):
         if _RUNNER is None:
             _RUNNER = UnitRunner(worker=address)
+        _RUNNER.timing = timing if timing is not None else TimingPlan()
         return _RUNNER.run(unit, reference=reference, trace=trace)

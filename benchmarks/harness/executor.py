@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 from benchmarks.harness.choices import CHOICES, TIMING
 from benchmarks.harness.plan import RunSpec
 from benchmarks.harness.reference import ReferencePool, wants_workers
+from benchmarks.harness.timing import TimingPlan
 from benchmarks.harness.units import IN_PROCESS, Unit, UnitOutput, UnitRunner, plan_units
 from benchmarks.store import Results, ResultsFolder, RunKey, RunMeta, RunRecord
 from benchmarks.store.provenance import (
@@ -131,9 +132,10 @@ class Executor:
             cluster each worker solves its units' references itself).
         trace: after each run, a separate pass that times every solver iteration.
         progress: draw a progress bar on stderr.
-        rotate: unit ``i`` runs its solvers starting at the ``i mod n``-th (:func:`plan_units`);
-            ``nmpcbench measure`` orders its solvers itself and leaves this off.
+        rotate: unit ``i`` lists its solvers starting at the ``i mod n``-th (:func:`plan_units`),
+            the order its blocks rotate from (:mod:`benchmarks.harness.timing`).
         cluster: run the units on these Dask workers (None: in this process).
+        timing: how each unit's runs are timed (rounds, block; default :class:`TimingPlan`).
     """
 
     def __init__(
@@ -145,11 +147,13 @@ class Executor:
         progress: bool = False,
         rotate: bool = False,
         cluster: Cluster | None = None,
+        timing: TimingPlan | None = None,
     ) -> None:
         self.reference, self.jobs, self.trace, self.progress = reference, jobs, trace, progress
         self.rotate, self.cluster = rotate, cluster
+        self.timing = timing if timing is not None else TimingPlan()
         self._use_reference = reference
-        self._runner = UnitRunner()
+        self._runner = UnitRunner(timing=self.timing)
         self.summary: Any = None  # summary.csv of the last folder run, as written
         self.unit_times: list[float] = []  # each unit's own time, where it ran (last folder run)
 
@@ -165,9 +169,11 @@ class Executor:
         sc = r.scenario
         ref = sc.reference if is_file_reference(sc.reference) else None
         try:
-            return run_fingerprint(
+            fp = run_fingerprint(
                 sc.as_dict(), r.options, ref, self._use_reference and sc.suboptimality, shared
             )
+            fp["timing"] = {"rounds": self.timing.rounds, "block": self.timing.block}
+            return fp
         except OSError as e:
             raise ConfigError(f"reference file {ref}: cannot read: {e.strerror or e}") from None
 
@@ -187,7 +193,7 @@ class Executor:
         meta.planned = [r.key for r in runs]
         meta.done = [k for k in meta.planned if k in done]
         meta.choices = CHOICES
-        meta.timing = dict(TIMING)
+        meta.timing = dict(TIMING) | self.timing.describe()
         if not self._use_reference:
             meta.timing["suboptimality"] = REFERENCE_OFF
         meta.machine = machine()
@@ -317,6 +323,7 @@ class Executor:
                         native_options=o.native_options,
                         fingerprint=fps[done.key],
                         where=out.where,
+                        timing=done.timing,
                     )
                 )
 
@@ -327,6 +334,7 @@ class Executor:
                 reference=self._use_reference,
                 trace=self.trace,
                 progress=self.progress,
+                timing=self.timing,
             )
             return
         referenced = [r for u in todo for r in u.runs if r.scenario.suboptimality]
@@ -336,7 +344,7 @@ class Executor:
             jobs = (os.cpu_count() or 1) if slow else 1
         if jobs > 1 and self._use_reference and self._runner.pool is None and referenced:
             self._runner.pool = ReferencePool(jobs)  # before the first timed step
-        total = sum(r.scenario.n_steps for u in todo for r in u.runs)
+        total = sum(r.scenario.n_steps for u in todo for r in u.runs) * self.timing.rounds
         bar = tqdm(
             total=total,
             unit="step",

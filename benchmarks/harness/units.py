@@ -14,17 +14,22 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
-from benchmarks.harness.closed_loop import RunOutput, merge_trace, run_closed_loop
+from benchmarks.harness.closed_loop import Loop, RunOutput, merge_trace, run_closed_loop
 from benchmarks.harness.plan import RunSpec
 from benchmarks.harness.reference import Reference, ReferencePool, References
+from benchmarks.harness.timing import TimingPlan, time_unit
 from benchmarks.store import RunKey
+from benchmarks.store.intervals import noise, percentile_interval, resampled_medians
 from benchmarks.store.keys import base_settings
 from benchmarks.store.provenance import host_identity
 from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS
+from benchmarks.store.summary import RATIO_BASE
 from solvers.problem import OCP, ProblemSpec
 
+nan = math.nan
 IN_PROCESS = "in-process"  # the ``worker`` of a run that ran in the command's own process
 
 
@@ -66,11 +71,13 @@ def plan_units(runs: list[RunSpec], *, rotate: bool) -> list[Unit]:
 
 @dataclass
 class RunDone:
-    """One run of a unit, as it ended (not yet written)."""
+    """One run of a unit, as it ended (not yet written); ``timing``: its measurement's figures
+    (:func:`timing_figures`)."""
 
     key: RunKey
     out: RunOutput
     problem_build_s: float
+    timing: dict[str, float] | None = None
 
 
 @dataclass
@@ -114,8 +121,14 @@ class UnitRunner:
         pool: reference solves in these worker processes (None: in this process).
     """
 
-    def __init__(self, worker: str = IN_PROCESS, pool: ReferencePool | None = None) -> None:
+    def __init__(
+        self,
+        worker: str = IN_PROCESS,
+        pool: ReferencePool | None = None,
+        timing: TimingPlan | None = None,
+    ) -> None:
         self.worker, self.pool = worker, pool
+        self.timing = timing if timing is not None else TimingPlan()
         self._ocps: dict[ProblemSpec, tuple[OCP, float]] = {}
         self._refs: dict[ProblemSpec, References] = {}
 
@@ -133,24 +146,34 @@ class UnitRunner:
         on_step: Callable[..., Any] | None = None,
         describe: Callable[[str], Any] | None = None,
     ) -> UnitOutput:
-        """Every run of ``unit``, in its order: each run's timed closed loop, then (outside any
-        timed loop) its reference solves and, with ``trace``, its traced pass."""
+        """Every run of ``unit``: all of them built, then timed side by side
+        (:func:`~benchmarks.harness.timing.time_unit`), then, outside any timed loop, each
+        one's reference solves and, with ``trace``, its traced pass."""
         t0 = time.perf_counter()
-        done = []
+        built = []
         for r in unit.runs:
-            label = f"{r.scenario.name} {r.settings} {r.solver}"
             if describe is not None:
-                describe(label)
+                describe(f"{r.scenario.name} {r.settings} {r.solver} (build)")
             spec = r.scenario.problem(r.solver)
             ocp, problem_build_s = self._problem(spec)
+            loop = Loop(r.scenario, r.solver, r.settings, ocp, on_step=on_step)
+            built.append((r, spec, ocp, problem_build_s, loop))
+        if describe is not None:
+            describe(f"{unit.label} ({len(built)} runs, {self.timing.rounds} rounds)")
+        time_unit([b[4] for b in built], self.timing)
+        done = []
+        for r, spec, ocp, problem_build_s, loop in built:
+            label = f"{r.scenario.name} {r.settings} {r.solver}"
             ref = self._reference(r, spec, ocp) if reference else None
-            out = run_closed_loop(r.scenario, r.solver, r.settings, ocp, ref, on_step=on_step)
+            out = loop.finish(ref)
             if trace and out.run_status == "done":
                 if describe is not None:
                     describe(f"{label} (trace)")
                 traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None, traced=True)
                 out.iterations = merge_trace(out.iterations, traced.iterations)
             done.append(RunDone(r.key, out, problem_build_s))
+        for d, figures in zip(done, timing_figures(done), strict=True):
+            d.timing = figures
         return UnitOutput(unit.index, done, host_identity(self.worker), time.perf_counter() - t0)
 
     def _problem(self, spec: ProblemSpec) -> tuple[OCP, float]:
@@ -165,3 +188,35 @@ class UnitRunner:
         if spec not in self._refs:
             self._refs[spec] = self.pool.reference(spec) if self.pool else Reference(ocp)
         return self._refs[spec]
+
+
+def timing_figures(done: list[RunDone]) -> list[dict[str, float]]:
+    """Per run of one unit: the intervals of its median step time and of its ratio to its base
+    RCPROP run (:func:`~benchmarks.store.keys.base_settings`; paired block bootstrap,
+    :mod:`benchmarks.store.intervals`), its rounds, noise and ``resolve_max_du``."""
+    series = [
+        d.out.steps["solve_time_s"].to_numpy(float) if len(d.out.steps) else np.array([])
+        for d in done
+    ]
+    draws = resampled_medians(series)
+    index = {(d.key.settings, d.key.solver): i for i, d in enumerate(done)}
+    out = []
+    for i, d in enumerate(done):
+        t = d.out.timings
+        lo, hi = percentile_interval(draws[i])
+        b = index.get((base_settings(d.key.settings), RATIO_BASE))
+        r_lo, r_hi = percentile_interval(draws[i] / draws[b]) if b is not None else (nan, nan)
+        out.append(
+            {
+                "time_median_lo_s": lo,
+                "time_median_hi_s": hi,
+                "ratio_median_lo": r_lo,
+                "ratio_median_hi": r_hi,
+                "rounds": float(t.shape[1]) if t is not None and t.size else nan,
+                "noise_rel": noise(t) if t is not None else nan,
+                "resolve_max_du": d.out.resolve_max_du,
+                # the loop's own first solve: cold caches (the re-solves of step 0 are not)
+                "time_cold_s": float(t[0, 0]) * 1e-9 if t is not None and t.size else nan,
+            }
+        )
+    return out

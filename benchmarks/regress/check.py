@@ -2,8 +2,8 @@
 
 The figures of a measurement folder (``nmpcbench measure``) or of one results folder are collected
 (:func:`collect`) and compared with a baseline (:mod:`benchmarks.regress.baseline`): each step's time
-is its best over the measurement's repeats (the solvers interleaved, so that a slow spell hits them
-alike), then the median and 95th percentile over the steps, over RCPROP's. ``check`` exits 0 when
+is the fastest of its timed solves (the solvers interleaved in blocks, :mod:`benchmarks.harness.timing`),
+then the median and 95th percentile over the steps, over RCPROP's. ``check`` exits 0 when
 every figure is inside its band and 1 otherwise, printing one line per figure out of band (the
 figure, baseline value, new value, allowed band). A figure of the baseline that the results lack
 counts as out of band; figures the baseline lacks are ignored.
@@ -11,7 +11,6 @@ counts as out of band; figures the baseline lacks are ignored.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +21,6 @@ import pandas as pd
 
 from benchmarks.regress.baseline import (
     DETERMINISTIC_BANDS,
-    TIMING_FIGURES,
     Band,
     Figure,
     Measured,
@@ -31,19 +29,15 @@ from benchmarks.regress.baseline import (
 from benchmarks.store import ResultsFolder
 from benchmarks.store.keys import base_settings
 from benchmarks.store.meta import read_json
-from benchmarks.store.schema import DETERMINISTIC_DIR, KEY_COLUMNS, MEASURE_JSON, RUN_JSON
+from benchmarks.store.schema import KEY_COLUMNS, MEASURE_JSON, RUN_JSON
 from benchmarks.store.summary import RATIO_BASE
 from solvers.errors import ResultsError
 
 
 def best_step_times(steps: list[pd.DataFrame]) -> pd.Series:
-    """Each step's best (lowest) solve time over the repeats, by (scenario, settings, solver, step).
-
-    The closed loop is deterministic, so step ``j`` of every repeat solves the same problem; its
-    lowest time is the one least disturbed by the machine (another job taking the core, an
-    interrupt), and a preemption hits a 1 ms IPOPT solve far more often than a 25 us RCPROP one,
-    which no ratio would cancel.
-    """
+    """Each step's best (lowest) solve time over the given step tables, by (scenario, settings,
+    solver, step): with one table, its ``solve_time_s`` as it is (already the fastest of the
+    step's timed solves, :mod:`benchmarks.harness.timing`)."""
     cols = [*KEY_COLUMNS, "step", "solve_time_s"]
     both = pd.concat([s[cols] for s in steps], ignore_index=True)
     return both.groupby([*KEY_COLUMNS, "step"], sort=False)["solve_time_s"].min()
@@ -66,20 +60,6 @@ def timing_ratios(best: pd.Series) -> dict[Figure, float]:
     return out
 
 
-def repeat_ratios(summary: pd.DataFrame) -> dict[Figure, float]:
-    """Per-repeat ratios of the summary's medians (kept to show the spread within a run)."""
-    out: dict[Figure, float] = {}
-    base = summary[summary["solver"] == RATIO_BASE].set_index(["scenario", "settings"])
-    for row in summary.itertuples(index=False):
-        key = (row.scenario, base_settings(row.settings))
-        if row.solver == RATIO_BASE and key[1] == row.settings:
-            continue
-        for name, col in TIMING_FIGURES.items():
-            ref = base[col].get(key, math.nan)
-            out[(row.scenario, row.settings, row.solver, name)] = float(getattr(row, col)) / ref
-    return out
-
-
 def deterministic_figures(summary: pd.DataFrame) -> dict[Figure, float]:
     """The figures of :data:`DETERMINISTIC_BANDS` of every row of ``summary``."""
     out: dict[Figure, float] = {}
@@ -90,34 +70,22 @@ def deterministic_figures(summary: pd.DataFrame) -> dict[Figure, float]:
 
 
 def collect(path: str | Path) -> Measured:
-    """The figures of a measurement folder (``nmpcbench measure``) or of one results folder.
-
-    A results folder of ``nmpcbench run`` counts as a measurement of one repeat whose deterministic
-    figures come from the same runs.
-    """
+    """The figures of a measurement folder (``nmpcbench measure``) or of any results folder: the
+    deterministic figures of its summary and the timing ratios of its steps' times."""
     path = Path(path)
     if (path / MEASURE_JSON).is_file():
         meta = read_json(path / MEASURE_JSON)
         if not isinstance(meta, dict):
             raise ResultsError(f"{path / MEASURE_JSON}: not a measurement description")
-        det = path / meta.get("deterministic", DETERMINISTIC_DIR)
-        timing = [path / t for t in meta.get("timing", [])]
     elif (path / RUN_JSON).is_file():
         meta = ResultsFolder(path).read_meta().to_json()
-        det, timing = path, [path]
     else:
         raise ResultsError(
             f"{path}: neither a measurement ({MEASURE_JSON}) nor a results folder ({RUN_JSON})"
         )
-    if not timing:
-        raise ResultsError(f"{path}: no timing repeats")
-    read = {f: ResultsFolder(f).read() for f in dict.fromkeys([det, *timing])}
-    values = deterministic_figures(read[det].summary)
-    values.update(timing_ratios(best_step_times([read[f].steps for f in timing])))
-    per_repeat: dict[Figure, list[float]] = {}
-    for folder in timing:
-        for key, v in repeat_ratios(read[folder].summary).items():
-            per_repeat.setdefault(key, []).append(v)
+    read = ResultsFolder(path).read()
+    values = deterministic_figures(read.summary)
+    values.update(timing_ratios(best_step_times([read.steps])))
     info = {
         k: meta.get(k)
         for k in (
@@ -132,7 +100,7 @@ def collect(path: str | Path) -> Measured:
             "solvers",
         )
     }
-    return Measured(values, per_repeat, info)
+    return Measured(values, {}, info)
 
 
 @dataclass(frozen=True)

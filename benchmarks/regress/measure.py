@@ -1,18 +1,12 @@
-"""``nmpcbench measure``: the short, repeated measurement that ``nmpcbench check`` compares.
+"""``nmpcbench measure``: the short measurement that ``nmpcbench check`` compares with a baseline.
 
-A measurement folder (``--out DIR``) holds ordinary results folders (each readable by
-``nmpcbench report``) and a ``measure.json`` describing them:
-
-- ``deterministic/``: one closed loop per (scenario, solver) with the tight IPOPT reference on; its
-  iteration counts, success and convergence counts, RMS and suboptimality are the deterministic
-  figures;
-- ``timing-01/`` .. ``timing-R/``: the same loops again, reference off (nothing but the loop runs
-  between two timed solves), one folder per repeat. Within a repeat the solvers of each scenario run
-  back to back, in an order rotated by one every repeat, so that a slow spell of the machine (another
-  job, a frequency change) falls on every solver alike. ``nmpcbench check`` takes each step's best
-  time over the repeats and the ratios of those to RCPROP's.
-
-Everything runs in one process with BLAS/OpenMP pools at one thread, as ``nmpcbench run`` does.
+A measurement folder (``--out DIR``) is an ordinary results folder (``nmpcbench report`` reads it)
+with a ``measure.json`` beside its ``run.json``. It is made the way ``nmpcbench run`` makes one:
+the check's scenarios with its solvers, the tight reference on (the deterministic figures: iteration
+counts, success and convergence counts, RMS, suboptimality), and every step timed in interleaved
+rounds (:mod:`benchmarks.harness.timing`: ``--repeats`` timed solves of every step, the solvers of
+a scenario taking turns in blocks, a step's time the fastest of its solves). The reference solves
+run after a unit's timed rounds, never between two timed solves.
 """
 
 from __future__ import annotations
@@ -23,24 +17,19 @@ from pathlib import Path
 
 from benchmarks.harness.executor import Executor, now
 from benchmarks.harness.plan import PlanLimits, plan
+from benchmarks.harness.timing import TimingPlan
 from benchmarks.regress import CHECK_DURATION_S, CHECK_REPEATS
 from benchmarks.store import ResultsFolder, write_json
-from benchmarks.store.provenance import blas_info, git_commit, machine, packages
-from benchmarks.store.schema import DETERMINISTIC_DIR, MEASURE_JSON, SCHEMA_VERSION, TIMING_PREFIX
+from benchmarks.store.provenance import git_commit, machine, packages
+from benchmarks.store.schema import MEASURE_JSON, SCHEMA_VERSION
 from solvers.errors import ConfigError
-
-
-def rotated(names: list[str], k: int) -> list[str]:
-    """``names`` rotated left by ``k``: the solver order of repeat ``k``."""
-    k %= len(names)
-    return names[k:] + names[:k]
 
 
 def measure(
     scenarios: list[str],
     out: Path,
     *,
-    repeats: int = CHECK_REPEATS,
+    timing: TimingPlan | None = None,
     duration: float = CHECK_DURATION_S,
     solvers: list[str] | None = None,
     quiet: bool = True,
@@ -48,13 +37,13 @@ def measure(
     limits: PlanLimits = PlanLimits(),
     command: list[str] | None = None,
 ) -> Path:
-    """Run the deterministic pass and ``repeats`` timing repeats into the measurement folder ``out``.
+    """Measure ``scenarios`` into the measurement folder ``out`` (default timing: ``CHECK_REPEATS``
+    rounds).
 
     Raises:
-        ConfigError: a bad scenario, solver or count, or ``out`` exists and is not empty.
+        ConfigError: a bad scenario, solver or duration, or ``out`` exists and is not empty.
     """
-    if repeats < 1:
-        raise ConfigError(f"--repeats must be >= 1, got {repeats}")
+    timing = timing if timing is not None else TimingPlan(rounds=CHECK_REPEATS)
     if duration <= 0:
         raise ConfigError(f"--duration must be > 0, got {duration}")
     runs = plan(scenarios, solvers, [f"duration={duration:g}"], limits)
@@ -62,28 +51,10 @@ def measure(
         raise ConfigError(f"--out {out} exists and is not an empty folder")
     names = list(dict.fromkeys(r.solver for r in runs))
     started, t0 = now(), time.perf_counter()
-    by_key = {r.key: r for r in runs}
-    groups = list(dict.fromkeys((r.scenario.name, r.settings) for r in runs))
-    labels = [DETERMINISTIC_DIR] + [f"{TIMING_PREFIX}{i:02d}" for i in range(1, repeats + 1)]
-    orders = {label: rotated(names, k) for k, label in enumerate(labels)}
-    with Executor(jobs=jobs) as ex:  # one executor: the problems are built once for every folder
-        for label, order in orders.items():
-            todo = [by_key[(s, st, n)] for s, st in groups for n in order]
-            ex.run(
-                todo,
-                ResultsFolder(out / label),
-                command=command,
-                reference=label == DETERMINISTIC_DIR,
-            )
-            if not quiet:
-                print(
-                    f"  {label}: {', '.join(order)} ({time.perf_counter() - t0:.1f} s)",
-                    file=sys.stderr,
-                )
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(limits=1):
-        blas = blas_info()
+    with Executor(jobs=jobs, timing=timing, rotate=True) as ex:
+        ex.run(runs, ResultsFolder(out), command=command, reference=True)
+    if not quiet:
+        print(f"  measured {len(runs)} runs ({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     write_json(
         out / MEASURE_JSON,
         {
@@ -97,14 +68,11 @@ def measure(
             "settings": runs[0].settings,
             "duration_s": duration,
             "solvers": names,
-            "repeats": repeats,
-            "deterministic": DETERMINISTIC_DIR,
-            "timing": labels[1:],
-            "orders": orders,
+            "repeats": timing.rounds,
+            "block": timing.block,
             "machine": machine(),
             "packages": packages(),
             "git_commit": git_commit(),
-            "timing_blas": blas,
         },
     )
     return out

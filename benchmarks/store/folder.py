@@ -275,6 +275,7 @@ class ResultsFolder:
         native_options: dict[str, Any] | None = None,
         fingerprint: dict[str, Any] | None = None,
         where: dict[str, str] | None = None,
+        timing: dict[str, float] | None = None,
     ) -> RunRecord:
         """Write one finished run and bring the folder's three tables up to date.
 
@@ -294,9 +295,10 @@ class ResultsFolder:
             call_cost_s=call_cost_s,
             options=dict(options or {}),
             native_options=dict(native_options or {}),
-            summary=summarize_run(steps, key, build_time_s, run_status, call_cost_s),
+            summary=summarize_run(steps, key, build_time_s, run_status, call_cost_s, timing),
             fingerprint=dict(fingerprint or {}),
             where=dict(where or {}),
+            timing=dict(timing or {}),
         )
         # each table is formatted once: the same text is the run's file and its rows in the folder's
         # table (formatting floats is most of the cost of writing a run)
@@ -345,7 +347,9 @@ class ResultsFolder:
             steps.append(s)
             if len(i):
                 iters.append(i)
-            rows.append(summarize_run(s, r.key, r.build_time_s, r.run_status, r.call_cost_s))
+            rows.append(
+                summarize_run(s, r.key, r.build_time_s, r.run_status, r.call_cost_s, r.timing)
+            )
         return Results(
             path=self.path,
             meta=meta,

@@ -116,6 +116,8 @@ class RunRecord:
     #: where its unit ran: ``host``, ``cpu`` (model) and ``worker`` (``in-process`` or a Dask
     #: worker's address); empty in a mark written before the field existed (read as unknown)
     where: dict[str, str] = field(default_factory=dict)
+    #: the measurement's figures of the run (schema.TIMING_COLUMNS): intervals, rounds, noise
+    timing: dict[str, float] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -143,6 +145,7 @@ class RunRecord:
                 },
                 fingerprint=dict(data.get("fingerprint") or {}),
                 where={str(k): str(v) for k, v in dict(data.get("where") or {}).items()},
+                timing={str(k): _num(v) for k, v in dict(data.get("timing") or {}).items()},
             )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise ResultsError(f"{where}: malformed run mark ({type(e).__name__}: {e})") from None

@@ -158,6 +158,7 @@ _FIELD_NAMES = {  # in the order a difference is looked for
     "git_commit": "git commit",
     "cpu": "CPU",
     "packages": "package",
+    "timing": "timing",
 }
 
 

@@ -15,8 +15,9 @@ Every JSON file is strict JSON: a number that is not finite (NaN, infinity) is w
 
 from __future__ import annotations
 
-#: 2: strict JSON (null for NaN), fingerprints in run.json and each mark; 3: steps carry ``mode``
-SCHEMA_VERSION = 3
+#: 2: strict JSON (null for NaN), fingerprints in run.json and each mark; 3: steps carry ``mode``;
+#: 4: every step timed in interleaved rounds, summaries carry intervals (:data:`TIMING_COLUMNS`)
+SCHEMA_VERSION = 4
 
 RUN_JSON = "run.json"
 STEPS_CSV = "steps.csv"
@@ -35,7 +36,8 @@ INPUT_COLUMNS = ["ax", "ay", "atheta"]
 #: Per closed-loop step. ``x .. omega`` are the plant's true state at the step (the RMS errors use
 #: it); ``*_meas`` the state the controller measured and solved from (the same unless the scenario
 #: adds measurement noise); the inputs are those it commanded.
-#: ``solve_time_s``: wall time of the solve call (perf_counter_ns around it, the same for every solver).
+#: ``solve_time_s``: wall time of the solve call (perf_counter_ns around it, the same for every solver),
+#: the median of the step's timed solves (:mod:`benchmarks.harness.timing`).
 #: ``solver_time_s``: the solver's own reported time where it reports one (else NaN).
 #: ``cost``: the shared problem's cost at the returned input, evaluated by the harness.
 #: ``reference_cost``/``suboptimality``: tight IPOPT reference (NaN when the check is off).
@@ -94,6 +96,21 @@ ITERATION_COLUMNS = KEY_COLUMNS + [
 #: ``ratio_solver_median`` the ratio on the solvers' own clocks, where a backend without one (the
 #: compiled loops, whose timed region is one call of the compiled loop) counts its wall time.
 #: ``call_cost_s``: the fixed per-call cost, the median time of a trivial step solved after the loop.
+#: The measurement's figures (:data:`TIMING_COLUMNS`, :mod:`benchmarks.harness.timing`):
+#: ``time_median_lo_s``/``_hi_s`` the 95% interval of ``time_median_s``, ``ratio_median_lo``/``_hi``
+#: that of ``ratio_median`` (paired block bootstrap, :mod:`benchmarks.store.intervals`); ``rounds``
+#: the timed solves of each step; ``noise_rel`` the run's own noise (the median relative spread of
+#: a step's timed solves); ``resolve_max_du`` the largest difference of a re-solved step's input
+#: from the closed loop's (0: identical).
+TIMING_COLUMNS = [
+    "time_median_lo_s",
+    "time_median_hi_s",
+    "ratio_median_lo",
+    "ratio_median_hi",
+    "rounds",
+    "noise_rel",
+    "resolve_max_du",
+]
 SUMMARY_COLUMNS = KEY_COLUMNS + [
     "steps",
     "failures",
@@ -119,6 +136,7 @@ SUMMARY_COLUMNS = KEY_COLUMNS + [
     "max_violation",
     "build_time_s",
     "call_cost_s",
+    *TIMING_COLUMNS,
     "run_status",
 ]
 
@@ -153,10 +171,8 @@ RUN_FINGERPRINT_KEYS = [
     "git_commit",
     "cpu",
     "packages",  # {name: version}
+    "timing",  # {"rounds", "block"}: how the run was measured (benchmarks.harness.timing)
 ]
 
-#: A measurement folder (``nmpcbench measure``) holds ordinary results folders, one deterministic
-#: pass and timing repeats, described by this file.
+#: A measurement folder (``nmpcbench measure``) is a results folder with this file beside run.json.
 MEASURE_JSON = "measure.json"
-DETERMINISTIC_DIR = "deterministic"
-TIMING_PREFIX = "timing-"

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from benchmarks.store.keys import RunKey, base_settings
-from benchmarks.store.schema import KEY_COLUMNS, SUMMARY_COLUMNS
+from benchmarks.store.schema import KEY_COLUMNS, SUMMARY_COLUMNS, TIMING_COLUMNS
 
 SHGEOM_SHIFT_S = 1e-6  # shift of the shifted geometric mean of step times (1 microsecond)
 RATIO_BASE = "rcprop"  # ratios are each solver's time over this solver's, within one run
@@ -27,20 +27,23 @@ def summarize_run(
     build_time_s: float,
     run_status: str,
     call_cost_s: float = math.nan,
+    timing: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The summary row of one run's steps (ratios are added across runs by :func:`add_ratios`).
 
     Failed steps count in every time statistic and in ``failures``; ``subopt_*`` are over the
-    successful steps.
+    successful steps. ``timing``: the measurement's figures of the run
+    (:data:`~benchmarks.store.schema.TIMING_COLUMNS`, from its mark), NaN where not given.
     """
     row: dict[str, Any] = dict.fromkeys(SUMMARY_COLUMNS, math.nan)
     row.update(key.as_dict())
     row.update(
         build_time_s=float(build_time_s), call_cost_s=float(call_cost_s), run_status=run_status
     )
+    given = {k: v for k, v in (timing or {}).items() if k in TIMING_COLUMNS or k == "time_cold_s"}
     if d.empty:  # a run that never stepped (its solver could not be built)
         row.update(steps=0, failures=0, converged_steps=0, budget_exhausted_steps=0)
-        return row
+        return row | given
     t = d["solve_time_s"].to_numpy(float)
     ok = d["success"].astype(bool).to_numpy()
     sub = d.loc[ok, "suboptimality"].to_numpy(float)
@@ -69,6 +72,7 @@ def summarize_run(
             "max_violation": float(d["violation"].max()),
         }
     )
+    row.update(given)  # the measurement's own figures; time_cold_s: the loop's first, cold solve
     return row
 
 
