@@ -47,10 +47,14 @@ def noise(times: np.ndarray) -> float:
 
 
 def _weighted_median(sorted_values: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """Per row of ``weights`` (resamples x values, the values sorted): the lower weighted median."""
+    """Per row of ``weights`` (resamples x values, the values sorted): the weighted median, the
+    mean of the two middle values where the weights split evenly (``np.median`` for unit
+    weights, so that an interval and its point figure are the same statistic)."""
     c = np.cumsum(weights, axis=-1)
     half = c[..., -1:] / 2.0
-    return sorted_values[np.argmax(c >= half, axis=-1)]
+    lower = sorted_values[np.argmax(c >= half, axis=-1)]
+    upper = sorted_values[np.argmax(c > half, axis=-1)]
+    return (lower + upper) / 2.0
 
 
 def _blocks(n: int) -> np.ndarray:
