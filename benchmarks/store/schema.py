@@ -94,6 +94,22 @@ ITERATION_COLUMNS = KEY_COLUMNS + [
 #: ``ratio_solver_median`` the ratio on the solvers' own clocks, where a backend without one (the
 #: compiled loops, whose timed region is one call of the compiled loop) counts its wall time.
 #: ``call_cost_s``: the fixed per-call cost, the median time of a trivial step solved after the loop.
+#: The repeated timing (:data:`TIMING_COLUMNS`, NaN where a run was timed once):
+#: ``time_median_lo_s``/``time_median_hi_s`` the 95% bootstrap interval of ``time_median_s``;
+#: ``ratio_median_lo``/``ratio_median_hi`` the 95% paired block-bootstrap interval of
+#: ``ratio_median``; ``rounds`` the timed repeats of each step; ``noise_rel`` the run's machine
+#: noise, the median over steps of 1.4826 MAD / median of a step's repeated identical solves
+#: (0.05 = 5%); ``resolve_max_du`` the largest difference between a re-solved step's input and the
+#: closed loop's (0: bit-identical).
+TIMING_COLUMNS = [
+    "time_median_lo_s",
+    "time_median_hi_s",
+    "ratio_median_lo",
+    "ratio_median_hi",
+    "rounds",
+    "noise_rel",
+    "resolve_max_du",
+]
 SUMMARY_COLUMNS = KEY_COLUMNS + [
     "steps",
     "failures",
@@ -119,6 +135,7 @@ SUMMARY_COLUMNS = KEY_COLUMNS + [
     "max_violation",
     "build_time_s",
     "call_cost_s",
+    *TIMING_COLUMNS,
     "run_status",
 ]
 

@@ -27,17 +27,20 @@ def summarize_run(
     build_time_s: float,
     run_status: str,
     call_cost_s: float = math.nan,
+    timing: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The summary row of one run's steps (ratios are added across runs by :func:`add_ratios`).
 
     Failed steps count in every time statistic and in ``failures``; ``subopt_*`` are over the
-    successful steps.
+    successful steps. ``timing``: the repeated timing's columns
+    (:data:`~benchmarks.store.schema.TIMING_COLUMNS`), NaN where not given.
     """
     row: dict[str, Any] = dict.fromkeys(SUMMARY_COLUMNS, math.nan)
     row.update(key.as_dict())
     row.update(
         build_time_s=float(build_time_s), call_cost_s=float(call_cost_s), run_status=run_status
     )
+    row.update(timing or {})
     if d.empty:  # a run that never stepped (its solver could not be built)
         row.update(steps=0, failures=0, converged_steps=0, budget_exhausted_steps=0)
         return row
