@@ -12,6 +12,11 @@ from typing import Any
 
 DASH = "—"
 NOT_RECORDED = "not recorded"
+#: What an interval prints as where the run has none (timed once, or a folder from before).
+NO_INTERVAL = "no interval"
+
+#: (low, high) ends of a 95% interval, or None where the run has none.
+Interval = tuple[float, float] | None
 
 
 def num(value: Any) -> float | None:
@@ -56,6 +61,50 @@ def fmt_ratio(value: Any) -> str:
     """A time ratio to one decimal."""
     v = num(value)
     return DASH if v is None else f"{v:.1f}"
+
+
+def interval_of(row: Any, lo: str, hi: str) -> Interval:
+    """The interval in columns ``lo`` and ``hi`` of a summary row (a mapping); None where either is
+    absent or not finite (a folder without the columns, or a run timed once)."""
+    if row is None:
+        return None
+    ends = (num(row.get(lo)), num(row.get(hi)))
+    return None if ends[0] is None or ends[1] is None else (ends[0], ends[1])
+
+
+def fmt_ms_ci(seconds: Any, ci: Interval) -> str:
+    """Seconds as milliseconds with their 95% interval: ``0.0123 [0.0120, 0.0127]``, or
+    ``0.0123 (no interval)``."""
+    point = fmt_ms(seconds)
+    if point == DASH:
+        return DASH
+    if ci is None:
+        return f"{point} ({NO_INTERVAL})"
+    return f"{point} [{fmt_ms(ci[0])}, {fmt_ms(ci[1])}]"
+
+
+def _ratio_decimals(value: float) -> int:
+    """One decimal from 1 up, two significant figures below (0.21, 0.021)."""
+    if abs(value) >= 1 or value == 0:
+        return 1
+    return max(1 - math.floor(math.log10(abs(value))), 1)
+
+
+def fmt_ratio_ci(value: Any, ci: Interval) -> str:
+    """A time ratio with its 95% interval, the ends to the point's decimals: ``48.5× [45.1, 52.0]``,
+    ``0.21× [0.19, 0.24]``, or ``48.5× (no interval)``."""
+    v = num(value)
+    if v is None:
+        return DASH
+    d = _ratio_decimals(v)
+    if ci is None:
+        return f"{v:.{d}f}× ({NO_INTERVAL})"
+    return f"{v:.{d}f}× [{ci[0]:.{d}f}, {ci[1]:.{d}f}]"
+
+
+def fmt_factor(value: float) -> str:
+    """A factor between two ratios: ``2.7×``, ``0.45×``."""
+    return f"{value:.{_ratio_decimals(value)}f}×"
 
 
 def fmt_ms(seconds: Any) -> str:
@@ -114,9 +163,13 @@ def _cell(text: Any) -> str:
     return escaped(text).replace("|", "\\|")
 
 
-def md_table(title: str, header: Sequence[str], rows: Iterable[Sequence[Any]]) -> list[str]:
-    """A pipe table preceded by its one-line bold title (so two reports diff cleanly)."""
-    lines = [f"**{title}**", "", "| " + " | ".join(_cell(h) for h in header) + " |"]
+def md_table(
+    title: str, header: Sequence[str], rows: Iterable[Sequence[Any]], note: str | None = None
+) -> list[str]:
+    """A pipe table preceded by its one-line bold title (so two reports diff cleanly) and, if
+    given, a one-line ``note`` under the title (what the table's brackets are)."""
+    lines = [f"**{title}**", ""] + ([note, ""] if note else [])
+    lines.append("| " + " | ".join(_cell(h) for h in header) + " |")
     lines.append("|" + "|".join(" --- " for _ in header) + "|")
     for r in rows:
         lines.append("| " + " | ".join(_cell(c) for c in r) + " |")

@@ -15,12 +15,21 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from benchmarks.report.fmt import num
+from benchmarks.report.fmt import NO_INTERVAL, Interval, escaped, interval_of, num
 from benchmarks.report.names import solver_order
 from benchmarks.store import Results, RunKey, RunMeta
 from solvers.errors import ResultsError
 
 PAPER_FIGURES = Path(__file__).with_name("paper_figures.toml")
+
+#: The summary columns holding the 95% interval of a statistic; a statistic not named here has
+#: none (a mean or a maximum of step times).
+INTERVAL_COLUMNS = {
+    "time_median_s": ("time_median_lo_s", "time_median_hi_s"),
+    "ratio_median": ("ratio_median_lo", "ratio_median_hi"),
+}
+#: What the brackets are, where run.json's ``timing`` entry has no ``interval`` text.
+INTERVAL_RULE = "95% bootstrap interval over blocks of steps"
 
 
 def load_paper(path: Path = PAPER_FIGURES) -> dict[str, Any]:
@@ -161,6 +170,23 @@ class Run:
         RCPROP."""
         row = self.row(scenario, settings, solver)
         return None if row is None else num(row[metric])
+
+    def interval(self, scenario: str, settings: str, solver: str, metric: str) -> Interval:
+        """The 95% interval of ``metric`` (a summary column of :data:`INTERVAL_COLUMNS`) of one
+        run; None where the run did not finish, the statistic has no interval or the run none."""
+        cols = INTERVAL_COLUMNS.get(metric)
+        return None if cols is None else interval_of(self.row(scenario, settings, solver), *cols)
+
+    @property
+    def interval_note(self) -> str:
+        """The line under a table that prints intervals: what its brackets are (run.json's
+        ``timing`` entry ``interval`` where the harness wrote one)."""
+        rule = self.meta.timing.get("interval") or INTERVAL_RULE
+        return (
+            f'In brackets: {escaped(rule)}; "{NO_INTERVAL}" where the run has none (each step '
+            "timed once). Only the medians on the harness's clock have one: a mean, a maximum "
+            "or an own-clock figure has none."
+        )
 
     def params(self, scenario: str, settings: str) -> dict[str, Any]:
         """The full parameter dict of one scenario and settings (run.json writes one per plan)."""

@@ -11,9 +11,11 @@ from benchmarks.report.fmt import (
     DASH,
     fmt_int,
     fmt_ms,
+    fmt_ms_ci,
     fmt_paper_rms,
     fmt_pct,
     fmt_ratio,
+    fmt_ratio_ci,
     fmt_rms,
     fmt_sig,
     md_table,
@@ -99,15 +101,15 @@ def _measured_rows(
     def of_steps(name: str) -> Callable[[str, Row], str]:
         return lambda s, r: f"{fmt_int(r[name])} of {fmt_int(r['steps'])}"
 
+    def with_interval(metric: str, fmt: Callable[[Any, Any], str]) -> Callable[[str, Row], str]:
+        return lambda s, r: fmt(r[metric], run.interval(scenario, settings, s, metric))
+
     return [
-        ("Median time / step (ms)", col("time_median_s", fmt_ms)),
+        ("Median time / step (ms) [95% interval]", with_interval("time_median_s", fmt_ms_ci)),
         ("p95 time / step (ms)", col("time_p95_s", fmt_ms)),
         ("Shifted geometric mean time (ms)", col("time_shgeom_s", fmt_ms)),
         ("First (cold) step (ms)", col("time_cold_s", fmt_ms)),
-        (
-            "Median time ratio, one decimal",
-            lambda s, r: fmt_ratio(run.ratio(scenario, settings, s, "ratio_median")),
-        ),
+        ("Median time ratio [95% interval]", with_interval("ratio_median", fmt_ratio_ci)),
         ("Median time, solver's own clock (ms)", col("solver_time_median_s", fmt_ms)),
         (
             "Median time ratio, own clocks",
@@ -169,5 +171,5 @@ def side_by_side(run: Run, key: str, table: dict[str, Any], scenario: str) -> li
     return (
         [f"### {table['title'].split(':')[0]}: scenario {scenario}", ""]
         + ([" ".join(notes), ""] if notes else [])
-        + md_table(title, header, body)
+        + md_table(title, header, body, note=run.interval_note)
     )

@@ -1,8 +1,10 @@
 """Section 2 of the report: one line per claim of the paper, its words quoted, its own figure (from
 its tables) and this run's, with whether the claim holds here.
 
-The claims and how each kind is judged are declared in :file:`paper_figures.toml`; speed claims
-compare truncated ratios, like the paper prints them, and a ratio over failed steps decides nothing.
+The claims and how each kind is judged are declared in :file:`paper_figures.toml`. A speed claim is
+judged by the 95% interval of the measured ratio against the range the paper's truncated whole
+ratio stands for (:func:`speed_words`), never by one number; a ratio over failed steps decides
+nothing.
 Where the run has replayed (work-precision) steps, each speed claim also gets the ratio at equal
 accuracy (:mod:`benchmarks.report.precision`) and each study the fastest setup at each accuracy
 level; where it has none, the verdict says its ratios compare unequal accuracies.
@@ -13,8 +15,16 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from benchmarks.report.fmt import fmt_ratio, fmt_rms, num, truncated
-from benchmarks.report.model import Run
+from benchmarks.report.fmt import (
+    Interval,
+    fmt_factor,
+    fmt_ratio,
+    fmt_ratio_ci,
+    fmt_rms,
+    num,
+    truncated,
+)
+from benchmarks.report.model import INTERVAL_COLUMNS, Run
 from benchmarks.report.names import BENCHMARKS, PAPER_SOLVERS, display_name, paper_name
 from benchmarks.report.precision import (
     equal_accuracy,
@@ -45,10 +55,18 @@ def section_verdict(run: Run) -> list[str]:
         (
             "One line per claim of the paper: its words in quotes, the paper's figure, then "
             "this run's. Ratios are a benchmark's time per step over RCPROP's in the same "
-            "scenario and settings of this run. The paper prints its ratios as truncated whole "
-            "numbers of its own times (0.0121 / 0.0014 = 8.6 is printed 8), so each measured "
-            "ratio is truncated the same way for the comparison, like with like, and also given "
-            "to one decimal."
+            "scenario and settings of this run, truncated as the paper prints them and to one "
+            "decimal. The paper prints its ratios as truncated whole numbers of its own times "
+            "(0.0121 / 0.0014 = 8.6 is printed 8), so a claim printed N stands for the range "
+            "[N, N+1). A speed claim is judged by the 95% interval of the measured ratio, never "
+            'by one number: "reproduced" when the interval overlaps the paper\'s range; "larger '
+            'than the paper\'s" or "smaller than the paper\'s" when it lies entirely above or '
+            "below it, with the factor (the interval's midpoint over the range's nearest end); "
+            '"contradicted" when it lies entirely at or below 1 (RCPROP not faster); "no '
+            'interval: not decided" where the run has none. An average claim is judged by the '
+            "median ratio's interval (a mean of step times has none: a few slow steps, the cold "
+            "first one or an interruption, move it), a max claim has no interval (a maximum is "
+            f"one step). {run.interval_note}"
         ),
         "",
     ]
@@ -207,24 +225,63 @@ def rms_judgement(claim: dict[str, Any], rc: RMS, peers: dict[str, RMS]) -> tupl
     return text, f"{'holds' if ok else 'does not hold'} (comparable read as: within {tol:.0%})"
 
 
+#: How a verdict line names a ratio column.
+_STATISTIC = {"ratio_mean": "mean", "ratio_median": "median", "ratio_max": "max"}
+
+
+def speed_words(ci: Interval, paper: int) -> str:
+    """The verdict on a speed claim printed ``paper`` (a truncated whole ratio: the range
+    [paper, paper + 1)) from the 95% interval ``ci`` of the measured ratio.
+
+    "contradicted" when the interval lies at or below 1; "reproduced" when it overlaps the range;
+    "larger than the paper's" or "smaller than the paper's" when it lies above or below it, with
+    the interval's midpoint over the range's nearest end; without an interval, not decided.
+    """
+    if ci is None:
+        return "no interval: not decided"
+    lo, hi = ci
+    top = paper + 1
+    if hi <= 1:
+        return "contradicted: RCPROP is not faster"
+    if lo < top and hi >= paper:
+        return "reproduced"
+    mid = (lo + hi) / 2
+    if lo >= top:
+        return f"larger than the paper's, {fmt_factor(mid / top)} the top of its range [{paper}, {top})"
+    return (
+        f"smaller than the paper's, {fmt_factor(mid / paper)} the bottom of its range "
+        f"[{paper}, {top})"
+    )
+
+
 def _measured_speed(run: Run, claim: dict[str, Any], scenario: str, settings: str) -> str:
     solver = claim["solver"]
     rows = {s: run.row(scenario, settings, s) for s in ("rcprop", solver)}
     for s, row in rows.items():
         if row is None:
             return f"not measured ({s} did not run)"
-    v = run.ratio(scenario, settings, solver, claim["metric"])
+    metric = claim["metric"]
+    v = run.ratio(scenario, settings, solver, metric)
     if v is None:
         return "not measured (no times)"
+    # the ratio whose interval judges the claim: its own, or the one paper_figures.toml names
+    judge = claim.get("judged_by", metric)
+    ci = run.interval(scenario, settings, solver, judge)
+    if judge == metric:
+        text = f"{truncated(v)} ({fmt_ratio(v) if ci is None else fmt_ratio_ci(v, ci)})"
+    else:
+        judged = run.ratio(scenario, settings, solver, judge)
+        text = (
+            f"{_STATISTIC.get(metric, metric)} {truncated(v)} ({fmt_ratio(v)}), judged by the "
+            f"{_STATISTIC.get(judge, judge)} ratio "
+            + (f"{fmt_ratio(judged)}×" if ci is None else fmt_ratio_ci(judged, ci))
+        )
     failed = {s: int(row["failures"]) for s, row in rows.items()}  # type: ignore[index]
     if any(failed.values()):
         # a failed solve is never counted as a fast one: a ratio over failed steps decides nothing
         which = ", ".join(f"{display_name(s)} {n}" for s, n in failed.items() if n)
-        return f"{truncated(v)} ({fmt_ratio(v)}): not decided, failed steps ({which})"
-    if math.floor(v) >= claim["paper"]:
-        verdict = "holds"
-    elif v > 1:
-        verdict = "RCPROP faster, by less than the paper's factor"
-    else:
-        verdict = "does not hold: RCPROP is not faster"
-    return f"{truncated(v)} ({fmt_ratio(v)}): {verdict}"
+        return f"{text}: not decided, failed steps ({which})"
+    words = speed_words(ci, int(claim["paper"]))
+    if judge not in INTERVAL_COLUMNS:
+        words += f" (a {_STATISTIC.get(judge, judge)} ratio has no interval)"
+    return f"{text}: {words}"
