@@ -12,7 +12,7 @@ from typing import Any
 
 DASH = "—"
 NOT_RECORDED = "not recorded"
-#: What an interval prints as where the run has none (timed once, or a folder from before).
+#: What an interval prints as where the run has none (timed once, or a folder without the columns).
 NO_INTERVAL = "no interval"
 
 #: (low, high) ends of a 95% interval, or None where the run has none.

@@ -1,18 +1,31 @@
 """Section 1 of the report: the title, the run's provenance (run.json) and its completeness.
 
-Completeness names everything a reader must know before trusting a figure: planned runs not on
-disk, top-level tables that disagree with ``runs/``, the paper's solvers that did not run, runs that
-did not end "done", and failed steps per run.
+The measurement says how each step was timed (run.json's ``timing`` entries ``rounds``, ``block``
+and ``interval``), how noisy the runs were (``noise_rel`` of summary.csv) and warns where a run's
+ratios should not be trusted: its noise above :data:`NOISE_WARN`, or a re-solved step whose input
+differs from the closed loop's by more than :data:`RESOLVE_WARN`. Completeness names everything a
+reader must know before trusting a figure: planned runs not on disk, top-level tables that disagree
+with ``runs/``, the paper's solvers that did not run, runs that did not end "done", and failed steps
+per run.
 """
 
 from __future__ import annotations
 
 import shlex
 
-from benchmarks.report.fmt import NOT_RECORDED, bullets, fmt_sig, num
+from benchmarks.report.fmt import NOT_RECORDED, bullets, escaped, fmt_pct, fmt_sig, num
 from benchmarks.report.model import Run
 from benchmarks.report.names import PAPER_SOLVERS
 from benchmarks.store.schema import KEY_COLUMNS, RUNS_DIR
+
+#: A run whose noise (the median over steps of the relative spread of its repeated identical
+#: solves) passes this is flagged: pyperf warns when the standard deviation passes 10% of the mean.
+NOISE_WARN = 0.10
+#: A re-solved step whose input differs from the closed loop's by more than this (the largest
+#: absolute difference of any input) was another computation than the one assessed.
+RESOLVE_WARN = 1e-6
+#: The entries of run.json's ``timing`` that describe the repeated measurement, in print order.
+MEASUREMENT_KEYS = ("rounds", "block", "interval")
 
 
 def section_header(run: Run, generated: str) -> list[str]:
@@ -52,11 +65,71 @@ def section_header(run: Run, generated: str) -> list[str]:
                 f"Invocation {k}: {_command(inv['command'])} ({inv['started']} to "
                 f"{inv['finished'] or 'interrupted'})"
             )
-    return lines + bullets(items) + completeness(run)
+    return lines + bullets(items) + measurement(run) + completeness(run)
 
 
 def _command(command: list[str] | None) -> str:
     return f"`{shlex.join(command)}`" if command else NOT_RECORDED
+
+
+def _run_name(row: dict) -> str:
+    return "/".join(str(row[c]) for c in KEY_COLUMNS)
+
+
+def _column(run: Run, name: str) -> list[tuple[float, dict]]:
+    """The finite values of summary column ``name`` with their rows (none: the column is absent
+    or empty, as in a folder whose steps were timed once)."""
+    out = []
+    for row in run.summary.to_dict("records"):
+        v = num(row.get(name))
+        if v is not None:
+            out.append((v, row))
+    return out
+
+
+def measurement(run: Run) -> list[str]:
+    """How the steps were timed and how noisy the runs were, with a warning line for each reason
+    not to trust a run's ratios: noise above :data:`NOISE_WARN`, a re-solve above
+    :data:`RESOLVE_WARN`."""
+    timing = run.meta.timing
+    items = [f"Timing, {k}: {escaped(timing[k])}" for k in MEASUREMENT_KEYS if timing.get(k)]
+    rounds = sorted({int(v) for v, _ in _column(run, "rounds")})
+    if rounds:
+        each = str(rounds[0]) if len(rounds) == 1 else f"{rounds[0]} to {rounds[-1]}"
+        items.append(f"Timed repeats (rounds) of each step: {each}")
+    else:
+        items.append("Timed repeats (rounds) of each step: not recorded (no interval)")
+    noise = _column(run, "noise_rel")
+    if noise:
+        lo, hi = min(v for v, _ in noise), max(v for v, _ in noise)
+        items.append(
+            f"Measurement noise: {fmt_pct(lo)} to {fmt_pct(hi)} over {len(noise)} runs (each "
+            "run's median over steps of the relative spread, 1.4826 MAD / median, of a step's "
+            "repeated identical solves)"
+        )
+    else:
+        items.append("Measurement noise: not recorded (no interval)")
+    lines = ["**Measurement.**", "", *bullets(items)]
+    noisy = [(v, r) for v, r in noise if v > NOISE_WARN]
+    if noisy:
+        runs = ", ".join(f"{_run_name(r)} ({fmt_pct(v)})" for v, r in noisy)
+        plural = "s" if len(noisy) > 1 else ""
+        warning = (
+            f"**Warning: noise above {fmt_pct(NOISE_WARN)}** in {len(noisy)} run{plural}: "
+            f"{runs}. Their times and ratios should not be trusted; rerun them on a quieter "
+            "machine."
+        )
+        lines += [warning, ""]
+    moved = [(v, r) for v, r in _column(run, "resolve_max_du") if v > RESOLVE_WARN]
+    if moved:
+        runs = ", ".join(f"{_run_name(r)} ({fmt_sig(v, 2)})" for v, r in moved)
+        warning = (
+            "**Warning: re-solved steps differ from the closed loop's** by more than "
+            f"{RESOLVE_WARN:g} in an input, in {runs}: what was re-timed was not what the closed "
+            "loop solved."
+        )
+        lines += [warning, ""]
+    return lines
 
 
 def completeness(run: Run) -> list[str]:
