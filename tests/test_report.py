@@ -486,3 +486,161 @@ def test_the_convergence_caption_names_the_solvers_without_a_trace(
     ResultsFolder(folder).rebuild()
     (caption,) = [line for line in _markdown(folder).splitlines() if "Convergence within" in line]
     assert caption.endswith("Without a per-iteration trace (the solver reports none): IPOPT (IP).*")
+
+
+# -- intervals, the verdict's words, the measurement's noise -------------------------------------
+
+#: The repeated timing's columns of summary.csv (schema.TIMING_COLUMNS), as the harness writes them.
+TIMED = {
+    "rcprop": {
+        "time_median_lo_s": 11.9e-6,
+        "time_median_hi_s": 12.4e-6,
+        "ratio_median_lo": 1.0,
+        "ratio_median_hi": 1.0,
+        "rounds": 5,
+        "noise_rel": 0.02,
+        "resolve_max_du": 0.0,
+    },
+    "ipopt": {
+        "time_median_lo_s": 0.571e-3,
+        "time_median_hi_s": 0.612e-3,
+        "ratio_median_lo": 45.1,
+        "ratio_median_hi": 52.0,
+        "rounds": 5,
+        "noise_rel": 0.04,
+        "resolve_max_du": 0.0,
+    },
+}
+
+
+def _timed(folder: Path, timed: dict[str, dict[str, float]], failed: str = "", **meta_timing: str):
+    """The folder as read, its summary rows given the repeated timing's columns by hand (``timed``
+    per solver) and no failed step but one of solver ``failed``, run.json's ``timing`` given
+    ``meta_timing``."""
+    import dataclasses
+
+    from benchmarks.report.model import Run
+
+    res = ResultsFolder(folder).read()
+    summary = res.summary.copy()
+    summary["failures"] = (summary["solver"] == failed).astype(int)
+    for solver, values in timed.items():
+        for col, v in values.items():
+            summary.loc[summary["solver"] == solver, col] = v
+    meta = dataclasses.replace(res.meta, timing={**res.meta.timing, **meta_timing})
+    return Run(dataclasses.replace(res, summary=summary, meta=meta), load_paper())
+
+
+def _claim(solver: str, metric: str) -> dict:
+    (claim,) = [
+        c
+        for c in load_paper()["claims"]
+        if c["table"] == 1 and c.get("solver") == solver and c.get("metric") == metric
+    ]
+    return claim
+
+
+def test_speed_words_judge_the_interval_against_the_papers_range() -> None:
+    from benchmarks.report.verdict import speed_words
+
+    # a claim printed 17 stands for [17, 18)
+    assert speed_words((16.2, 17.9), 17) == "reproduced"
+    assert speed_words((12.0, 17.0), 17) == "reproduced"  # touches its low end
+    assert speed_words((17.9, 30.0), 17) == "reproduced"
+    assert speed_words((18.0, 22.0), 17) == (
+        "larger than the paper's, 1.1× the top of its range [17, 18)"
+    )
+    assert speed_words((6.0, 7.6), 17) == (
+        "smaller than the paper's, 0.40× the bottom of its range [17, 18)"
+    )
+    assert speed_words((0.5, 1.0), 17) == "contradicted: RCPROP is not faster"
+    assert speed_words((0.9, 1.2), 2).startswith("smaller than the paper's")  # not all below 1
+    assert speed_words(None, 17) == "no interval: not decided"
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "words"),
+    [
+        (16.5, 17.6, "reproduced"),
+        (45.1, 52.0, "larger than the paper's, 2.7× the top of its range [17, 18)"),
+        (5.0, 7.0, "smaller than the paper's, 0.35× the bottom of its range [17, 18)"),
+        (0.6, 0.95, "contradicted: RCPROP is not faster"),
+    ],
+)
+def test_the_verdict_line_judges_by_the_interval(results: Path, lo, hi, words) -> None:
+    from benchmarks.report.verdict import verdict_line
+
+    ip = {**TIMED["ipopt"], "ratio_median_lo": lo, "ratio_median_hi": hi}
+    run = _timed(results, {**TIMED, "ipopt": ip})
+    line = verdict_line(run, _claim("ipopt", "ratio_mean"))
+    point = run.ratio("eight", "duration=1.0", "ipopt", "ratio_median")
+    assert f"judged by the median ratio {point:.1f}× [{lo:.1f}, {hi:.1f}]: {words}." in line
+    # one number never decides: the max claim has no interval
+    line = verdict_line(run, _claim("ipopt", "ratio_max"))
+    assert line.endswith("no interval: not decided (a max ratio has no interval).")
+
+
+def test_a_ratio_over_failed_steps_decides_nothing_even_with_an_interval(results: Path) -> None:
+    from benchmarks.report.verdict import verdict_line
+
+    run = _timed(results, TIMED, failed="rcprop")
+    line = verdict_line(run, _claim("ipopt", "ratio_mean"))
+    assert "[45.1, 52.0]: not decided, failed steps (RCPROP 1)." in line
+
+
+def test_tables_print_each_median_with_its_interval(results: Path) -> None:
+    from benchmarks.report.tables import section_tables
+
+    run = _timed(results, TIMED, interval="95% bootstrap over 12 blocks of 40 steps")
+    text = "\n".join(section_tables(run))
+    (row,) = [ln for ln in text.splitlines() if ln.startswith("| Median time ratio [95% interval]")]
+    assert "| 1.0× [1.0, 1.0] |" in row and "× [45.1, 52.0] |" in row
+    (row,) = [ln for ln in text.splitlines() if ln.startswith("| Median time / step (ms) [95%")]
+    assert "[0.0119, 0.0124] |" in row and "[0.571, 0.612] |" in row
+    assert "In brackets: 95% bootstrap over 12 blocks of 40 steps;" in text  # run.json's words
+
+
+def test_the_header_prints_the_noise_and_warns(results: Path) -> None:
+    from benchmarks.report.header import section_header
+
+    quiet = "\n".join(section_header(_timed(results, TIMED, rounds="5, interleaved"), "now"))
+    assert "- Timing, rounds: 5, interleaved" in quiet
+    assert "- Timed repeats (rounds) of each step: 5" in quiet
+    assert "- Measurement noise: 2.0% to 4.0% over 2 runs" in quiet
+    assert "Warning" not in quiet
+    noisy = {
+        "rcprop": {**TIMED["rcprop"], "resolve_max_du": 3e-4},
+        "ipopt": {**TIMED["ipopt"], "noise_rel": 0.15, "rounds": 3},
+    }
+    text = "\n".join(section_header(_timed(results, noisy), "now"))
+    assert "- Timed repeats (rounds) of each step: 3 to 5" in text
+    assert (
+        "**Warning: noise above 10%** in 1 run: eight/duration=1.0/ipopt (15%). Their times and "
+        "ratios should not be trusted"
+    ) in text
+    assert (
+        "**Warning: re-solved steps differ from the closed loop's** by more than 1e-06 in an "
+        "input, in eight/duration=1.0/rcprop (0.00030): what was re-timed was not what the closed "
+        "loop solved."
+    ) in text
+
+
+def test_a_folder_without_intervals_says_no_interval(results: Path, markdown: str) -> None:
+    """The real run's steps were timed once: its timing columns are empty, and a summary without
+    them at all (a folder written before them) reports the same."""
+    import dataclasses
+
+    from benchmarks.report.verdict import verdict_line
+
+    assert "| Median time ratio [95% interval] | — | 1.0× (no interval) |" in markdown
+    assert "- Measurement noise: not recorded (no interval)" in markdown
+    res = ResultsFolder(results).read()
+    bare = res.summary.drop(columns=schema.TIMING_COLUMNS).assign(failures=0)
+    old = dataclasses.replace(res, summary=bare)
+    text = build(old, "now").markdown
+    assert "(no interval)" in text and "Measurement noise: not recorded (no interval)" in text
+    from benchmarks.report.model import Run
+
+    line = verdict_line(Run(old, load_paper()), _claim("ipopt", "ratio_mean"))
+    point = Run(old, load_paper()).ratio("eight", "duration=1.0", "ipopt", "ratio_median")
+    assert f"judged by the median ratio {point:.1f}×: no interval: not decided." in line
