@@ -72,15 +72,15 @@ def interval_of(row: Any, lo: str, hi: str) -> Interval:
     return None if ends[0] is None or ends[1] is None else (ends[0], ends[1])
 
 
-def fmt_ms_ci(seconds: Any, ci: Interval) -> str:
+def fmt_ms_ci(seconds: Any, ci: Interval, unit: str = "") -> str:
     """Seconds as milliseconds with their 95% interval: ``0.0123 [0.0120, 0.0127]``, or
-    ``0.0123 (no interval)``."""
+    ``0.0123 (no interval)``; ``unit`` follows the point (``" ms"`` in a sentence)."""
     point = fmt_ms(seconds)
     if point == DASH:
         return DASH
     if ci is None:
-        return f"{point} ({NO_INTERVAL})"
-    return f"{point} [{fmt_ms(ci[0])}, {fmt_ms(ci[1])}]"
+        return f"{point}{unit} ({NO_INTERVAL})"
+    return f"{point}{unit} [{fmt_ms(ci[0])}, {fmt_ms(ci[1])}]"
 
 
 def _ratio_decimals(value: float) -> int:

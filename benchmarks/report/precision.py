@@ -8,14 +8,16 @@ and computes, with pandas alone (no matplotlib, no solver):
 - :func:`work_precision`: per setup, median and p95 time per step against median and p95
   suboptimality, and the failure rate;
 - :func:`closed_loop_points`: per setup, RMS position tracking against median time;
-- :func:`equal_accuracy` and :func:`fastest_at`: a peer's time over RCPROP's at RCPROP's own median
-  suboptimality, and the fastest setup at an accuracy level;
+- :func:`monotone_fit`, :func:`equal_accuracy` and :func:`fastest_at`: a solver's time fitted
+  monotone in accuracy over its setups, a peer's fitted time over RCPROP's at RCPROP's own median
+  suboptimality, and the fastest setup at an accuracy level by the same fit;
 - :func:`profile_ratios` and :func:`profile_curve`: performance profiles (Dolan and Moré, 2002).
 
 The rules, stated once here and in the report: a failed step counts as infinitely suboptimal
 (:data:`FAILED_SUBOPT`), so a p95 shows failures; a suboptimality below :data:`PRECISION_FLOOR`,
 or negative (the reference itself is only that accurate), counts and is drawn as that floor. Time
-statistics take every step, failed ones included, with the time they took.
+statistics take every step, failed ones included, with the time they took; where summary.csv has
+a run's median time and its interval (the repeated timing), they are taken from there.
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import isotonic_regression
 
+from benchmarks.report.fmt import Interval
 from benchmarks.report.model import as_number, parse_settings
 from benchmarks.report.names import solver_order
 
@@ -68,6 +72,7 @@ PRECISION_COLUMNS = [
     "solve_time_s",
     "suboptimality",
     "success",
+    "settings",
 ]
 _STATE = ["x", "y", "x_ref", "y_ref"]
 #: What one setup is keyed by (the study, then the setup within it).
@@ -153,6 +158,7 @@ def precision_steps(results: Any) -> pd.DataFrame:
             "solve_time_s": steps["solve_time_s"].to_numpy(dtype=float),
             "suboptimality": steps["suboptimality"].to_numpy(dtype=float),
             "success": steps["success"].astype(bool).to_numpy(),
+            "settings": steps["settings"].to_numpy(),
         }
     )
     for c in _STATE:
@@ -208,18 +214,69 @@ def _ordered(table: pd.DataFrame) -> pd.DataFrame:
     return t.drop(columns=["_s", "_v"]).reset_index(drop=True)
 
 
-def work_precision(frame: pd.DataFrame) -> pd.DataFrame:
+#: The per-run figures taken from summary.csv where it has them: the median time and its interval,
+#: and the paired ratio to the base run with its interval.
+SUMMARY_TIMES = [
+    "time_median_s",
+    "time_median_lo_s",
+    "time_median_hi_s",
+    "ratio_median",
+    "ratio_median_lo",
+    "ratio_median_hi",
+]
+
+
+def _summary_times(summary: pd.DataFrame | None) -> dict[tuple[str, str, str], dict[str, float]]:
+    """(scenario, settings, solver) -> the :data:`SUMMARY_TIMES` of that run (NaN where summary.csv
+    has no such column or no value)."""
+    if summary is None or summary.empty:
+        return {}
+    cols = {
+        c: summary[c] if c in summary else pd.Series(math.nan, index=summary.index)
+        for c in SUMMARY_TIMES
+    }
+    keys = zip(summary["scenario"], summary["settings"], summary["solver"], strict=True)
+    out = {}
+    for i, key in zip(summary.index, keys, strict=True):
+        out[tuple(map(str, key))] = {c: _finite(cols[c].loc[i]) for c in SUMMARY_TIMES}
+    return out
+
+
+def _finite(value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return math.nan
+    return v if math.isfinite(v) else math.nan
+
+
+def _times(g: pd.DataFrame, runs: dict[tuple[str, str, str], dict[str, float]]) -> dict[str, float]:
+    """The median time of one setup's steps ``g`` and its interval and ratio: summary.csv's where
+    it has the run's median, else the steps' median, without interval or ratio."""
+    settings = list(dict.fromkeys(g["settings"]))
+    row = runs.get((str(g["scenario"].iloc[0]), str(settings[0]), str(g["solver"].iloc[0])))
+    if len(settings) == 1 and row is not None and not math.isnan(row["time_median_s"]):
+        return dict(row)
+    out = dict.fromkeys(SUMMARY_TIMES, math.nan)
+    out["time_median_s"] = quantile(g["solve_time_s"], 0.5)
+    return out
+
+
+def work_precision(frame: pd.DataFrame, summary: pd.DataFrame | None = None) -> pd.DataFrame:
     """One row per setup of the replayed steps of ``frame`` (of :func:`precision_steps`).
 
-    Columns: :data:`STUDY_KEY`, :data:`SETUP_KEY`, ``steps``, ``time_median_s``, ``time_p95_s``
-    (every step, failed ones with their time), ``subopt_median``, ``subopt_p95`` (the rules of
-    :func:`step_subopt`: a failed step is inf, small values the floor), ``failure_rate``.
+    Columns: :data:`STUDY_KEY`, :data:`SETUP_KEY`, ``steps``, ``time_median_s`` (and
+    :data:`SUMMARY_TIMES`: from ``summary``, the run's summary.csv rows, where it has the run's
+    median; else the median of the steps, every one, failed ones with their time, and NaN),
+    ``time_p95_s``, ``subopt_median``, ``subopt_p95`` (the rules of :func:`step_subopt`: a failed
+    step is inf, small values the floor), ``failure_rate``.
     """
     d = frame[frame["mode"] == REPLAY]
-    cols = [*STUDY_KEY, *SETUP_KEY, "steps", "time_median_s", "time_p95_s"]
+    cols = [*STUDY_KEY, *SETUP_KEY, "steps", *SUMMARY_TIMES, "time_p95_s"]
     cols += ["subopt_median", "subopt_p95", "failure_rate"]
     if d.empty:
         return pd.DataFrame(columns=cols)
+    runs = _summary_times(summary)
     d = d.assign(_sub=step_subopt(d))
     rows = []
     for key, g in d.groupby([*STUDY_KEY, *SETUP_KEY], sort=False):
@@ -228,7 +285,7 @@ def work_precision(frame: pd.DataFrame) -> pd.DataFrame:
             {
                 **dict(zip([*STUDY_KEY, *SETUP_KEY], key, strict=True)),
                 "steps": len(g),
-                "time_median_s": quantile(t, 0.5),
+                **_times(g, runs),
                 "time_p95_s": quantile(t, 0.95),
                 "subopt_median": quantile(g["_sub"], 0.5),
                 "subopt_p95": quantile(g["_sub"], 0.95),
@@ -243,12 +300,13 @@ def _rms(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
-def closed_loop_points(frame: pd.DataFrame) -> pd.DataFrame:
-    """One row per setup of the closed-loop steps of ``frame``: ``time_median_s``, the RMS position
-    errors ``rms_x``, ``rms_y`` (m, as summary.csv computes them), ``failure_rate``, ``steps``.
+def closed_loop_points(frame: pd.DataFrame, summary: pd.DataFrame | None = None) -> pd.DataFrame:
+    """One row per setup of the closed-loop steps of ``frame``: ``time_median_s`` and
+    :data:`SUMMARY_TIMES` (as :func:`work_precision` takes them), the RMS position errors
+    ``rms_x``, ``rms_y`` (m, as summary.csv computes them), ``failure_rate``, ``steps``.
     A setup run both with and without the reference counts once, without it."""
     d = frame[frame["mode"] == CLOSED_LOOP]
-    cols = [*STUDY_KEY, *SETUP_KEY, "steps", "time_median_s", "rms_x", "rms_y", "failure_rate"]
+    cols = [*STUDY_KEY, *SETUP_KEY, "steps", *SUMMARY_TIMES, "rms_x", "rms_y", "failure_rate"]
     if d.empty:
         return pd.DataFrame(columns=cols)
     # A precision sweep runs each default setup twice in closed loop: with the reference (for the
@@ -258,13 +316,14 @@ def closed_loop_points(frame: pd.DataFrame) -> pd.DataFrame:
     rows = list(d[keys].itertuples(index=False, name=None))
     without = {k for k, ref in zip(rows, d["reference"], strict=True) if not ref}
     d = d[[not (ref and k in without) for k, ref in zip(rows, d["reference"], strict=True)]]
+    runs = _summary_times(summary)
     rows = []
     for key, g in d.groupby([*STUDY_KEY, *SETUP_KEY], sort=False):
         rows.append(
             {
                 **dict(zip([*STUDY_KEY, *SETUP_KEY], key, strict=True)),
                 "steps": len(g),
-                "time_median_s": quantile(g["solve_time_s"], 0.5),
+                **_times(g, runs),
                 "rms_x": _rms(g["x"].to_numpy(float), g["x_ref"].to_numpy(float)),
                 "rms_y": _rms(g["y"].to_numpy(float), g["y_ref"].to_numpy(float)),
                 "failure_rate": float((~g["success"]).mean()),
@@ -287,15 +346,97 @@ def one_study(table: pd.DataFrame, key: tuple[str, str, str]) -> pd.DataFrame:
     return table[m]
 
 
+def monotone_fit(subopt: Any, values: Any) -> np.ndarray:
+    """``values`` (times or ratios, > 0) of one solver's setups fitted non-increasing as their
+    median suboptimality ``subopt`` grows: isotonic regression of log value on the setups ordered
+    by suboptimality, setups of equal suboptimality pooled into their mean (they are one point of
+    the curve). A setup whose suboptimality is not finite (more than half its steps failed, or no
+    reference) or whose value is not positive and finite is left out and fitted NaN.
+
+    More accuracy never costs less: a setup timed lucky-low is averaged with its neighbours
+    rather than taken at its own time, so a minimum over noisy timings cannot win.
+    """
+    sub = np.asarray(subopt, dtype=float)
+    y = np.asarray(values, dtype=float)
+    out = np.full(y.shape, math.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ok = np.isfinite(sub) & np.isfinite(y) & (y > 0)
+    if not ok.any():
+        return out
+    _, inverse, counts = np.unique(sub[ok], return_inverse=True, return_counts=True)
+    means = np.bincount(inverse, weights=np.log(y[ok])) / counts
+    fit = isotonic_regression(means, weights=counts.astype(float), increasing=False).x
+    out[np.flatnonzero(ok)] = np.exp(fit[inverse])
+    return out
+
+
+@dataclass(frozen=True)
+class AtAccuracy:
+    """One solver's fitted figures at an accuracy level: its least accurate setup(s) that still
+    reach the level, and the :func:`monotone_fit` there of its time and ratio with their
+    intervals (None where a setup of the fit has none)."""
+
+    setup: str  # the setups at that suboptimality, ", "-joined (several when tied)
+    subopt: float
+    time_s: float
+    time_ci: Interval
+    ratio: float | None
+    ratio_ci: Interval
+    measured_s: float  # the setup's own median time, before the fit
+
+
+def at_accuracy(p: pd.DataFrame, level: float) -> AtAccuracy | None:
+    """``p`` (one solver's rows of one study's :func:`work_precision`) at accuracy ``level``: the
+    fitted figures at its least accurate setup whose median suboptimality is at most ``level``;
+    None when no setup reaches it."""
+    sub = p["subopt_median"].to_numpy(float)
+    times = p["time_median_s"].to_numpy(float)
+    fit = monotone_fit(sub, times)
+    used = np.isfinite(fit)  # the setups of the fit: finite suboptimality and time
+    reach = used & (sub <= level)
+    if not reach.any():
+        return None
+    s = float(sub[reach].max())
+    tied = np.flatnonzero(reach & (sub == s))
+    i = int(tied[0])
+
+    def fitted(col: str) -> float | None:
+        """The same fit of column ``col`` at setup ``i``; None unless every setup of the fit has
+        a value (a fit over fewer setups would be another curve)."""
+        v = p[col].to_numpy(float) if col in p else np.full(len(p), math.nan)
+        if not (np.isfinite(v[used]).all() and (v[used] > 0).all()):
+            return None
+        return float(monotone_fit(np.where(used, sub, math.nan), v)[i])
+
+    def interval(lo: str, hi: str) -> Interval:
+        ends = fitted(lo), fitted(hi)
+        return None if ends[0] is None or ends[1] is None else (ends[0], ends[1])
+
+    ratio = fitted("ratio_median")
+    return AtAccuracy(
+        setup=", ".join(str(x) for x in p["setup"].to_numpy()[tied]),
+        subopt=s,
+        time_s=float(fit[i]),
+        time_ci=interval("time_median_lo_s", "time_median_hi_s"),
+        ratio=ratio,
+        ratio_ci=None if ratio is None else interval("ratio_median_lo", "ratio_median_hi"),
+        measured_s=float(times[i]),
+    )
+
+
 @dataclass(frozen=True)
 class EqualAccuracy:
-    """A peer's median time over RCPROP's at RCPROP's own median suboptimality, in one study.
+    """A peer's fitted median time over RCPROP's at RCPROP's own median suboptimality, in one
+    study.
 
     ``s_star``: the base solver's default setup's median suboptimality (None: that setup has no
-    replayed steps or no finite median). ``setup``/``time_s``/``subopt``: the peer's cheapest
-    setup whose median suboptimality is at most ``s_star`` (None: no setup of the peer reaches
-    it; then ``best_subopt`` is the peer's most accurate median). ``ratio``: ``time_s`` over
-    ``base_time_s``.
+    replayed steps or no finite median); ``base_time_s``/``base_ci`` its median time and interval.
+    ``setup``/``time_s``/``subopt``: the peer's least accurate setup whose median suboptimality is
+    at most ``s_star`` and the peer's :func:`monotone_fit` time there (None: no setup of the peer
+    reaches it; then ``best_subopt`` is the peer's most accurate median); ``time_ci`` the same fit
+    of the setups' interval ends; ``measured_s`` that setup's own median. ``ratio``/``ratio_ci``:
+    the fit of the setups' ``ratio_median`` and its interval ends where summary.csv has them, else
+    ``time_s`` over ``base_time_s`` without interval.
     """
 
     peer: str
@@ -307,51 +448,81 @@ class EqualAccuracy:
     ratio: float | None = None
     best_subopt: float | None = None
     peer_ran: bool = True
+    time_ci: Interval = None
+    ratio_ci: Interval = None
+    base_ci: Interval = None
+    measured_s: float | None = None
 
     @property
     def reached(self) -> bool:
         return self.ratio is not None
 
 
+def _ci(row: pd.Series, lo: str, hi: str) -> Interval:
+    ends = (_finite(row.get(lo)), _finite(row.get(hi)))
+    return None if math.isnan(ends[0]) or math.isnan(ends[1]) else ends
+
+
 def equal_accuracy(wp: pd.DataFrame, peer: str, base: str = BASE_SOLVER) -> EqualAccuracy:
     """The equal-accuracy ratio of ``peer`` to ``base`` in one study's :func:`work_precision` rows.
 
-    ``s*`` is ``base``'s default setup's median suboptimality; the peer's setup is its cheapest
-    (lowest median time) whose median suboptimality is at most ``s*``; the ratio is that setup's
-    median time over ``base``'s default's.
+    ``s*`` is ``base``'s default setup's median suboptimality. The peer's time at ``s*`` is its
+    :func:`monotone_fit` time at its least accurate setup that still reaches ``s*`` (median
+    suboptimality at most ``s*``); the ratio is the same fit of its setups' ratios to ``base``'s
+    default (``ratio_median``, with the fit of their interval ends), or without them the fitted
+    time over ``base``'s default's median time.
     """
     b = wp[(wp["solver"] == base) & (wp["family"] == "")]
     if b.empty or not math.isfinite(float(b["subopt_median"].iloc[0])):
         return EqualAccuracy(peer, None, None, peer_ran=bool((wp["solver"] == peer).any()))
-    s_star = float(b["subopt_median"].iloc[0])
-    base_time = float(b["time_median_s"].iloc[0])
+    brow = b.iloc[0]
+    s_star = float(brow["subopt_median"])
+    base_time = float(brow["time_median_s"])
+    base_ci = _ci(brow, "time_median_lo_s", "time_median_hi_s")
     p = wp[wp["solver"] == peer]
     if p.empty:
-        return EqualAccuracy(peer, s_star, base_time, peer_ran=False)
-    ok = p[p["subopt_median"] <= s_star]
-    if ok.empty:
+        return EqualAccuracy(peer, s_star, base_time, peer_ran=False, base_ci=base_ci)
+    at = at_accuracy(p, s_star)
+    if at is None:
         best = float(p["subopt_median"].min())
-        return EqualAccuracy(peer, s_star, base_time, best_subopt=best)
-    row = ok.loc[ok["time_median_s"].idxmin()]
-    t = float(row["time_median_s"])
+        return EqualAccuracy(peer, s_star, base_time, best_subopt=best, base_ci=base_ci)
+    ratio, ratio_ci = at.ratio, at.ratio_ci
+    if ratio is None:
+        ratio = at.time_s / base_time if base_time > 0 else None
     return EqualAccuracy(
         peer,
         s_star,
         base_time,
-        setup=str(row["setup"]),
-        time_s=t,
-        subopt=float(row["subopt_median"]),
-        ratio=t / base_time if base_time > 0 else None,
+        setup=at.setup,
+        time_s=at.time_s,
+        subopt=at.subopt,
+        ratio=ratio,
+        time_ci=at.time_ci,
+        ratio_ci=ratio_ci,
+        base_ci=base_ci,
+        measured_s=at.measured_s,
     )
 
 
-def fastest_at(wp: pd.DataFrame, level: float) -> pd.Series | None:
-    """The setup (a row of one study's :func:`work_precision`) with the lowest median time among
-    those whose median suboptimality is at most ``level``; None when none reaches it."""
-    ok = wp[wp["subopt_median"] <= level]
-    if ok.empty:
-        return None
-    return ok.loc[ok["time_median_s"].idxmin()]
+def with_fit(wp: pd.DataFrame) -> pd.DataFrame:
+    """``wp`` (:func:`work_precision`) with ``time_fit_s``: each setup's :func:`monotone_fit` time
+    among the setups of its solver in its study (NaN for a setup left out of the fit)."""
+    fit = pd.Series(math.nan, index=wp.index, dtype=float)
+    for _, g in wp.groupby([*STUDY_KEY, "solver"], sort=False):
+        fit.loc[g.index] = monotone_fit(g["subopt_median"], g["time_median_s"])
+    return wp.assign(time_fit_s=fit)
+
+
+def fastest_at(wp: pd.DataFrame, level: float) -> tuple[str, AtAccuracy] | None:
+    """The solver of one study's :func:`work_precision` rows with the lowest fitted time at
+    accuracy ``level`` (:func:`at_accuracy`, the fit :func:`equal_accuracy` uses), and its figures
+    there; None when no setup reaches it."""
+    best: tuple[str, AtAccuracy] | None = None
+    for solver in dict.fromkeys(wp["solver"]):
+        at = at_accuracy(wp[wp["solver"] == solver], level)
+        if at is not None and (best is None or at.time_s < best[1].time_s):
+            best = (str(solver), at)
+    return best
 
 
 def profile_ratios(frame: pd.DataFrame, threshold: float = PROFILE_THRESHOLD) -> pd.DataFrame:

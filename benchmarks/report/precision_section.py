@@ -16,7 +16,16 @@ import pandas as pd
 
 from benchmarks.report import FIGURES_DIR
 from benchmarks.report.figures import Figure
-from benchmarks.report.fmt import bullets, fmt_ms, fmt_pct, fmt_sig, md_table
+from benchmarks.report.fmt import (
+    bullets,
+    fmt_ms,
+    fmt_ms_ci,
+    fmt_pct,
+    fmt_ratio_ci,
+    fmt_sig,
+    interval_of,
+    md_table,
+)
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
 from benchmarks.report.precision import (
@@ -34,6 +43,7 @@ from benchmarks.report.precision import (
     profile_curve,
     profile_ratios,
     studies,
+    with_fit,
     work_precision,
 )
 
@@ -71,8 +81,9 @@ def setup_name(solver: str, setup: str) -> str:
 
 
 def describe_equal_accuracy(ea: EqualAccuracy, base: str = BASE_SOLVER) -> str:
-    """One sentence: the peer's cheapest setup at least as accurate as ``base``'s default, and its
-    median time over ``base``'s; or why there is none."""
+    """One sentence: the peer's fitted time at ``base``'s default's accuracy (its least accurate
+    setup that reaches it) and its ratio to ``base``'s, with their intervals; or why there is
+    none."""
     peer = display_name(ea.peer)
     if ea.s_star is None:
         return (
@@ -90,22 +101,26 @@ def describe_equal_accuracy(ea: EqualAccuracy, base: str = BASE_SOLVER) -> str:
     assert ea.time_s is not None and ea.ratio is not None and ea.base_time_s is not None
     return (
         f"{peer} at {ea.setup} (median suboptimality {fmt_subopt(ea.subopt)}; {base_name}'s: "
-        f"{fmt_subopt(ea.s_star)}) takes {fmt_ms(ea.time_s)} ms per step, "
-        f"{fmt_times(ea.ratio)} {base_name}'s {fmt_ms(ea.base_time_s)} ms"
+        f"{fmt_subopt(ea.s_star)}) takes {fmt_ms_ci(ea.time_s, ea.time_ci, ' ms')} per step by "
+        f"the monotone fit (its own median {fmt_ms(ea.measured_s)} ms), "
+        f"{fmt_ratio_ci(ea.ratio, ea.ratio_ci)} {base_name}'s "
+        f"{fmt_ms_ci(ea.base_time_s, ea.base_ci, ' ms')}"
     )
 
 
 def describe_fastest(wp: pd.DataFrame, levels: tuple[float, ...] = ACCURACY_LEVELS) -> str:
-    """The fastest setup at each accuracy level of one study, as one clause per level."""
+    """The fastest setup at each accuracy level of one study by the fitted times, as one clause
+    per level."""
     parts = []
     for level in levels:
-        row = fastest_at(wp, level)
-        if row is None:
+        found = fastest_at(wp, level)
+        if found is None:
             parts.append(f"at {level:.0e}, no setup")
         else:
+            solver, at = found
             parts.append(
-                f"at {level:.0e}, {setup_name(row['solver'], row['setup'])} "
-                f"({fmt_ms(row['time_median_s'])} ms)"
+                f"at {level:.0e}, {setup_name(solver, at.setup)}, "
+                f"{fmt_ms_ci(at.time_s, at.time_ci, ' ms')}"
             )
     return "; ".join(parts)
 
@@ -163,11 +178,15 @@ def _rules() -> list[str]:
             "ones with the time they took."
         ),
         (
-            "The ratio at equal accuracy: RCPROP's default setup's median suboptimality s* on "
-            "the replayed steps; for a peer, its cheapest setup (lowest median time) whose "
-            "median suboptimality is at most s*; the ratio is that setup's median time over "
-            "RCPROP default's. The fastest at a level is the setup with the lowest median time "
-            f"among those whose median suboptimality is at most the level ({levels})."
+            "Times are fitted monotone in accuracy, so that a setup timed lucky-low cannot win: "
+            "per solver, an isotonic regression of log median time on its setups ordered by "
+            "median suboptimality, time non-increasing as suboptimality grows (setups of equal "
+            "suboptimality pooled; a setup whose median is ∞ left out). The ratio at equal "
+            "accuracy: s* is RCPROP's default setup's median suboptimality on the replayed "
+            "steps; a peer's time at s* is the fitted time at its least accurate setup whose "
+            "median suboptimality is at most s*, and its ratio to RCPROP's default the same fit "
+            "of its setups' ratios and of their interval ends. The fastest at a level is the "
+            f"solver with the lowest fitted time there ({levels})."
         ),
         (
             "A performance profile counts a step as solved by a solver only where it succeeded "
@@ -176,30 +195,35 @@ def _rules() -> list[str]:
     ]
 
 
-def _wp_table(title: str, wp: pd.DataFrame) -> list[str]:
+def _ci(row: object, lo: str, hi: str):
+    return interval_of(row._asdict(), lo, hi)  # type: ignore[attr-defined]
+
+
+def _wp_table(title: str, wp: pd.DataFrame, note: str) -> list[str]:
     rows = [
         [
             display_name(r.solver),
             r.setup,
-            fmt_ms(r.time_median_s),
+            fmt_ms_ci(r.time_median_s, _ci(r, "time_median_lo_s", "time_median_hi_s")),
+            fmt_ms(r.time_fit_s),
             fmt_ms(r.time_p95_s),
             fmt_subopt(r.subopt_median),
             fmt_subopt(r.subopt_p95),
             fmt_pct(r.failure_rate),
             int(r.steps),
         ]
-        for r in wp.itertuples()
+        for r in with_fit(wp).itertuples()
     ]
-    header = ["solver", "setup", "median (ms)", "p95 (ms)", "median subopt.", "p95 subopt."]
-    return md_table(title, [*header, "failed", "steps"], rows)
+    header = ["solver", "setup", "median (ms)", "fitted (ms)", "p95 (ms)", "median subopt."]
+    return md_table(title, [*header, "p95 subopt.", "failed", "steps"], rows, note=note)
 
 
-def _cl_table(title: str, cl: pd.DataFrame) -> list[str]:
+def _cl_table(title: str, cl: pd.DataFrame, note: str) -> list[str]:
     rows = [
         [
             display_name(r.solver),
             r.setup,
-            fmt_ms(r.time_median_s),
+            fmt_ms_ci(r.time_median_s, _ci(r, "time_median_lo_s", "time_median_hi_s")),
             f"{r.rms_x:.4f}",
             f"{r.rms_y:.4f}",
             fmt_pct(r.failure_rate),
@@ -207,9 +231,8 @@ def _cl_table(title: str, cl: pd.DataFrame) -> list[str]:
         ]
         for r in cl.itertuples()
     ]
-    return md_table(
-        title, ["solver", "setup", "median (ms)", "Mx (m)", "My (m)", "failed", "steps"], rows
-    )
+    header = ["solver", "setup", "median (ms)", "Mx (m)", "My (m)", "failed", "steps"]
+    return md_table(title, header, rows, note=note)
 
 
 def _profile_table(ratios: pd.DataFrame) -> list[str]:
@@ -234,8 +257,8 @@ def section_precision(
     frame = precision_steps(run)
     if not has_replay(frame):
         return [], []
-    wp_all = work_precision(frame)
-    cl_all = closed_loop_points(frame)
+    wp_all = work_precision(frame, run.summary)
+    cl_all = closed_loop_points(frame, run.summary)
     order = run.solvers
     lines = _intro(frame)
     figures: list[Figure] = []
@@ -251,7 +274,12 @@ def section_precision(
         for key in [k for k in studies(wp_all) if k[:2] == (scenario, study)]:
             wp = one_study(wp_all, key)
             name = where(*key)
-            lines += _wp_table(f"Work-precision, {name}: per setup, over the replayed steps", wp)
+            lines += _wp_table(
+                f"Work-precision, {name}: per setup, over the replayed steps (fitted: the "
+                "monotone fit of the rules above)",
+                wp,
+                run.interval_note,
+            )
             peers = [s for s in order if s != BASE_SOLVER and (wp["solver"] == s).any()]
             if (wp["solver"] == BASE_SOLVER).any() and peers:
                 lines += ["At equal accuracy:", ""]
@@ -275,7 +303,9 @@ def section_precision(
         cl = one_study(cl_all, (scenario, study, ""))
         if not cl.empty:
             name = where(scenario, study)
-            lines += _cl_table(f"Closed loop, {name}: RMS position errors per setup", cl)
+            lines += _cl_table(
+                f"Closed loop, {name}: RMS position errors per setup", cl, run.interval_note
+            )
             add(
                 _figure(
                     _name(scenario, study, "closed-loop-rms"),

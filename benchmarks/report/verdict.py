@@ -71,7 +71,8 @@ def section_verdict(run: Run) -> list[str]:
         "",
     ]
     external = run.precision is not None
-    wp = work_precision(precision_steps(run.precision if external else run))
+    source = run.precision if external else run
+    wp = work_precision(precision_steps(source), source.summary)
     if wp.empty:
         lines += [UNEQUAL, ""]
     else:
@@ -84,8 +85,9 @@ def section_verdict(run: Run) -> list[str]:
         lines += [
             (
                 "Beside each speed claim, the ratio at equal accuracy on replayed states: the "
-                "benchmark's cheapest setup at least as accurate as RCPROP's default (median "
-                f"suboptimality), its median time over RCPROP's (from {rules})."
+                "benchmark's median time at the median suboptimality of RCPROP's default, from a "
+                "fit of its setups' times monotone in accuracy, over RCPROP's, with the same fit "
+                f"of the intervals (the rule and the figures: {rules})."
             ),
             "",
         ]
