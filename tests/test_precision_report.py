@@ -61,8 +61,9 @@ def _steps(
     return d
 
 
-def _wp_rows(rows: list[tuple[str, str, float, float]]) -> pd.DataFrame:
-    """A work-precision table of one study: (solver, setup, median time s, median subopt)."""
+def _wp_rows(rows: list[tuple[str, str, float, float]], **extra: list[float]) -> pd.DataFrame:
+    """A work-precision table of one study: (solver, setup, median time s, median subopt); each
+    ``extra`` column (``ratio_median``, its interval, the time's) given row by row."""
     out = []
     for solver, setup, t, s in rows:
         fam, _, value = setup.partition("=") if setup != "default" else ("", "", "")
@@ -83,7 +84,7 @@ def _wp_rows(rows: list[tuple[str, str, float, float]]) -> pd.DataFrame:
                 "failure_rate": 0.0,
             }
         )
-    return pd.DataFrame(out)
+    return pd.DataFrame(out).assign(**extra)
 
 
 _PARAMS = {
@@ -253,23 +254,89 @@ def test_quantile_reaches_infinity_only_through_the_tail() -> None:
 # -- the verdict at equal accuracy -------------------------------------------------------------
 
 
-def test_equal_accuracy_takes_the_cheapest_setup_at_least_as_accurate() -> None:
+def test_equal_accuracy_takes_the_fitted_time_at_the_least_accurate_setup_reaching_it() -> None:
     wp = _wp_rows(
         [
             ("rcprop", "default", 1e-3, 1e-4),
             ("rcprop", "I_max=50", 3e-3, 1e-8),  # RCPROP's own rungs do not change s*
             ("ipopt", "tol=0.01", 2e-3, 1e-3),  # cheap, not accurate enough
-            ("ipopt", "tol=0.0001", 6e-3, 1e-4),  # exactly s*: counts
-            ("ipopt", "tol=1e-08", 5e-3, 1e-10),  # more accurate and cheaper still: the pick
+            ("ipopt", "tol=0.0001", 6e-3, 1e-4),  # exactly s*: the least accurate reaching it
+            ("ipopt", "tol=1e-08", 5e-3, 1e-10),  # more accurate and cheaper: pooled with it
             ("ipopt", "default", 20e-3, 1e-12),
         ]
     )
     ea = P.equal_accuracy(wp, "ipopt")
     assert ea.s_star == 1e-4 and ea.base_time_s == 1e-3
-    assert ea.setup == "tol=1e-08" and ea.ratio == pytest.approx(5.0) and ea.reached
+    # log times 20, 5, 6, 2 (ms, most accurate first) fitted non-increasing: 5 and 6 pool to
+    # their geometric mean
+    assert ea.setup == "tol=0.0001" and ea.reached
+    assert ea.time_s == pytest.approx(math.sqrt(30) * 1e-3) and ea.measured_s == 6e-3
+    assert ea.ratio == pytest.approx(math.sqrt(30)) and ea.ratio_ci is None  # steps alone
     wp2 = wp[wp["setup"] != "tol=1e-08"]
     ea = P.equal_accuracy(wp2, "ipopt")
     assert ea.setup == "tol=0.0001" and ea.ratio == pytest.approx(6.0)
+
+
+def test_a_setup_timed_lucky_low_does_not_win_equal_accuracy() -> None:
+    """IPOPT's tol=1e-06 was timed at 1 ms between rungs of 9 ms: the cheapest setup at least as
+    accurate as RCPROP (the old rule) would read 1.0x; the monotone fit pools it with its less
+    accurate neighbour, and the ratio's interval is the same fit of the rungs' interval ends."""
+    rows = [
+        ("rcprop", "default", 1e-3, 1e-4),
+        ("ipopt", "default", 20e-3, 1e-12),
+        ("ipopt", "tol=1e-08", 9e-3, 1e-10),
+        ("ipopt", "tol=1e-06", 1e-3, 1e-8),  # lucky
+        ("ipopt", "tol=0.0001", 9e-3, 5e-5),
+        ("ipopt", "tol=0.01", 2e-3, 2e-3),
+    ]
+    ratio = [t / 1e-3 for _, _, t, _ in rows]
+    wp = _wp_rows(
+        rows,
+        ratio_median=ratio,
+        ratio_median_lo=[0.9 * r for r in ratio],
+        ratio_median_hi=[1.2 * r for r in ratio],
+        time_median_lo_s=[0.9 * t for _, _, t, _ in rows],
+        time_median_hi_s=[1.2 * t for _, _, t, _ in rows],
+    )
+    cheapest = wp[(wp["solver"] == "ipopt") & (wp["subopt_median"] <= 1e-4)]
+    assert cheapest.loc[cheapest["time_median_s"].idxmin(), "setup"] == "tol=1e-06"
+    ea = P.equal_accuracy(wp, "ipopt")
+    assert ea.setup == "tol=0.0001" and ea.setup != "tol=1e-06"
+    # 20, 9, 1, 9, 2 ms fitted non-increasing: 1 and 9 pool to sqrt(1 * 9) = 3
+    assert ea.time_s == pytest.approx(3e-3) and ea.ratio == pytest.approx(3.0)
+    assert ea.ratio_ci == pytest.approx((2.7, 3.6)) and ea.time_ci == pytest.approx(
+        (2.7e-3, 3.6e-3)
+    )
+    fit = P.monotone_fit(wp["subopt_median"][1:], wp["time_median_s"][1:])
+    assert fit == pytest.approx([20e-3, 9e-3, 3e-3, 3e-3, 2e-3])
+    from benchmarks.report.precision_section import describe_equal_accuracy
+
+    text = describe_equal_accuracy(ea)
+    assert (
+        "takes 3.00 ms [2.70, 3.60] per step by the monotone fit (its own median 9.00 ms)" in text
+    )
+    assert "3.0× [2.7, 3.6] RCPROP's 1.00 ms [0.900, 1.20]" in text
+    # the fastest at 1e-4 by the same fit: RCPROP's 1 ms, not IPOPT's lucky rung
+    solver, at = P.fastest_at(wp, 1e-4)
+    assert (solver, at.setup, at.time_s) == ("rcprop", "default", pytest.approx(1e-3))
+
+
+def test_the_times_come_from_the_summary_where_it_has_them() -> None:
+    """A run's median time and its interval in summary.csv are taken rather than recomputed
+    from the steps (whose solve_time_s is each step's median over its rounds)."""
+    steps = _precision_steps()
+    run = _run(steps)
+    summary = run.summary.copy()
+    ip = (summary["solver"] == "ipopt") & (summary["settings"] == f"ipopt.tol=0.0001;{REPLAY}")
+    summary.loc[ip, ["time_median_s", "time_median_lo_s", "time_median_hi_s"]] = [7e-3, 6e-3, 8e-3]
+    summary.loc[ip, ["ratio_median", "ratio_median_lo", "ratio_median_hi"]] = [7.0, 6.1, 7.9]
+    wp = P.work_precision(P.precision_steps(steps), summary)
+    row = wp[(wp["solver"] == "ipopt") & (wp["setup"] == "tol=0.0001")].iloc[0]
+    assert (row["time_median_s"], row["time_median_lo_s"]) == (7e-3, 6e-3)
+    ea = P.equal_accuracy(wp, "ipopt")
+    # the other setups have no ratio interval: the fit of the ends needs every setup's
+    assert ea.time_s == pytest.approx(7e-3) and ea.ratio_ci is None
+    assert P.work_precision(P.precision_steps(steps))["time_median_lo_s"].isna().all()
 
 
 def test_equal_accuracy_when_no_setup_reaches_it() -> None:
@@ -301,9 +368,9 @@ def test_equal_accuracy_from_the_steps() -> None:
 def test_fastest_at_each_level() -> None:
     wp = P.work_precision(P.precision_steps(_precision_steps()))
     picks = {lv: P.fastest_at(wp, lv) for lv in P.ACCURACY_LEVELS}
-    assert (picks[1e-2]["solver"], picks[1e-2]["setup"]) == ("rcprop", "I_max=5")
-    assert (picks[1e-4]["solver"], picks[1e-4]["setup"]) == ("rcprop", "default")
-    assert (picks[1e-6]["solver"], picks[1e-6]["setup"]) == ("rcprop", "I_max=50")
+    assert (picks[1e-2][0], picks[1e-2][1].setup) == ("rcprop", "I_max=5")
+    assert (picks[1e-4][0], picks[1e-4][1].setup) == ("rcprop", "default")
+    assert (picks[1e-6][0], picks[1e-6][1].setup) == ("rcprop", "I_max=50")
     assert P.fastest_at(wp, 1e-14) is None  # below the floor nothing reaches
 
 
@@ -354,10 +421,11 @@ def test_the_section_and_the_verdict_with_replayed_steps() -> None:
     text = "\n".join(lines)
     assert lines[0] == TITLE
     assert "**Work-precision, eight, replaying IPOPT (IP)'s closed loop" in text
-    assert "| RCPROP | I_max=5 | 0.500 |" in text
-    assert "IPOPT (IP) at tol=0.0001" in text and "8.0x RCPROP's 1.00 ms" in text
+    assert "| RCPROP | I_max=5 | 0.500 (no interval) | 0.500 |" in text
+    assert "IPOPT (IP) at tol=0.0001" in text and "8.0× (no interval) RCPROP's 1.00 ms" in text
+    assert text.count("isotonic regression of log median time") == 1  # the rule, stated once
     assert "no setup of active set (AS) reaches RCPROP's median suboptimality 1.0e-04" in text
-    assert "at 1e-02, RCPROP I_max=5 (0.500 ms)" in text
+    assert "at 1e-02, RCPROP I_max=5, 0.500 ms (no interval); at 1e-04" in text
     assert "**Closed loop, eight: RMS position errors per setup**" in text
     assert "![Figure 3](figures/eight-work-precision-ipopt.png)" in text
     assert [f.drawer for f in figures] == [
@@ -371,7 +439,7 @@ def test_the_section_and_the_verdict_with_replayed_steps() -> None:
     assert len(claims) == len(run.paper["claims"])  # one bullet per claim still
     ipopt_t1 = claims[0]
     assert "At equal accuracy on eight, replaying IPOPT (IP)'s closed loop: IPOPT (IP)" in ipopt_t1
-    assert "8.0x" in ipopt_t1
+    assert "8.0× (no interval)" in ipopt_t1
     assert "No replayed steps of eight_constrained" not in verdict  # it did not run at all
     assert "Fastest at each accuracy level, eight" in verdict
 
