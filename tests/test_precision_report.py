@@ -321,6 +321,23 @@ def test_a_setup_timed_lucky_low_does_not_win_equal_accuracy() -> None:
     assert (solver, at.setup, at.time_s) == ("rcprop", "default", pytest.approx(1e-3))
 
 
+def test_setups_on_the_floor_are_not_charged_for_accuracy_nobody_can_see() -> None:
+    """Three IPOPT setups all reach the floor: the measure cannot rank them, so the cheapest of
+    them stands for that accuracy (slower first among ties), not their average."""
+    wp = _wp_rows(
+        [
+            ("rcprop", "default", 0.02e-3, 1e-4),
+            ("ipopt", "default", 1.5e-3, 1e-12),
+            ("ipopt", "tol=1e-08", 1.0e-3, 1e-12),
+            ("ipopt", "tol=0.0001", 0.75e-3, 1e-12),
+            ("ipopt", "tol=0.01", 0.6e-3, 3e-2),
+        ]
+    )
+    ea = P.equal_accuracy(wp, "ipopt")
+    assert ea.setup == "tol=0.0001" and ea.time_s == pytest.approx(0.75e-3)
+    assert ea.ratio == pytest.approx(37.5)
+
+
 def test_the_times_come_from_the_summary_where_it_has_them() -> None:
     """A run's median time and its interval in summary.csv are taken rather than recomputed
     from the steps (whose solve_time_s is each step's median over its rounds)."""

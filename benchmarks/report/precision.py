@@ -346,37 +346,44 @@ def one_study(table: pd.DataFrame, key: tuple[str, str, str]) -> pd.DataFrame:
     return table[m]
 
 
-def monotone_fit(subopt: Any, values: Any) -> np.ndarray:
+def monotone_fit(subopt: Any, values: Any, times: Any = None) -> np.ndarray:
     """``values`` (times or ratios, > 0) of one solver's setups fitted non-increasing as their
-    median suboptimality ``subopt`` grows: isotonic regression of log value on the setups ordered
-    by suboptimality, setups of equal suboptimality pooled into their mean (they are one point of
-    the curve). A setup whose suboptimality is not finite (more than half its steps failed, or no
-    reference) or whose value is not positive and finite is left out and fitted NaN.
+    median suboptimality ``subopt`` grows: isotonic regression of log value on the setups from the
+    most accurate to the least. Setups of equal suboptimality (the floor) go slower first by
+    ``times`` (default: ``values``): the measure cannot tell them apart, and the slower is taken
+    as the more accurate, so no setup is charged for accuracy nobody can see. A setup whose
+    suboptimality is not finite (more than half its steps failed, or no reference) or whose value
+    is not positive and finite is left out and fitted NaN.
 
-    More accuracy never costs less: a setup timed lucky-low is averaged with its neighbours
-    rather than taken at its own time, so a minimum over noisy timings cannot win.
+    More accuracy never costs less: a setup timed lucky-low is averaged with its less accurate
+    neighbours rather than taken at its own time, so a minimum over noisy timings cannot win.
     """
     sub = np.asarray(subopt, dtype=float)
     y = np.asarray(values, dtype=float)
+    t = y if times is None else np.asarray(times, dtype=float)
     out = np.full(y.shape, math.nan)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ok = np.isfinite(sub) & np.isfinite(y) & (y > 0)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(sub) & np.isfinite(y) & (y > 0) & np.isfinite(t)
     if not ok.any():
         return out
-    _, inverse, counts = np.unique(sub[ok], return_inverse=True, return_counts=True)
-    means = np.bincount(inverse, weights=np.log(y[ok])) / counts
-    fit = isotonic_regression(means, weights=counts.astype(float), increasing=False).x
-    out[np.flatnonzero(ok)] = np.exp(fit[inverse])
+    order = _most_accurate_first(sub, t, ok)
+    out[order] = np.exp(isotonic_regression(np.log(y[order]), increasing=False).x)
     return out
+
+
+def _most_accurate_first(sub: np.ndarray, times: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The indices of ``mask`` by median suboptimality, ties slower first."""
+    idx = np.flatnonzero(mask)
+    return idx[np.lexsort((-times[idx], sub[idx]))]
 
 
 @dataclass(frozen=True)
 class AtAccuracy:
-    """One solver's fitted figures at an accuracy level: its least accurate setup(s) that still
-    reach the level, and the :func:`monotone_fit` there of its time and ratio with their
+    """One solver's fitted figures at an accuracy level: its least accurate setup that still
+    reaches the level, and the :func:`monotone_fit` there of its time and ratio with their
     intervals (None where a setup of the fit has none)."""
 
-    setup: str  # the setups at that suboptimality, ", "-joined (several when tied)
+    setup: str
     subopt: float
     time_s: float
     time_ci: Interval
@@ -396,9 +403,7 @@ def at_accuracy(p: pd.DataFrame, level: float) -> AtAccuracy | None:
     reach = used & (sub <= level)
     if not reach.any():
         return None
-    s = float(sub[reach].max())
-    tied = np.flatnonzero(reach & (sub == s))
-    i = int(tied[0])
+    i = int(_most_accurate_first(sub, times, reach)[-1])
 
     def fitted(col: str) -> float | None:
         """The same fit of column ``col`` at setup ``i``; None unless every setup of the fit has
@@ -406,7 +411,7 @@ def at_accuracy(p: pd.DataFrame, level: float) -> AtAccuracy | None:
         v = p[col].to_numpy(float) if col in p else np.full(len(p), math.nan)
         if not (np.isfinite(v[used]).all() and (v[used] > 0).all()):
             return None
-        return float(monotone_fit(np.where(used, sub, math.nan), v)[i])
+        return float(monotone_fit(np.where(used, sub, math.nan), v, times)[i])
 
     def interval(lo: str, hi: str) -> Interval:
         ends = fitted(lo), fitted(hi)
@@ -414,8 +419,8 @@ def at_accuracy(p: pd.DataFrame, level: float) -> AtAccuracy | None:
 
     ratio = fitted("ratio_median")
     return AtAccuracy(
-        setup=", ".join(str(x) for x in p["setup"].to_numpy()[tied]),
-        subopt=s,
+        setup=str(p["setup"].iloc[i]),
+        subopt=float(sub[i]),
         time_s=float(fit[i]),
         time_ci=interval("time_median_lo_s", "time_median_hi_s"),
         ratio=ratio,

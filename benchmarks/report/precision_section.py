@@ -181,7 +181,7 @@ def _rules() -> list[str]:
             "Times are fitted monotone in accuracy, so that a setup timed lucky-low cannot win: "
             "per solver, an isotonic regression of log median time on its setups ordered by "
             "median suboptimality, time non-increasing as suboptimality grows (setups of equal "
-            "suboptimality pooled; a setup whose median is ∞ left out). The ratio at equal "
+            "suboptimality, at the floor, slower first; a setup whose median is ∞ left out). The ratio at equal "
             "accuracy: s* is RCPROP's default setup's median suboptimality on the replayed "
             "steps; a peer's time at s* is the fitted time at its least accurate setup whose "
             "median suboptimality is at most s*, and its ratio to RCPROP's default the same fit "
