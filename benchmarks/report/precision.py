@@ -3,7 +3,7 @@
 A precision sweep (issue 10) runs every solver on the states recorded from one closed loop
 (*replay*: step k is the same problem for every solver) at each rung of its own accuracy knob, and
 in closed loop for tracking. This module reads those rows as :func:`precision_steps` lays them out
-and computes, with pandas alone (no matplotlib, no solver):
+and computes, with pandas and scipy's isotonic regression (no matplotlib, no solver):
 
 - :func:`work_precision`: per setup, median and p95 time per step against median and p95
   suboptimality, and the failure rate;
@@ -28,7 +28,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import isotonic_regression
 
 from benchmarks.report.fmt import Interval
 from benchmarks.report.model import as_number, parse_settings
@@ -366,6 +365,8 @@ def monotone_fit(subopt: Any, values: Any, times: Any = None) -> np.ndarray:
         ok = np.isfinite(sub) & np.isfinite(y) & (y > 0) & np.isfinite(t)
     if not ok.any():
         return out
+    from scipy.optimize import isotonic_regression  # here: a report without replay never needs it
+
     order = _most_accurate_first(sub, t, ok)
     out[order] = np.exp(isotonic_regression(np.log(y[order]), increasing=False).x)
     return out
