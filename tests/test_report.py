@@ -626,14 +626,14 @@ def test_the_header_prints_the_noise_and_warns(results: Path) -> None:
 
 
 def test_a_folder_without_intervals_says_no_interval(results: Path, markdown: str) -> None:
-    """The real run's steps were timed once: its timing columns are empty, and a summary without
-    them at all (a folder written before them) reports the same."""
+    """A summary without the timing columns (a folder written before them) reports "no
+    interval" where the real run, timed in rounds, prints intervals."""
     import dataclasses
 
     from benchmarks.report.verdict import verdict_line
 
-    assert "| Median time ratio [95% interval] | — | 1.0× (no interval) |" in markdown
-    assert "- Measurement noise: not recorded (no interval)" in markdown
+    assert "| Median time ratio [95% interval] | — | 1.0× [1.0, 1.0] |" in markdown
+    assert "- Measurement noise: not recorded (no interval)" not in markdown
     res = ResultsFolder(results).read()
     bare = res.summary.drop(columns=schema.TIMING_COLUMNS).assign(failures=0)
     old = dataclasses.replace(res, summary=bare)
