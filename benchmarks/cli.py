@@ -249,7 +249,7 @@ def _add_limits(p: argparse.ArgumentParser) -> None:
 
 def _add_timing(p: argparse.ArgumentParser, rounds: str | None) -> None:
     """How every step is timed (docs/timing.md); ``rounds``: the option of the round count."""
-    from benchmarks.harness.timing import BLOCK, ROUNDS
+    from benchmarks.harness.timing import BLOCK, MAX_ROUNDS_DEFAULT, ROUNDS
 
     if rounds is not None:
         p.add_argument(
@@ -261,6 +261,14 @@ def _add_timing(p: argparse.ArgumentParser, rounds: str | None) -> None:
             f"(default {ROUNDS}): the loop's own, then R - 1 re-solves; a step's time is the "
             "fastest",
         )
+    p.add_argument(
+        "--max-rounds",
+        type=int,
+        default=None,
+        metavar="R",
+        help=f"timed solves of a block at most, while none of them ran between two calm probe "
+        f"readings (default {MAX_ROUNDS_DEFAULT})",
+    )
     p.add_argument(
         "--block",
         type=int,
@@ -281,7 +289,7 @@ def _timing(args: argparse.Namespace, rounds: int, what: str):
     """The checked timing plan of ``args``, this process pinned to ``--cpu`` if given."""
     from benchmarks.harness.timing import pin_cpu, timing_plan
 
-    plan = timing_plan(rounds, args.block, what)
+    plan = timing_plan(rounds, args.block, args.max_rounds, what)
     if args.cpu is not None:
         pin_cpu(args.cpu)
     return plan

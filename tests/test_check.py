@@ -207,7 +207,7 @@ def test_measurement_describes_itself(measurement: Path) -> None:
     assert meta["kind"] == "nmpcbench-measure"
     assert (meta["repeats"], meta["block"], meta["duration_s"]) == (2, 40, 1.0)
     summary = ResultsFolder(measurement).read().summary
-    assert (summary["rounds"] == 2).all()
+    assert (summary["rounds"] >= 2).all()  # more where a block ran only in disturbed spells
 
 
 def test_not_a_results_folder(tmp_path: Path, baseline_file: Path, capsys) -> None:

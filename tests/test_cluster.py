@@ -49,16 +49,17 @@ RUNS, STEPS = 8, 10
 
 
 #: The columns that differ between two runs of one sweep, named in one place: clock readings (every
-#: column in seconds, ``*_s``, the ratios of times and the spread of a step's timed solves,
-#: ``noise_rel``, and a mark's ``timing`` figures, which hold them) and where a run ran (a mark's
-#: ``where``). Every other column of steps.csv,
+#: column in seconds, ``*_s``, the ratios of times, the spread of a step's timed solves,
+#: ``noise_rel``, how many solves the machine's disturbances asked for, ``rounds`` and
+#: ``disturbed_share``, and a mark's ``timing`` figures, which hold them) and where a run ran (a
+#: mark's ``where``). Every other column of steps.csv,
 #: iterations.csv and summary.csv, and every other field of a mark, is deterministic and must be
 #: equal whatever engine ran the sweep.
 def nondeterministic(column: str) -> bool:
     return (
         column.endswith("_s")
         or column.startswith("ratio_")
-        or column in ("where", "noise_rel", "timing")
+        or column in ("where", "noise_rel", "rounds", "disturbed_share", "timing")
     )
 
 

@@ -95,10 +95,11 @@ def test_every_resolve_returns_the_loops_input_bit_for_bit(unit_output) -> None:
 def test_a_steps_time_is_the_fastest_of_its_timed_solves(unit_output) -> None:
     for d in unit_output.runs:
         t = d.out.timings
-        assert t.shape == (30, 3) and np.all(t > 0)
-        np.testing.assert_array_equal(d.out.steps["solve_time_s"], t.min(axis=1) * 1e-9)
+        assert len(t) == 30 and 3 <= t.shape[1] <= 9 and np.all(t[:, :3] > 0)
+        np.testing.assert_array_equal(d.out.steps["solve_time_s"], np.nanmin(t, axis=1) * 1e-9)
         assert d.timing["time_cold_s"] == t[0, 0] * 1e-9  # the loop's own first solve
-        assert d.timing["rounds"] == 3
+        assert d.timing["rounds"] == np.isfinite(t).sum(axis=1).mean() >= 3
+        assert 0 <= d.timing["disturbed_share"] <= 1
 
 
 def test_intervals_hold_the_point_figures(unit_output) -> None:
@@ -220,7 +221,7 @@ def test_summary_carries_the_interval_columns(tmp_path) -> None:
     argv = ["run", "eight", "--solver", "rcprop", "--solver", "rti", "--set", "duration=1"]
     assert main([*argv, "--rounds", "2", "--no-suboptimality", "--quiet", "--out", str(out)]) == 0
     s = pd.read_csv(out / "summary.csv").set_index("solver")
-    assert (s["rounds"] == 2).all() and (s["resolve_max_du"] == 0).all()
+    assert (s["rounds"] >= 2).all() and (s["resolve_max_du"] == 0).all()
     for solver in ("rcprop", "rti"):
         r = s.loc[solver]
         assert r["time_median_lo_s"] <= r["time_median_s"] <= r["time_median_hi_s"]

@@ -64,6 +64,7 @@ class RunOutput:
     #: each step's timed solves, ``steps x rounds`` in ns (the loop's, then each re-solve's)
     timings: np.ndarray | None = None
     resolve_max_du: float = math.nan  # the largest |re-solved input - loop's input|; NaN: none
+    undisturbed: np.ndarray | None = None  # per step: one of its solves ran undisturbed
 
 
 #: Solves of the trivial step behind one run's fixed per-call cost (their median).
@@ -169,6 +170,10 @@ class Loop:
         self.solver: Any = None
         self.rec: Any = None
         self.n = 0
+        self.done: list[tuple[Any, ...]] = []  # per step, what its rows are built from
+        self.resolved: list[np.ndarray] = []  # per re-solve round: each step's time (ns; NaN: none)
+        self.undisturbed: np.ndarray | None = None  # per step: a solve between calm probe readings
+        self.resolve_max_du = 0.0  # the largest |re-solved input - loop's input| of any repeat
         t0 = time.perf_counter()
         try:
             self.solver = make_solver(solver_name, ocp, self.options)
@@ -193,14 +198,11 @@ class Loop:
         )
         self.gain = np.asarray(sc.actuator_gain)
         self.warm: np.ndarray | None = None
-        self.done: list[tuple[Any, ...]] = []  # per step, what its rows are built from
         self.returned: list[np.ndarray] = []
         self.inputs: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
         self.run_status = "done"
         self.ended = False  # the plant state became non-finite: no further step
         self.snapshot = getattr(self.solver, "trace_snapshot", None)
-        self.resolved: list[np.ndarray] = []  # per re-solve round: each step's time (ns)
-        self.resolve_max_du = 0.0  # the largest |re-solved input - loop's input| of any repeat
 
     @property
     def steps_done(self) -> int:
@@ -291,7 +293,8 @@ class Loop:
         self.resolve_max_du = worst
 
     def timings(self) -> np.ndarray:
-        """Each step's timed solves (``steps x rounds``, ns): the loop's, then each re-solve's."""
+        """Each step's timed solves (``steps x rounds``, ns): the loop's, then each re-solve's (NaN
+        where a round did not solve that step again)."""
         first = np.array([d[3] for d in self.done], dtype=float)
         return np.column_stack([first, *(r[: self.steps_done] for r in self.resolved)])
 
@@ -314,7 +317,7 @@ class Loop:
             self.done, self.refs, solver, self.snapshot is not None, sc, key, self.mode
         )
         if len(steps):
-            steps["solve_time_s"] = np.min(timings, axis=1) * 1e-9
+            steps["solve_time_s"] = np.fmin.reduce(timings, axis=1) * 1e-9
         measured = call_cost_too and self.run_status == "done" and not self.traced
         cost_s = call_cost(solver, ocp) if measured else math.nan
         returned = self.returned
@@ -336,6 +339,7 @@ class Loop:
             cost_s,
             timings=timings,
             resolve_max_du=self.resolve_max_du if self.resolved else math.nan,
+            undisturbed=self.undisturbed,
         )
 
 

@@ -8,19 +8,25 @@ speed falls on all of them alike and a ratio compares solves made close together
   data stays in the caches within a block (switching solver at every step evicts it and makes
   every solve slower, by a different share for each solver);
 - **round**: every block of every run once. In round 1 the closed loops themselves advance block
-  by block, each timing its steps inline; rounds 2..R solve every recorded step again from the
+  by block, each timing its steps inline; later rounds solve every recorded step again from the
   inputs it had in the loop (measured state, reference window, warm start), with the same timer;
 - **order**: in round ``r`` at block ``b`` the runs go in the unit's order rotated by ``r + b``,
   reversed in every other round (ABBA), so that no run always follows the same one or always
-  runs first after a switch.
+  runs first after a switch;
+- **disturbed blocks**: a short probe of the machine (:mod:`benchmarks.harness.probe`) is read
+  before and after every block. After :attr:`TimingPlan.rounds` rounds, the blocks that have not
+  yet run once between two undisturbed readings run again, in the same interleaved order, until
+  each has or :attr:`TimingPlan.max_rounds` rounds are spent; a step left without an undisturbed
+  solve is counted (``disturbed_share``) and the report warns about it.
 
-Each step's time is the **fastest** of its R timed solves. The solves of one step do the same work
-on the same inputs, so what tells them apart is the machine: other jobs, interrupts, and on this
+Each step's time is the **fastest** of its timed solves. The solves of one step do the same work on
+the same inputs, so what tells them apart is the machine: other jobs, interrupts, and on this
 project's virtual machine spells of tens of milliseconds to seconds in which a small compiled
-kernel runs twice as slow and a CasADi call about 1.4 times as slow. Such a spell changes a ratio
-however closely the solvers are interleaved, since it does not slow them alike; the fastest of
-repeats spread over the whole measurement is the time least disturbed by it (the hanging-chain
-benchmark of Kouzoupis et al. keeps each step's minimum over 5 runs for the same reason).
+kernel runs twice as slow and a CasADi call about 1.4 times as slow (the caches it shares with
+other guests are in use). Such a spell changes a ratio however closely the solvers are interleaved,
+since it does not slow them alike; the fastest of repeats, at least one of them outside such a
+spell, is the time least disturbed by it (the hanging-chain benchmark of Kouzoupis et al. keeps
+each step's minimum over 5 runs for the same reason).
 
 Each re-solved input is compared with the loop's (``resolve_max_du``: 0 when every repeat returned
 the same input, bit for bit), so what was timed is what was assessed.
@@ -30,7 +36,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,21 +45,32 @@ from solvers.errors import ConfigError
 if TYPE_CHECKING:  # the command line reads this module's defaults without importing CasADi
     from benchmarks.harness.closed_loop import Loop
 
-#: Timed solves of each step (the loop's own and R - 1 re-solves).
+#: Timed solves of every step (the loop's own and R - 1 re-solves).
 ROUNDS = 3
+#: The most rounds a block runs to get one undisturbed solve (the default of ``--max-rounds``).
+MAX_ROUNDS_DEFAULT = 9
 #: Steps per block.
 BLOCK = 40
 #: The most rounds a measurement may ask for (more is taken for a typo).
 MAX_ROUNDS = 100
 
 
-def timing_plan(rounds: int, block: int, what: str = "--rounds") -> TimingPlan:
-    """A checked :class:`TimingPlan` (ConfigError naming the option otherwise)."""
+def timing_plan(
+    rounds: int, block: int, max_rounds: int | None = None, what: str = "--rounds"
+) -> TimingPlan:
+    """A checked :class:`TimingPlan` (ConfigError naming the option otherwise); ``max_rounds``
+    None: :data:`MAX_ROUNDS_DEFAULT`, or ``rounds`` if that is more."""
     if not 1 <= rounds <= MAX_ROUNDS:
         raise ConfigError(f"{what} must be between 1 and {MAX_ROUNDS}, got {rounds}")
     if block < 1:
         raise ConfigError(f"--block must be >= 1, got {block}")
-    return TimingPlan(rounds, block)
+    if max_rounds is None:
+        max_rounds = max(rounds, MAX_ROUNDS_DEFAULT)
+    if not rounds <= max_rounds <= MAX_ROUNDS:
+        raise ConfigError(
+            f"--max-rounds must be between {what} ({rounds}) and {MAX_ROUNDS}, got {max_rounds}"
+        )
+    return TimingPlan(rounds, block, max_rounds)
 
 
 def pin_cpu(cpu: int) -> None:
@@ -69,25 +86,33 @@ def pin_cpu(cpu: int) -> None:
 
 @dataclass(frozen=True)
 class TimingPlan:
-    """How a unit's runs are timed: ``rounds`` timed solves of each step, in blocks of ``block``
-    steps (:mod:`benchmarks.harness.timing`)."""
+    """How a unit's runs are timed (:mod:`benchmarks.harness.timing`): ``rounds`` timed solves of
+    every step, in blocks of ``block`` steps, and up to ``max_rounds`` for a block until one of its
+    rounds ran undisturbed."""
 
     rounds: int = ROUNDS
     block: int = BLOCK
+    max_rounds: int = MAX_ROUNDS_DEFAULT
 
     def describe(self) -> dict[str, str]:
         """run.json's ``timing`` entries of this measurement."""
         return {
-            "rounds": f"{self.rounds} timed solves of every step: the closed loop's own, then "
-            f"{self.rounds - 1} re-solves of the recorded step from the inputs it had; a step's "
-            "time is the fastest of them (the least disturbed by the machine)",
+            "rounds": f"at least {self.rounds} timed solves of every step: the closed loop's own, "
+            f"then re-solves of the recorded step from the inputs it had; a block without a solve "
+            f"between two undisturbed probe readings is solved again, up to {self.max_rounds} "
+            "times; a step's time is the fastest of its solves (the least disturbed by the machine)",
             "block": f"a unit's runs (one scenario and settings, every solver and rung) take "
             f"turns in blocks of {self.block} consecutive steps, in an order rotated at every "
             "block and reversed in every other round (ABBA)",
-            "interval": "95% percentile interval of a block bootstrap (blocks of 10 steps, 2000 "
-            "resamples, fixed seed); a ratio resamples the same blocks of both runs (paired)",
+            "probe": "before and after every block, a pointer chase through 256 KB (the faster of "
+            "two); a block is undisturbed when both readings are within 50% of the fastest",
+            "interval": "95% interval of a two-level bootstrap (the rounds and blocks of 10 steps "
+            "drawn with replacement, 2000 resamples, fixed seed), centred on the run's figure; a "
+            "ratio draws the same rounds and blocks for both runs (paired) and is widened by the "
+            "run-to-run allowance",
             "noise": "each run's noise_rel: the median over its steps of 1.4826 MAD / median of "
-            "the step's timed solves; above 0.10 its ratios are not to be trusted",
+            "the step's first timed solves; disturbed_share: its steps without an undisturbed "
+            "solve; above 0.10 either way, its ratios are not to be trusted",
         }
 
 
@@ -99,19 +124,44 @@ def order(n_runs: int, round_: int, block: int) -> list[int]:
     return runs[::-1] if round_ % 2 else runs
 
 
-def time_unit(loops: list[Loop], plan: TimingPlan) -> None:
-    """Advance every loop of a unit to its end and re-solve its steps, interleaved as the module
-    says; each loop then holds its timings (:meth:`~benchmarks.harness.closed_loop.Loop.timings`)."""
-    n_blocks = -(-max((lp.n for lp in loops), default=0) // plan.block)
+def time_unit(loops: list[Loop], plan: TimingPlan, probe: Any = None) -> None:
+    """Advance every loop of a unit to its end and re-solve its steps, interleaved and probed as
+    the module says; each loop then holds its timings
+    (:meth:`~benchmarks.harness.closed_loop.Loop.timings`) and, per step, whether one of its solves
+    ran undisturbed (``undisturbed``). ``probe``: a :class:`~benchmarks.harness.probe.Probe`
+    (default: a new one)."""
+    if probe is None:
+        from benchmarks.harness.probe import Probe
+
+        probe = Probe()
+    B = plan.block
+    n_blocks = -(-max((lp.n for lp in loops), default=0) // B)
+    calm = np.zeros((len(loops), n_blocks), dtype=bool)  # a block had an undisturbed round
+
+    def cell(i: int, b: int, r: int) -> None:
+        lp = loops[i]
+        before = probe.read()
+        if r == 0:
+            lp.advance((b + 1) * B)
+        else:
+            lp.resolve(b * B, (b + 1) * B, lp.resolved[r - 1])
+        calm[i, b] |= probe.undisturbed(before, probe.read())
+
     for b in range(n_blocks):
         for i in order(len(loops), 0, b):
-            loops[i].advance((b + 1) * plan.block)
-    live = [lp for lp in loops if lp.failure is None]
-    for lp in live:
-        lp.resolved = [np.full(lp.steps_done, np.nan) for _ in range(plan.rounds - 1)]
-    for r in range(1, plan.rounds):
+            cell(i, b, 0)
+    live = [i for i, lp in enumerate(loops) if lp.failure is None]
+    for i in live:
+        lp = loops[i]
+        lp.resolved = [np.full(lp.steps_done, np.nan) for _ in range(plan.max_rounds - 1)]
+    for r in range(1, plan.max_rounds):
+        extra = r >= plan.rounds
+        if extra and calm[live].all():
+            break
         for b in range(n_blocks):
             for i in order(len(loops), r, b):
-                lp = loops[i]
-                if lp.failure is None:
-                    lp.resolve(b * plan.block, (b + 1) * plan.block, lp.resolved[r - 1])
+                if i in live and not (extra and calm[i, b]) and b * B < loops[i].steps_done:
+                    cell(i, b, r)
+    for i, lp in enumerate(loops):
+        lp.resolved = [t for t in lp.resolved if np.isfinite(t).any()]
+        lp.undisturbed = np.repeat(calm[i], B)[: lp.steps_done]

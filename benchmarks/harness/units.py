@@ -22,7 +22,7 @@ from benchmarks.harness.plan import RunSpec
 from benchmarks.harness.reference import Reference, ReferencePool, References
 from benchmarks.harness.timing import TimingPlan, time_unit
 from benchmarks.store import RunKey
-from benchmarks.store.intervals import noise, percentile_interval, resampled_medians
+from benchmarks.store.intervals import noise, ratio_interval, resampled_medians
 from benchmarks.store.keys import base_settings
 from benchmarks.store.provenance import host_identity
 from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS
@@ -131,6 +131,7 @@ class UnitRunner:
         self.timing = timing if timing is not None else TimingPlan()
         self._ocps: dict[ProblemSpec, tuple[OCP, float]] = {}
         self._refs: dict[ProblemSpec, References] = {}
+        self._probe: Any = None
 
     def close(self) -> None:
         if self.pool is not None:
@@ -160,7 +161,11 @@ class UnitRunner:
             built.append((r, spec, ocp, problem_build_s, loop))
         if describe is not None:
             describe(f"{unit.label} ({len(built)} runs, {self.timing.rounds} rounds)")
-        time_unit([b[4] for b in built], self.timing)
+        if self._probe is None:  # one probe per process: its fastest reading spans every unit
+            from benchmarks.harness.probe import Probe
+
+            self._probe = Probe()
+        time_unit([b[4] for b in built], self.timing, self._probe)
         done = []
         for r, spec, ocp, problem_build_s, loop in built:
             label = f"{r.scenario.name} {r.settings} {r.solver}"
@@ -194,25 +199,30 @@ def timing_figures(done: list[RunDone]) -> list[dict[str, float]]:
     """Per run of one unit: the intervals of its median step time and of its ratio to its base
     RCPROP run (:func:`~benchmarks.store.keys.base_settings`; paired block bootstrap,
     :mod:`benchmarks.store.intervals`), its rounds, noise and ``resolve_max_du``."""
-    series = [
-        d.out.steps["solve_time_s"].to_numpy(float) if len(d.out.steps) else np.array([])
-        for d in done
-    ]
+    series = [d.out.timings * 1e-9 if d.out.timings is not None else np.empty((0, 1)) for d in done]
     draws = resampled_medians(series)
     index = {(d.key.settings, d.key.solver): i for i, d in enumerate(done)}
+    medians = [float(np.median(np.fmin.reduce(t, axis=1))) if len(t) else nan for t in series]
     out = []
     for i, d in enumerate(done):
         t = d.out.timings
-        lo, hi = percentile_interval(draws[i])
+        lo, hi = ratio_interval(medians[i], draws[i], allowance=0.0)
         b = index.get((base_settings(d.key.settings), RATIO_BASE))
-        r_lo, r_hi = percentile_interval(draws[i] / draws[b]) if b is not None else (nan, nan)
+        r_lo, r_hi = nan, nan
+        if b is not None and b != i:
+            r_lo, r_hi = ratio_interval(medians[i] / medians[b], draws[i] / draws[b])
+        elif b == i and len(series[i]):
+            r_lo = r_hi = 1.0
         out.append(
             {
                 "time_median_lo_s": lo,
                 "time_median_hi_s": hi,
                 "ratio_median_lo": r_lo,
                 "ratio_median_hi": r_hi,
-                "rounds": float(t.shape[1]) if t is not None and t.size else nan,
+                "rounds": float(np.isfinite(t).sum(axis=1).mean())
+                if t is not None and t.size
+                else nan,
+                "disturbed_share": disturbed_share(d.out.undisturbed),
                 "noise_rel": noise(t) if t is not None else nan,
                 "resolve_max_du": d.out.resolve_max_du,
                 # the loop's own first solve: cold caches (the re-solves of step 0 are not)
@@ -220,3 +230,10 @@ def timing_figures(done: list[RunDone]) -> list[dict[str, float]]:
             }
         )
     return out
+
+
+def disturbed_share(undisturbed: np.ndarray | None) -> float:
+    """The share of a run's steps none of whose solves ran between two calm probe readings."""
+    if undisturbed is None or not len(undisturbed):
+        return nan
+    return float(1.0 - np.mean(undisturbed))

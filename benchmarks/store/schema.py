@@ -99,8 +99,9 @@ ITERATION_COLUMNS = KEY_COLUMNS + [
 #: The measurement's figures (:data:`TIMING_COLUMNS`, :mod:`benchmarks.harness.timing`):
 #: ``time_median_lo_s``/``_hi_s`` the 95% interval of ``time_median_s``, ``ratio_median_lo``/``_hi``
 #: that of ``ratio_median`` (paired block bootstrap, :mod:`benchmarks.store.intervals`); ``rounds``
-#: the timed solves of each step; ``noise_rel`` the run's own noise (the median relative spread of
-#: a step's timed solves); ``resolve_max_du`` the largest difference of a re-solved step's input
+#: the mean timed solves of a step; ``noise_rel`` the run's own noise (the median relative spread of
+#: a step's timed solves); ``disturbed_share`` its steps none of whose solves ran between two calm
+#: readings of the machine's probe (:mod:`benchmarks.harness.probe`); ``resolve_max_du`` the largest difference of a re-solved step's input
 #: from the closed loop's (0: identical).
 TIMING_COLUMNS = [
     "time_median_lo_s",
@@ -109,6 +110,7 @@ TIMING_COLUMNS = [
     "ratio_median_hi",
     "rounds",
     "noise_rel",
+    "disturbed_share",
     "resolve_max_du",
 ]
 SUMMARY_COLUMNS = KEY_COLUMNS + [
