@@ -15,8 +15,10 @@ import math
 import os
 import sys
 import time
+import unicodedata
 from pathlib import Path
 
+from solvers.checks import CONTROL_CATEGORIES
 from solvers.errors import ConfigError, NmpcbenchError
 
 RESULTS_ROOT = Path("results")
@@ -24,7 +26,7 @@ RESULTS_ROOT = Path("results")
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, like every other bad input
-        self.exit(2, f"nmpcbench: error: {message}\n")
+        self.exit(2, f"nmpcbench: error: {one_line(message)}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -254,6 +256,16 @@ def _limits(args: argparse.Namespace):
     return PlanLimits(args.max_runs, args.max_steps, args.max_horizon)
 
 
+def one_line(text: str) -> str:
+    """``text`` with every control character and line separator escaped (``\\n``, ``\\x00``):
+    a message echoes the user's input (an argument, a path, a value), and stays one line whatever
+    that holds."""
+    return "".join(
+        c.encode("unicode_escape").decode() if unicodedata.category(c) in CONTROL_CATEGORIES else c
+        for c in text
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
@@ -261,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except NmpcbenchError as e:
-        print(f"nmpcbench: error: {e}", file=sys.stderr)
+        print(f"nmpcbench: error: {one_line(str(e))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("nmpcbench: interrupted; every finished run is kept (use --resume)", file=sys.stderr)

@@ -9,6 +9,7 @@ one line, ``KEY must be ..., got VALUE``, with long values cut.
 from __future__ import annotations
 
 import math
+import unicodedata
 from dataclasses import Field, dataclass, field
 from typing import Any
 
@@ -16,6 +17,9 @@ from solvers.errors import ConfigError
 
 #: Longest value repeated in an error message.
 SHOWN_CHARS = 80
+#: Unicode categories a text value may not hold: control characters (new line, tab, NUL, escape)
+#: and the line and paragraph separators (``str.splitlines`` splits on each).
+CONTROL_CATEGORIES = frozenset({"Cc", "Zl", "Zp"})
 
 
 def show(value: Any) -> str:
@@ -117,6 +121,10 @@ def check_value(key: str, value: Any, f: Field) -> Any:
     elif isinstance(default, str):
         if not isinstance(value, str):
             raise ConfigError(f"{key} must be a string{got}")
+        if any(unicodedata.category(ch) in CONTROL_CATEGORIES for ch in value):
+            # a title or description goes into report.md, the PDF and one-line messages: a new
+            # line, a NUL or a terminal escape in it would break or fake their lines
+            raise ConfigError(f"{key} must hold no control character (new line, tab, NUL){got}")
         if c.choices and value not in c.choices:
             raise ConfigError(f"{key} must be {' | '.join(c.choices)}{got}")
         return value

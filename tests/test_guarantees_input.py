@@ -298,3 +298,34 @@ def test_a_path_still_names_a_file(spelling, cwd):
     res = cli(["run", spelling, *TINY, "--out", cwd / "out"])
     assert res.code == 0, res.err
     assert _steps(cwd / "out") == 2  # the file's T = 0.1
+
+
+# -- text values: no control character in them, every message one line whatever the input holds --
+@pytest.mark.parametrize(
+    "value",
+    [
+        pytest.param('"a\\nb"', id="toml-escaped-new-line"),
+        pytest.param('"a\\u0000b"', id="toml-escaped-nul"),
+        pytest.param('"a\\u2028b"', id="line-separator"),
+        pytest.param('"a\\u001b[31mb"', id="terminal-escape"),
+    ],
+)
+@pytest.mark.parametrize("key", ["description", "title"])
+def test_a_control_character_in_a_text_value_is_refused(key, value, cwd):
+    refused([*TINY_RUN, "--set", f"{key}={value}", "--out", cwd / "out"], cwd, key, "control")
+    f = scenario_file(cwd, f"duration = 0.2\n{key} = {value}\n")
+    refused(["run", f, *TINY, "--out", cwd / "out"], cwd, key, "control", str(f))
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        pytest.param([*TINY_RUN, "--set", 'description="a\nb"'], id="raw-new-line-in-set"),
+        pytest.param([*TINY_RUN, "--cluster", "local:\n2"], id="raw-new-line-in-cluster"),
+        pytest.param(["run", "eig\nht", *TINY], id="raw-new-line-in-scenario"),
+        pytest.param([*TINY_RUN, "--jobs", "1\r\n2"], id="argparse-message"),
+    ],
+)
+def test_a_message_echoing_a_new_line_stays_one_line(argv, cwd):
+    line = refused([*argv, "--out", cwd / "out"], cwd)
+    assert "\\n" in line
