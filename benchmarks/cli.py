@@ -294,7 +294,11 @@ def cmd_list(args: argparse.Namespace) -> int:
     print("solvers:")
     missing = []
     for name in available_solvers():
-        cls = solver_class(name)
+        try:
+            cls = solver_class(name)
+        except ConfigError as e:  # a broken third-party entry point hides no other solver
+            missing.append((name, str(e).removeprefix(f"solver {name!r}: ")))
+            continue
         print(f"  {name:28s} {(cls.__doc__ or '').strip().splitlines()[0]}")
         print(f"  {'':28s} options: " + ", ".join(f"{k}={v!r}" for k, v in cls.DEFAULTS.items()))
         # declared data (solvers/plugins.py, probed by tests/test_probe.py): no probe here
@@ -303,7 +307,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     if missing:
         print("unavailable here:")
         for what, why in missing:
-            print(f"  {what:28s} {why}")
+            print(f"  {what:28s} {one_line(why)}")
     return 0
 
 

@@ -7,6 +7,8 @@ import subprocess
 import sys
 
 import pandas as pd
+import pytest
+from guarantees_helpers import assert_one_line_error, cli
 
 from benchmarks.cli import main
 from solvers.registry import available_solvers, solver_class
@@ -70,3 +72,45 @@ def test_out_of_tree_solver_runs_a_sweep(tmp_path, capsys) -> None:
     # a tighter budget is never closer to the tight reference
     assert toy.loc[hi, "subopt_max"] <= toy.loc[lo, "subopt_max"]
     assert toy.loc[hi, "subopt_max"] < 1e-6
+
+
+BROKEN_ENTRY_POINTS = {
+    "gone": "nmpcbench_no_such_module:Solver",
+    "raising": "nmpcbench_raising:Solver",
+    "classless": "nmpcbench_classless:NoSuchClass",
+}
+
+
+@pytest.fixture
+def broken_plugins(tmp_path, monkeypatch):
+    """A third-party distribution whose entry points name a missing module, a module that raises
+    on import (its message two lines long) and a missing class."""
+    info = tmp_path / "nmpcbench_broken-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: nmpcbench-broken\nVersion: 0.1\n")
+    lines = [f"{name} = {target}" for name, target in BROKEN_ENTRY_POINTS.items()]
+    (info / "entry_points.txt").write_text("[nmpcbench.solvers]\n" + "\n".join(lines) + "\n")
+    (tmp_path / "nmpcbench_raising.py").write_text("raise RuntimeError('no licence\\nhere')\n")
+    (tmp_path / "nmpcbench_classless.py").write_text("X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return tmp_path
+
+
+def test_a_broken_plugin_is_listed_as_unavailable_and_hides_no_other(broken_plugins):
+    res = cli(["list"])
+    assert res.code == 0 and res.err == "", res.err
+    out = res.out.splitlines()
+    assert "  toy_lbfgs" in "\n".join(out) and "  rcprop" in "\n".join(out)
+    unavailable = out[out.index("unavailable here:") + 1 :]
+    reasons = {line.split()[0]: line for line in unavailable}
+    assert "ModuleNotFoundError" in reasons["gone"]
+    assert "RuntimeError: no licence\\nhere" in reasons["raising"]
+    assert "AttributeError" in reasons["classless"]
+    assert all(f"cannot load {BROKEN_ENTRY_POINTS[n]}" in reasons[n] for n in BROKEN_ENTRY_POINTS)
+
+
+@pytest.mark.parametrize("name", sorted(BROKEN_ENTRY_POINTS))
+def test_asking_for_a_broken_plugin_is_one_line(name, broken_plugins, tmp_path):
+    res = cli(["run", "eight", "--solver", name, "--set", "duration=0.2", "--out", tmp_path / "o"])
+    assert_one_line_error(res, f"solver {name!r}: cannot load {BROKEN_ENTRY_POINTS[name]}")
+    assert not (tmp_path / "o").exists()
