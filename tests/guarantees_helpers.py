@@ -273,6 +273,18 @@ def names_folder(line: str, folder: Path) -> bool:
     return any(s in line for s in {str(folder), str(folder.resolve()), os.fspath(folder)})
 
 
+def cut_mid_row(f: Path) -> None:
+    """A table cut in its third row, as a kill or a full disk leaves it."""
+    lines = f.read_text().split("\n")
+    f.write_text("\n".join(lines[:3]) + "\n" + lines[3][: len(lines[3]) // 2])
+
+
+def cut_to_rows(f: Path, rows: int = 2) -> None:
+    """A table cut after its ``rows``-th whole row: it parses, but holds fewer steps than ran."""
+    lines = f.read_text().split("\n")
+    f.write_text("\n".join(lines[: 1 + rows]) + "\n")
+
+
 def figure_links(markdown: str) -> list[str]:
     """The image paths a Markdown report embeds."""
     return re.findall(r"!\[[^\]]*\]\(([^)\s]+)\)", markdown)

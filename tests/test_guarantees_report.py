@@ -20,6 +20,8 @@ from guarantees_helpers import (
     assert_one_line_error,
     assert_unchanged,
     cli,
+    cut_mid_row,
+    cut_to_rows,
     figure_links,
     snapshot,
 )
@@ -135,3 +137,35 @@ def test_report_on_a_read_only_folder_is_one_line(tiny, tmp_path):
     assert_one_line_error(res, (str(folder), folder.name))
     assert res.lines[0].startswith(ERROR_PREFIX)
     assert_unchanged(before, folder, "the read-only folder")
+
+
+# -- a per-run table that does not match its mark: one line, for the report and --precision-from -
+@pytest.fixture(scope="module")
+def replayed(tmp_path_factory) -> Path:
+    """A finished folder of replayed steps (RCPROP on its own recorded closed loop): what
+    ``--precision-from`` reads."""
+    out = tmp_path_factory.mktemp("replayed") / "out"
+    res = cli([*TINY_RUN, "--set", "replay=rcprop", "--out", out])
+    assert res.code == 0, res.err
+    return out
+
+
+CUTS = {
+    "steps cut mid-row": ("steps.csv", cut_mid_row, "cut"),
+    "steps short of the mark": ("steps.csv", cut_to_rows, "records 4 steps"),
+    "iterations cut mid-row": ("iterations.csv", cut_mid_row, "cut"),
+}
+
+
+@pytest.mark.parametrize("how", list(CUTS))
+@pytest.mark.parametrize("as_study", [False, True], ids=["report", "precision-from"])
+def test_a_per_run_table_cut_short_is_one_line(how, as_study, tiny, replayed, tmp_path):
+    suffix, cut, says = CUTS[how]
+    folder = _copy(replayed, tmp_path / "cut")
+    (table,) = (folder / "runs").glob(f"*.{suffix}")
+    cut(table)
+    before = snapshot(folder)
+    argv = ["report", tiny, "--precision-from", folder] if as_study else ["report", folder]
+    res = cli([*argv, "--print-markdown"], timeout=300)
+    assert_one_line_error(res, table.name, says, "--resume")
+    assert_unchanged(before, folder, "the folder with the cut table")

@@ -27,6 +27,8 @@ from guarantees_helpers import (
     assert_one_line_error,
     assert_unchanged,
     cli,
+    cut_mid_row,
+    cut_to_rows,
     names_folder,
     snapshot,
     steps_key_duplicates,
@@ -270,6 +272,11 @@ CORRUPT = {
     "a run's steps file missing": _steps_missing,
     "a run's json lacks keys": _json_lacking_keys,
     "garbage in a run's steps file": _steps_garbage,
+    "a run's steps cut mid-row": lambda out: cut_mid_row(_run_files(out, "steps")[0]),
+    "a run's steps short of its mark": lambda out: cut_to_rows(_run_files(out, "steps")[0]),
+    "a run's iterations cut mid-row": lambda out: cut_mid_row(
+        next((out / "runs").glob("*.iterations.csv"))
+    ),
 }
 
 

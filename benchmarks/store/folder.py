@@ -255,9 +255,27 @@ class ResultsFolder:
         return {r.key for r in self.records()}
 
     def run_tables(self, record: RunRecord) -> tuple[pd.DataFrame, pd.DataFrame]:
-        """The steps and iterations of one finished run."""
-        steps = read_table(self.runs / f"{record.id}.steps.csv", STEP_COLUMNS)
-        iters = read_table(self.runs / f"{record.id}.iterations.csv", ITERATION_COLUMNS)
+        """The steps and iterations of one finished run, checked against its mark.
+
+        Raises:
+            ResultsError: a table that does not end where it was written (the last row cut), or a
+                steps table of another length than the step count its mark records (rows cut off
+                or added after the run finished).
+        """
+        paths = [self.runs / f"{record.id}.{suffix}" for suffix in ("steps.csv", "iterations.csv")]
+        steps = read_table(paths[0], STEP_COLUMNS)
+        iters = read_table(paths[1], ITERATION_COLUMNS)
+        mark = self.runs / f"{record.id}.json"
+        redo = f"delete {mark} to run it again with --resume"
+        for path in paths:
+            if not _ends_a_row(path):
+                raise ResultsError(f"{path}: its last row is cut (a torn file); {redo}")
+        want = record.summary.get("steps")
+        if isinstance(want, int) and not isinstance(want, bool) and want != len(steps):
+            raise ResultsError(
+                f"{paths[0]}: {len(steps)} rows, but its mark {mark.name} records {want} steps "
+                f"(rows cut off or added); {redo}"
+            )
         return steps, iters
 
     def write_run(
@@ -388,6 +406,17 @@ class ResultsFolder:
         write_csv(self.path / ITERATIONS_CSV, res.iterations)
         write_csv(self.path / SUMMARY_CSV, res.summary)
         return res.summary
+
+
+def _ends_a_row(path: Path) -> bool:
+    """Whether the file ends with a line end, as every table the folder writes does (a row cut
+    by a kill, a full disk or a hand still parses, its missing cells as NaN)."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(-1, os.SEEK_END)
+            return f.read(1) == b"\n"
+    except OSError:  # empty: no header either
+        return False
 
 
 def _reason(e: BaseException) -> str:
