@@ -26,6 +26,7 @@ from benchmarks import report
 from benchmarks.cli import main
 from benchmarks.report import draw
 from benchmarks.report.document import build
+from benchmarks.report.figures import figure_name
 from benchmarks.report.model import load_paper
 from benchmarks.report.publish import TMP_PREFIX
 from benchmarks.store import ResultsFolder, schema
@@ -193,10 +194,11 @@ def test_unfinished_folder_says_what_is_missing(results: Path, tmp_path: Path) -
 def test_a_sweep_gets_its_parameter_figure(tmp_path: Path) -> None:
     folder = _run(tmp_path / "sweep", "--set", "rcprop.I_max=5,20", "--no-suboptimality")
     doc = build(ResultsFolder(folder).read(), "now")
-    (figure,) = [f for f in doc.figures if f.name == "eight-sweep-rcprop.I_max"]
+    name = figure_name("sweep", "eight", "rcprop.I_max")
+    (figure,) = [f for f in doc.figures if f.name == name]
     assert figure.rel in doc.markdown
     draw.draw_figures([figure], folder)  # this one alone
-    assert (folder / report.FIGURES_DIR / "eight-sweep-rcprop.I_max.png").stat().st_size > 5000
+    assert (folder / report.FIGURES_DIR / f"{name}.png").stat().st_size > 5000
     assert "against rcprop.I_max" in doc.markdown
 
 
@@ -296,7 +298,9 @@ def test_a_killed_report_leaves_the_previous_one(reported: Path, tmp_path: Path)
     assert [p.name for p in folder.glob(TMP_PREFIX + "*")] == [f"{TMP_PREFIX}{proc.pid}"]
 
 
-def test_text_values_are_shown_escaped_and_cannot_fake_a_key(tmp_path: Path) -> None:
+def test_text_values_are_quoted_and_cannot_fake_a_key(tmp_path: Path) -> None:
+    """A text value's ; = and , stay inside its quotes (a control character in it is refused at
+    the start: tests/test_guarantees_input.py)."""
     folder = tmp_path / "labels"
     argv = [
         "run",
@@ -308,7 +312,7 @@ def test_text_values_are_shown_escaped_and_cannot_fake_a_key(tmp_path: Path) -> 
         "--jobs",
         "1",
         "--set",
-        'description="x;Np=99\\ny,z"',
+        'description="x;Np=99 y,z"',
         "--set",
         "duration=0.2",
         "--out",
@@ -316,9 +320,8 @@ def test_text_values_are_shown_escaped_and_cannot_fake_a_key(tmp_path: Path) -> 
     ]
     assert main(argv) == 0
     md = _markdown(folder)
-    assert not [ln for ln in md.splitlines() if ln.startswith("y,z")]  # no line broken by it
-    assert "(x;Np=99\\ny,z)" in md  # the description, escaped
-    assert 'settings description="x;Np=99\\ny,z";duration=0.2' in md  # the label, quoted
+    assert "(x;Np=99 y,z)" in md  # the description, as given
+    assert 'settings description="x;Np=99 y,z";duration=0.2' in md  # the label, quoted
 
 
 def test_print_markdown_is_the_report_and_writes_nothing(reported: Path, capsys) -> None:
