@@ -169,3 +169,17 @@ def test_a_per_run_table_cut_short_is_one_line(how, as_study, tiny, replayed, tm
     res = cli([*argv, "--print-markdown"], timeout=300)
     assert_one_line_error(res, table.name, says, "--resume")
     assert_unchanged(before, folder, "the folder with the cut table")
+
+
+# -- figure file names hold no user text -----------------------------------------------------------
+def test_figure_names_do_not_grow_with_a_long_description(tmp_path):
+    out = tmp_path / "out"
+    text = "a/b " * 75  # 300 characters, slashes among them
+    res = cli([*TINY_RUN, "--set", f'description="{text}"', "--out", out])
+    assert res.code == 0, res.err
+    res = cli(["report", out, "--jobs", "1"], timeout=300)
+    assert res.code == 0 and "Traceback" not in res.err, res.err[-3000:]
+    links = figure_links((out / "report.md").read_text(encoding="utf-8"))
+    assert links and all((out / rel).is_file() for rel in links)
+    assert max(len(Path(rel).name) for rel in links) <= 40, links
+    assert not any("a_b" in rel or "description" in rel for rel in links), links

@@ -18,6 +18,7 @@ import pytest
 
 from benchmarks.report import precision as P
 from benchmarks.report.document import build
+from benchmarks.report.figures import figure_name
 from benchmarks.report.model import Run, load_paper
 from benchmarks.report.precision_section import TITLE, section_precision
 from benchmarks.report.verdict import UNEQUAL, section_verdict
@@ -359,7 +360,7 @@ def test_the_section_and_the_verdict_with_replayed_steps() -> None:
     assert "no setup of active set (AS) reaches RCPROP's median suboptimality 1.0e-04" in text
     assert "at 1e-02, RCPROP I_max=5 (0.500 ms)" in text
     assert "**Closed loop, eight: RMS position errors per setup**" in text
-    assert "![Figure 3](figures/eight-work-precision-ipopt.png)" in text
+    assert f"![Figure 3](figures/{figure_name('work-precision', 'eight', '', 'ipopt')}.png)" in text
     assert [f.drawer for f in figures] == [
         "work_precision_diagram",
         "closed_loop_panel",

@@ -7,7 +7,7 @@ report's text never waits for matplotlib.
 
 from __future__ import annotations
 
-import re
+import hashlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,8 +37,13 @@ class Figure:
         return f"{FIGURES_DIR}/{self.name}.png"
 
 
-def _safe(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text)
+def figure_name(kind: str, *parts: str) -> str:
+    """The file name (without ``.png``) of the figure ``kind`` (a fixed word of the code) of the
+    scenario, settings or study ``parts``: the kind and a digest of the parts, so that no user's
+    text (a long description, a slash, a scenario file's name) ever reaches a file name, and one
+    figure keeps its name from one report to the next."""
+    digest = hashlib.sha1("\x1f".join(parts).encode()).hexdigest()[:10]
+    return f"{kind}-{digest}" if parts else kind
 
 
 def section_figures(run: Run) -> tuple[list[str], list[Figure]]:
@@ -95,10 +100,10 @@ def scenario_figures(run: Run, scenario: str, settings: str) -> list[Figure]:
     order = run.solvers
     where = scenario + ("" if settings == "default" else f" ({settings})")
     state_lim, input_lim = _limits(run.params(scenario, settings))
-    base = _safe(f"{scenario}-{settings}")
 
     def fig(kind: str, drawer: str, caption: str, *args: Any, **kw: Any) -> Figure:
-        return Figure(f"{base}-{kind}", caption, drawer, args or (d, order), kw)
+        name = figure_name(kind, scenario, settings)
+        return Figure(name, caption, drawer, args or (d, order), kw)
 
     out = [
         fig(
@@ -271,7 +276,7 @@ def sweep_figures(run: Run, scenario: str) -> list[Figure]:
     s = run.summary[run.summary["scenario"] == scenario]
     return [
         Figure(
-            _safe(f"{scenario}-sweep-{param.split(' ')[0]}"),
+            figure_name("sweep", scenario, param.split(" ")[0]),
             f"Median time per step and RMS position errors against {param}, scenario "
             f"{scenario}, per solver; beyond the paper.",
             "sweep",

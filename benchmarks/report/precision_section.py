@@ -10,12 +10,11 @@ The numbers come from :mod:`benchmarks.report.precision`; the drawers are in
 from __future__ import annotations
 
 import math
-import re
 
 import pandas as pd
 
 from benchmarks.report import FIGURES_DIR
-from benchmarks.report.figures import Figure
+from benchmarks.report.figures import Figure, figure_name
 from benchmarks.report.fmt import bullets, fmt_ms, fmt_pct, fmt_sig, md_table
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
@@ -38,10 +37,6 @@ from benchmarks.report.precision import (
 )
 
 TITLE = "## Work-precision and performance profiles"
-
-
-def _safe(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text).strip("_")
 
 
 def fmt_subopt(value: float | None) -> str:
@@ -110,12 +105,8 @@ def describe_fastest(wp: pd.DataFrame, levels: tuple[float, ...] = ACCURACY_LEVE
     return "; ".join(parts)
 
 
-def _name(*parts: str) -> str:
-    return "-".join(p for p in parts if p)
-
-
 def _figure(name: str, caption: str, drawer: str, *args: object, **kw: object) -> Figure:
-    return Figure(_safe(name), caption, drawer, tuple(args), dict(kw))
+    return Figure(name, caption, drawer, tuple(args), dict(kw))
 
 
 def _embed(fig: Figure, n: int) -> list[str]:
@@ -260,7 +251,7 @@ def section_precision(
             lines += [f"Fastest at each accuracy level: {describe_fastest(wp)}.", ""]
             add(
                 _figure(
-                    _name(scenario, study, "work-precision", key[2]),
+                    figure_name("work-precision", scenario, study, key[2]),
                     f"Work-precision, {name}: median time per step against median "
                     "suboptimality, one line per solver and knob through its rungs (values "
                     "printed), whiskers to the p95 of each, default setups ringed in black, "
@@ -278,7 +269,7 @@ def section_precision(
             lines += _cl_table(f"Closed loop, {name}: RMS position errors per setup", cl)
             add(
                 _figure(
-                    _name(scenario, study, "closed-loop-rms"),
+                    figure_name("closed-loop-rms", scenario, study),
                     f"Closed loop, {name}: RMS position errors Mx (left) and My (right) "
                     "against median time per step, one point per setup, default setups ringed.",
                     "closed_loop_panel",
