@@ -183,3 +183,16 @@ def test_figure_names_do_not_grow_with_a_long_description(tmp_path):
     assert links and all((out / rel).is_file() for rel in links)
     assert max(len(Path(rel).name) for rel in links) <= 40, links
     assert not any("a_b" in rel or "description" in rel for rel in links), links
+
+
+# -- a work-precision study without the suboptimality reference reports, saying why -------------
+def test_a_precision_study_without_suboptimality_reports_without_an_accuracy_axis(tmp_path):
+    out = tmp_path / "study"
+    study = ["--precision", "--ladder", "rcprop.I_max=5", "--ladder", "ipopt.tol=1e-4"]
+    res = cli([*TINY_RUN, "--solver", "ipopt", *study, "--out", out], timeout=300)
+    assert res.code == 0, res.err[-3000:]
+    res = cli(["report", out, "--jobs", "1"], timeout=300)
+    assert res.code == 0 and res.err == "", res.err[-3000:]
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert md.count("No replayed step here has a finite suboptimality") == 2  # study, profile
+    assert "![Figure" in md and all((out / rel).is_file() for rel in figure_links(md))

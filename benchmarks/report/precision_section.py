@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pandas as pd
 
 from benchmarks.report import FIGURES_DIR
@@ -217,6 +218,23 @@ def _profile_table(ratios: pd.DataFrame) -> list[str]:
     )
 
 
+#: Said instead of a diagram, the equal-accuracy lines and a profile where no replayed step has a
+#: finite suboptimality: every one of them places a setup by its accuracy.
+NO_ACCURACY_AXIS = (
+    "No replayed step here has a finite suboptimality (the sweep ran with `--no-suboptimality`, "
+    "the scenario sets `suboptimality = false`, or every step failed), so there is no accuracy "
+    "axis: no work-precision diagram, ratio at equal accuracy, fastest setup per accuracy level "
+    "or performance profile; the table's times stand."
+)
+
+
+def _measured(wp: pd.DataFrame) -> bool:
+    """Whether any setup of ``wp`` has a finite median or p95 suboptimality (a study whose steps
+    all failed has only infinities; one without the reference only NaN)."""
+    values = wp[["subopt_median", "subopt_p95"]].to_numpy(dtype=float)
+    return bool(np.isfinite(values).any())
+
+
 def section_precision(
     run: Run, first_figure: int = 1, threshold: float = PROFILE_THRESHOLD
 ) -> tuple[list[str], list[Figure]]:
@@ -243,6 +261,9 @@ def section_precision(
             wp = one_study(wp_all, key)
             name = where(*key)
             lines += _wp_table(f"Work-precision, {name}: per setup, over the replayed steps", wp)
+            if not _measured(wp):
+                lines += [NO_ACCURACY_AXIS, ""]
+                continue
             peers = [s for s in order if s != BASE_SOLVER and (wp["solver"] == s).any()]
             if (wp["solver"] == BASE_SOLVER).any() and peers:
                 lines += ["At equal accuracy:", ""]
@@ -278,7 +299,9 @@ def section_precision(
                 )
             )
     ratios = profile_ratios(frame, threshold)
-    if len(ratios.columns):
+    if len(ratios.columns) and not _measured(wp_all):
+        lines += ["### Performance profile (Dolan and Moré, 2002)", "", NO_ACCURACY_AXIS, ""]
+    elif len(ratios.columns):
         lines += ["### Performance profile (Dolan and Moré, 2002)", ""]
         lines += [
             (
