@@ -329,3 +329,22 @@ def test_a_control_character_in_a_text_value_is_refused(key, value, cwd):
 def test_a_message_echoing_a_new_line_stays_one_line(argv, cwd):
     line = refused([*argv, "--out", cwd / "out"], cwd)
     assert "\\n" in line
+
+
+# -- a replay source that cannot run the scenario: refused before the first solve ----------------
+@pytest.mark.parametrize(
+    "how",
+    [
+        pytest.param(["--precision", "--replay-source", "rcprop"], id="replay-source"),
+        pytest.param(["--set", "replay=rcprop"], id="set-replay"),
+        pytest.param("file", id="scenario-file"),
+    ],
+)
+def test_a_replay_source_without_hard_constraints_is_refused_at_planning(how, cwd):
+    solver = ["--solver", "ipopt", "--no-suboptimality", "--quiet", "--out", cwd / "out"]
+    if how == "file":
+        f = scenario_file(cwd, 'duration = 0.2\nconstraints = "hard"\nreplay = "rcprop"\n')
+        argv = ["run", f, *solver]
+    else:
+        argv = ["run", "eight", "--set", "duration=0.2", "--set", "constraints=hard", *how, *solver]
+    refused(argv, cwd, "the replay source rcprop has no hard constraints", timeout=20)

@@ -336,4 +336,27 @@ def _run(sc: Scenario, settings: str, solver: str) -> RunSpec:
         opts = resolve_options(solver, sc.solver_options(solver))
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None
+    if sc.replay:
+        _check_source(sc, where)
     return RunSpec(sc, settings, solver, opts)
+
+
+def _check_source(sc: Scenario, where: str) -> None:
+    """Refuse a replay whose source cannot run the scenario's closed loop: every replayed run of
+    it would fail, each only after its own build (the source runs at its default options,
+    :mod:`benchmarks.harness.replay`)."""
+    source = sc.replay
+    how = "replay another solver (--replay-source SOLVER, or replay = SOLVER)"
+    if sc.spec.constraints == "hard" and not getattr(
+        solver_class(source), "HARD_CONSTRAINTS", True
+    ):
+        raise ConfigError(
+            f'{where}: the replay source {source} has no hard constraints (constraints = "hard"), '
+            f"so there is no closed loop of it to replay; {how}"
+        )
+    try:
+        resolve_options(source, {})
+    except ConfigError as e:
+        raise ConfigError(
+            f"{where}: the replay source {source} cannot run here ({e}); {how}"
+        ) from None
