@@ -196,3 +196,21 @@ def test_a_precision_study_without_suboptimality_reports_without_an_accuracy_axi
     md = (out / "report.md").read_text(encoding="utf-8")
     assert md.count("No replayed step here has a finite suboptimality") == 2  # study, profile
     assert "![Figure" in md and all((out / rel).is_file() for rel in figure_links(md))
+
+
+# -- the report says what a replay's source ran, and marks a source solver whose runs failed -----
+def test_a_replay_of_a_source_whose_own_runs_failed_says_so(tmp_path):
+    f = (
+        tmp_path / "bad_ipopt.toml"
+    )  # IPOPT's own runs cannot build; the replayed loop (defaults) runs
+    f.write_text("duration = 0.2\n[solvers.ipopt]\nnative = {no_such_option = 1}\n")
+    out = tmp_path / "out"
+    argv = ["run", f, "--solver", "rcprop", "--solver", "ipopt", "--set", "replay=ipopt"]
+    res = cli([*argv, "--no-suboptimality", "--quiet", "--out", out])
+    assert res.code == 0, res.err[-3000:]
+    res = cli(["report", out, "--print-markdown"], timeout=300)
+    assert res.code == 0 and res.err == "", res.err[-3000:]
+    assert "replaying IPOPT (IP)'s closed loop at its default options" in res.out
+    (line,) = [ln for ln in res.out.splitlines() if "every run of IPOPT (IP)" in ln]
+    assert line.startswith("- bad_ipopt: every run of IPOPT (IP) at the scenario's options failed")
+    assert "build failed" in line and line.endswith("IPOPT (IP)'s at its default options.")

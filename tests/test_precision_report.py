@@ -371,7 +371,8 @@ def test_the_section_and_the_verdict_with_replayed_steps() -> None:
     claims = [ln for ln in verdict.splitlines() if ln.startswith("- ")]
     assert len(claims) == len(run.paper["claims"])  # one bullet per claim still
     ipopt_t1 = claims[0]
-    assert "At equal accuracy on eight, replaying IPOPT (IP)'s closed loop: IPOPT (IP)" in ipopt_t1
+    source = "replaying IPOPT (IP)'s closed loop at its default options"
+    assert f"At equal accuracy on eight, {source}: IPOPT (IP)" in ipopt_t1
     assert "8.0x" in ipopt_t1
     assert "No replayed steps of eight_constrained" not in verdict  # it did not run at all
     assert "Fastest at each accuracy level, eight" in verdict

@@ -16,7 +16,7 @@ import pandas as pd
 
 from benchmarks.report import FIGURES_DIR
 from benchmarks.report.figures import Figure, figure_name
-from benchmarks.report.fmt import bullets, fmt_ms, fmt_pct, fmt_sig, md_table
+from benchmarks.report.fmt import bullets, escaped, fmt_ms, fmt_pct, fmt_sig, md_table
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
 from benchmarks.report.precision import (
@@ -24,6 +24,7 @@ from benchmarks.report.precision import (
     BASE_SOLVER,
     PRECISION_FLOOR,
     PROFILE_THRESHOLD,
+    REPLAY,
     EqualAccuracy,
     closed_loop_points,
     equal_accuracy,
@@ -38,6 +39,9 @@ from benchmarks.report.precision import (
 )
 
 TITLE = "## Work-precision and performance profiles"
+#: How a replayed run's status begins when its source's closed loop could not be recorded
+#: (:func:`benchmarks.harness.closed_loop.run_closed_loop`).
+REPLAY_FAILED = "replay failed"
 
 
 def fmt_subopt(value: float | None) -> str:
@@ -57,9 +61,41 @@ def fmt_times(ratio: float) -> str:
 
 
 def where(scenario: str, study: str, source: str = "") -> str:
-    """A study as the report names it: ``eight (Np=20), replaying IPOPT (IP)'s closed loop``."""
+    """A study as the report names it: ``eight (Np=20), replaying IPOPT (IP)'s closed loop at its
+    default options`` (what the source ran: :mod:`benchmarks.harness.replay`, whatever options the
+    scenario gives that solver's own runs)."""
     text = scenario + (f" ({study})" if study else "")
-    return text + (f", replaying {display_name(source)}'s closed loop" if source else "")
+    shown = f", replaying {display_name(source)}'s closed loop at its default options"
+    return text + (shown if source else "")
+
+
+def _failed_sources(run: Run, frame: pd.DataFrame) -> list[str]:
+    """One bullet per scenario where a replay's source failed (its replayed runs have no steps),
+    or where every run of the source solver at the scenario's options failed while its replayed
+    loop, at its default options, ran: neither may read as a study of that solver that ran."""
+    failed: dict[tuple[str, str], int] = {}
+    for r in run.results.records:
+        if r.run_status.startswith(REPLAY_FAILED):
+            key = (r.key.scenario, r.run_status)
+            failed[key] = failed.get(key, 0) + 1
+    out = [
+        f"- {scenario}: the replay source failed, so its {n} replayed runs have no steps "
+        f"({escaped(status)})."
+        for (scenario, status), n in failed.items()
+    ]
+    replayed = frame[frame["mode"] == REPLAY][["scenario", "source"]].drop_duplicates()
+    for scenario, source in replayed.itertuples(index=False):
+        if not source:  # replay set in a scenario file: the label does not name the source
+            continue
+        own = [r for r in run.results.records if r.key[::2] == (scenario, source)]
+        if own and all(r.run_status != "done" for r in own):
+            name = display_name(source)
+            out.append(
+                f"- {scenario}: every run of {name} at the scenario's options failed "
+                f"({escaped(own[0].run_status)}); the closed loop replayed is {name}'s at its "
+                "default options."
+            )
+    return out
 
 
 def setup_name(solver: str, setup: str) -> str:
@@ -241,12 +277,13 @@ def section_precision(
     """The work-precision section and its figures (numbered from ``first_figure``); both empty
     when ``run`` has no replayed steps."""
     frame = precision_steps(run)
+    failed = _failed_sources(run, frame)
     if not has_replay(frame):
-        return [], []
+        return ([TITLE, "", *failed, ""], []) if failed else ([], [])
     wp_all = work_precision(frame)
     cl_all = closed_loop_points(frame)
     order = run.solvers
-    lines = _intro(frame)
+    lines = _intro(frame) + ([""] + failed if failed else [])
     figures: list[Figure] = []
 
     def add(fig: Figure) -> None:
