@@ -334,6 +334,12 @@ def test_a_unit_failing_every_try_becomes_failed_runs(scheduler, tmp_path, capsy
         (["--cluster", "local:0"], "--cluster local:0: N must be >= 1"),
         (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler tcp://127.0.0.1:9: cannot connect"),
         (["--cluster", "local:2", "--scheduler", "tcp://x:1"], "exclude each other"),
+        (["--cluster", "local:100000"], "--cluster local:100000: at most"),
+        (["--scheduler", "garbage"], "--scheduler 'garbage': expected PROTOCOL://HOST:PORT"),
+        (["--scheduler", "tcp://127.0.0.1:abc"], "'tcp://127.0.0.1:abc': expected PROTOCOL"),
+        (["--scheduler", "foo://127.0.0.1:8786"], "'foo://127.0.0.1:8786': expected PROTOCOL"),
+        (["--scheduler", "inproc://xyz"], "--scheduler 'inproc://xyz': expected PROTOCOL"),
+        (["--scheduler", "tcp://127.0.0.1:99999"], "PORT in 1..65535"),
     ],
 )
 def test_bad_engine_options_are_one_line(flags, says, tmp_path, capsys):
@@ -352,3 +358,58 @@ def test_the_scheduler_from_the_environment(scheduler, tmp_path, monkeypatch, ca
     out = tmp_path / "swept"
     assert main([*SWEEP, "--out", str(out)]) == 0
     assert {m["where"]["worker"].split(":")[0] for m in marks(out)} == {"tcp"}
+
+
+@pytest.mark.parametrize("value", ["garbage", "inproc://xyz"])
+def test_a_bad_scheduler_in_the_environment_is_one_line(value, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv(cluster_mod.SCHEDULER_ENV, value)
+    assert main([*SWEEP, "--out", str(tmp_path / "never")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"$NMPCBENCH_SCHEDULER {value!r}: expected PROTOCOL" in err[0], err
+    assert not (tmp_path / "never").exists()
+
+
+def test_a_server_that_is_not_a_scheduler_is_one_line_at_once(tmp_path, monkeypatch, capsys):
+    """A plain HTTP server on 127.0.0.1 says nothing until asked: refused after the handshake's
+    wait, not after Dask's connect timeout (or never)."""
+    import http.server
+    import threading
+
+    server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    monkeypatch.setattr(cluster_mod, "HANDSHAKE_TIMEOUT_S", 0.5)
+    address = f"tcp://127.0.0.1:{server.server_address[1]}"
+    try:
+        t0 = time.monotonic()
+        rc = main([*SWEEP, "--out", str(tmp_path / "never"), "--scheduler", address])
+        took = time.monotonic() - t0
+    finally:
+        server.shutdown()
+        server.server_close()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    assert f"--scheduler {address}: not a Dask scheduler (the server there sent nothing" in err[0]
+    assert took < 5 and not (tmp_path / "never").exists()
+
+
+def test_ctrl_c_of_a_local_cluster_sweep_is_one_line(tmp_path):
+    """Ctrl-C in a terminal reaches the whole process group: the client, its workers and their
+    forkserver. Only the client answers, in one line, and every finished run is kept."""
+    out = tmp_path / "swept"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "benchmarks", *SWEEP, "--out", str(out), "--cluster", "local:2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # a process group of its own, as a terminal's job is
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err[-3000:]
+    assert err.splitlines() == [
+        "nmpcbench: interrupted; every finished run is kept (use --resume)"
+    ], err[-3000:]
+    assert list((out / "runs").glob("*.json"))

@@ -23,6 +23,7 @@ import logging
 import math
 import os
 import re
+import signal
 import socket
 import sys
 import threading
@@ -40,8 +41,21 @@ from solvers.errors import ConfigError, ResultsError
 SCHEDULER_ENV = "NMPCBENCH_SCHEDULER"  # the default of --scheduler
 UNIT_RETRIES = 2  # a unit whose code raises is tried this many more times (worker deaths: Dask's)
 CONNECT_TIMEOUT_S = 10.0
+#: The most ``--cluster local:N`` workers per core: each is a process of its own that imports the
+#: solvers, and timing wants one per core; a larger N is taken for a typo (local:100000 would
+#: spend minutes and gigabytes starting processes before the first one works).
+LOCAL_PER_CORE = 4
 INSTALL_HINT = "pip install 'nmpcbench[cluster]' (in a checkout: pip install -e '.[cluster]')"
 _LOCAL = re.compile(r"local:(\d+)")
+#: The protocols of a scheduler in another process (Dask's ``inproc://`` is this process's alone).
+PROTOCOLS = ("tcp", "tls", "ws", "wss")
+_ADDRESS = re.compile(
+    r"(?P<protocol>[a-z]+)://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>\d{1,5})"
+)
+#: How long a tcp:// scheduler may take to send its handshake after the connection is made (a
+#: Dask server sends it at once, unasked; a server of another kind, an HTTP one, waits for a
+#: request, and Dask's own connect would then wait past its timeout).
+HANDSHAKE_TIMEOUT_S = 3.0
 #: What a worker of ours changes from Dask's defaults: its profiler samples every thread's stack
 #: every 10 ms, which would interrupt the timed loops; and a nanny starts its worker with
 #: MALLOC_TRIM_THRESHOLD_=65536, which made IPOPT's steps 17% slower here (glibc then returns
@@ -66,22 +80,32 @@ FORKSERVER_PRELOAD = (
 )
 
 
+def dask_setup(worker: Any = None) -> None:
+    """Run by each ``--cluster local:N`` worker process as it starts (this module is its Dask
+    preload, :func:`local_start_config`): Ctrl-C in the terminal reaches every process of its
+    group, and the client alone answers it (it closes the workers and prints one line); a worker
+    would only print a traceback."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def local_start_config() -> dict[str, Any]:
-    """The Dask setting under which local workers start from a forkserver that imported
-    :data:`FORKSERVER_PRELOAD` (set here, once per process), or nothing off Linux or where this
-    Dask lacks the means (the workers then import everything themselves)."""
+    """The Dask settings of local workers: each runs :func:`dask_setup` as it starts, and on Linux
+    starts from a forkserver that imported :data:`FORKSERVER_PRELOAD` (set here, once per process;
+    not where this Dask lacks the means: the workers then import everything themselves)."""
     import dask
 
+    preload = {"distributed.worker.preload": [__name__]}
     if not sys.platform.startswith("linux"):  # macOS's system libraries: not safe in a fork
-        return {}
-    config = {"distributed.worker.multiprocessing-method": "forkserver"}
+        return preload
+    config = {**preload, "distributed.worker.multiprocessing-method": "forkserver"}
     try:  # Dask's own module; it sets a preload of its own on its first call, replaced here
         from distributed.utils import get_mp_context
 
         with dask.config.set(config):
             get_mp_context().set_forkserver_preload(list(FORKSERVER_PRELOAD))
     except (ImportError, AttributeError):
-        return {}
+        return preload
     return config
 
 
@@ -114,6 +138,13 @@ def engine_of(cluster: str | None, scheduler: str | None) -> Engine | None:
             raise ConfigError(f"--cluster {cluster}: expected local:N (N worker processes here)")
         if int(m.group(1)) < 1:
             raise ConfigError(f"--cluster {cluster}: N must be >= 1 worker processes")
+        cores = os.cpu_count() or 1
+        if int(m.group(1)) > LOCAL_PER_CORE * cores:
+            raise ConfigError(
+                f"--cluster {cluster}: at most {LOCAL_PER_CORE * cores} worker processes here "
+                f"({LOCAL_PER_CORE} per core, {cores} cores); for more, start workers on other "
+                "machines and give their scheduler with --scheduler"
+            )
         return Engine(local=int(m.group(1)))
     if scheduler is None:
         scheduler = os.environ.get(SCHEDULER_ENV) or None
@@ -125,8 +156,12 @@ def engine_of(cluster: str | None, scheduler: str | None) -> Engine | None:
     address = scheduler.strip()
     if "://" not in address:
         address = f"tcp://{address}"
-    if not re.fullmatch(r"[a-z]+://\S+", address):
-        raise ConfigError(f"{where} {scheduler!r}: expected an address, e.g. tcp://HOST:8786")
+    m = _ADDRESS.fullmatch(address)
+    if not m or m.group("protocol") not in PROTOCOLS or not 1 <= int(m.group("port")) <= 65535:
+        raise ConfigError(
+            f"{where} {scheduler!r}: expected PROTOCOL://HOST:PORT with PROTOCOL one of "
+            f"{', '.join(PROTOCOLS)} and PORT in 1..65535, e.g. tcp://HOST:8786"
+        )
     return Engine(scheduler=address, given_by=where)
 
 
@@ -137,12 +172,29 @@ def _reachable(address: str, where: str) -> None:
     if not m:
         return  # another protocol, or no port: Dask's own connect says what is wrong
     try:
-        socket.create_connection((m.group(1), int(m.group(2))), timeout=CONNECT_TIMEOUT_S).close()
+        sock = socket.create_connection((m.group(1), int(m.group(2))), timeout=CONNECT_TIMEOUT_S)
     except OSError as e:
         raise ConfigError(
             f"{where} {address}: cannot connect ({e.strerror or type(e).__name__}); is "
             "`dask scheduler` running there?"
         ) from None
+    with sock:  # the handshake a Dask scheduler sends on every connection names its keys
+        sock.settimeout(HANDSHAKE_TIMEOUT_S)
+        got, deadline = b"", time.monotonic() + HANDSHAKE_TIMEOUT_S
+        try:
+            while b"pickle-protocol" not in got and time.monotonic() < deadline:
+                chunk = sock.recv(65536)
+                if not chunk:
+                    break
+                got = (got + chunk)[-65536:]
+        except OSError:  # the timeout, or a reset: no handshake either way
+            pass
+    if b"pickle-protocol" not in got:
+        said = "sent no Dask handshake" if got else f"sent nothing in {HANDSHAKE_TIMEOUT_S:g} s"
+        raise ConfigError(
+            f"{where} {address}: not a Dask scheduler (the server there {said}); is "
+            "`dask scheduler` running on that port?"
+        )
 
 
 class Cluster:
@@ -169,16 +221,35 @@ class Cluster:
                 another commit or other package versions (naming it and the difference).
         """
         try:
-            import dask
-            from distributed import Client, LocalCluster
+            import distributed  # noqa: F401 -- here, to say at once what is missing
         except ImportError:
             raise ConfigError(
                 f"--cluster and --scheduler need Dask distributed: {INSTALL_HINT}"
             ) from None
         logging.getLogger("distributed").setLevel(logging.ERROR)
-        owned = None
         local = local_start_config() if engine.local else {}
-        with dask.config.set({**WORKER_CONFIG, **local}):
+        client, owned = cls._start(engine, {**WORKER_CONFIG, **local})
+        self = cls(engine, client, owned)
+        try:
+            self.check_workers()
+        except BaseException:
+            self.close()
+            raise
+        if not self.workers:
+            print(
+                f"nmpcbench: note: {engine.name} has no worker yet; the units wait for one",
+                file=sys.stderr,
+            )
+        return self
+
+    @staticmethod
+    def _start(engine: Engine, config: dict[str, Any]) -> tuple[Any, Any]:
+        """The client and, for ``local:N``, the cluster it started (or None)."""
+        import dask
+        from distributed import Client, LocalCluster
+
+        owned = None
+        with dask.config.set(config):
             if engine.local:
                 try:
                     with warnings.catch_warnings():  # "port 8787 is already in use": another one's
@@ -205,18 +276,7 @@ class Cluster:
                     raise ConfigError(
                         f"{engine.given_by} {engine.scheduler}: cannot connect ({first})"
                     ) from None
-        self = cls(engine, client, owned)
-        try:
-            self.check_workers()
-        except BaseException:
-            self.close()
-            raise
-        if not self.workers:
-            print(
-                f"nmpcbench: note: {engine.name} has no worker yet; the units wait for one",
-                file=sys.stderr,
-            )
-        return self
+        return client, owned
 
     def check_workers(self) -> None:
         """Refuse the sweep if a connected worker runs another commit or other package versions."""
