@@ -23,6 +23,9 @@ _PR_SET_PDEATHSIG = 1
 
 
 def _die_with(parent: int) -> None:
+    # Ctrl-C reaches every process of the terminal's group: the command alone answers it (it
+    # shuts its pools down and prints one line), a worker would only print a traceback
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
