@@ -24,8 +24,11 @@ _PR_SET_PDEATHSIG = 1
 
 def _die_with(parent: int) -> None:
     # Ctrl-C reaches every process of the terminal's group: the command alone answers it (it
-    # shuts its pools down and prints one line), a worker would only print a traceback
+    # shuts its pools down and prints one line), a worker would only print a traceback. A worker
+    # started by start_forked() had SIGINT blocked until here, so none reached it before this.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -69,6 +72,19 @@ def can_fork() -> bool:
 def _die_with_then(parent: int, prepare: Callable[[], None]) -> None:
     _die_with(parent)
     prepare()
+
+
+def start_forked(pool: ProcessPoolExecutor) -> None:
+    """Fork every worker of ``pool`` (from :func:`fork_pool`) now, with SIGINT blocked meanwhile:
+    the workers inherit the block until their initializer ignores SIGINT, so a Ctrl-C between the
+    fork and the initializer never reaches them; in this process it is delivered after the fork."""
+    held = hasattr(signal, "pthread_sigmask")
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if held else None
+    try:
+        pool.submit(int)  # a fork pool starts all of its workers at its first task
+    finally:
+        if held:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def fork_pool(workers: int, prepare: Callable[[], None] | None = None) -> ProcessPoolExecutor:

@@ -214,3 +214,47 @@ def test_a_replay_of_a_source_whose_own_runs_failed_says_so(tmp_path):
     (line,) = [ln for ln in res.out.splitlines() if "every run of IPOPT (IP)" in ln]
     assert line.startswith("- bad_ipopt: every run of IPOPT (IP) at the scenario's options failed")
     assert "build failed" in line and line.endswith("IPOPT (IP)'s at its default options.")
+
+
+def _children(pid: int) -> list[str]:
+    try:
+        return Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return []
+
+
+@pytest.mark.parametrize("when", ["workers-importing", "figures-drawn"])
+def test_ctrl_c_of_a_report_drawing_in_worker_processes_is_one_line(when, replayed, tmp_path):
+    """Ctrl-C reaches the whole process group, the drawing workers too (while they import the
+    drawing modules, or draw): only the command answers, in one line, and the previous report
+    stays."""
+    import os
+    import signal
+    import sys
+    import time
+
+    folder = _copy(replayed, tmp_path / "out")
+    old = _with_previous_report(folder)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "benchmarks", "report", str(folder), "--jobs", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # a process group of its own, as a terminal's job is
+    )
+
+    def ready() -> bool:
+        if when == "workers-importing":
+            return len(_children(proc.pid)) >= 2
+        return bool(list(folder.glob(".report-tmp-*/figures/*.png")))
+
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not ready():
+        time.sleep(0.002)
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err[-3000:]
+    assert err.splitlines() == [
+        f"nmpcbench: interrupted; the previous report in {folder} is unchanged"
+    ], err[-3000:]
+    _assert_a_whole_report(folder, old)

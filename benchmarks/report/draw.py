@@ -79,7 +79,7 @@ def figure_pool(workers: int) -> ProcessPoolExecutor:
     if not w.can_fork():
         return w.spawn_pool(workers)
     pool = w.fork_pool(workers, prepare=_import_drawing)
-    pool.submit(int)  # forks the workers now, in this thread, not in the drawing thread
+    w.start_forked(pool)  # forks the workers now, in this thread, not in the drawing thread
     return pool
 
 
