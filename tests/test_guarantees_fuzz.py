@@ -78,6 +78,30 @@ OPTIONS = {
     "ipopt.hessian": st.sampled_from(["exact", "gauss_newton", "limited-memory"]),
     "active_set.max_iter": st.integers(1, 100),
 }
+
+
+def _backend_options() -> dict[str, object]:
+    """Every option of every installed backend, each drawn near its default or off its type."""
+    from solvers.registry import available_solvers, solver_class
+
+    out: dict[str, object] = {}
+    for name in available_solvers():
+        for option, default in solver_class(name).DEFAULTS.items():
+            if isinstance(default, bool):
+                near = st.booleans()
+            elif isinstance(default, int):
+                near = st.integers(max(0, default // 4), default * 4 + 1)
+            elif isinstance(default, float):
+                near = st.floats(default / 10, default * 10 + 1e-3)
+            elif isinstance(default, str):
+                near = st.sampled_from([default, "other"])
+            else:
+                near = st.just(default)
+            out.setdefault(f"{name}.{option}", st.one_of(near, anything))
+    return out
+
+
+OPTIONS = {**_backend_options(), **OPTIONS}
 KEYS = sorted(PLAUSIBLE) + sorted(OPTIONS) + ["nosuch", "rcprop.nosuch", "nosolver.x"]
 
 
@@ -240,6 +264,45 @@ def set_options(draw):
     return sets, bad
 
 
+@st.composite
+def engine_and_study(draw):
+    """The options of the newer features: a work-precision study (``--precision``, ``--ladder``,
+    ``--replay-source``) and a Dask engine (``--cluster``, ``--scheduler``), valid or not; and
+    text values holding control characters."""
+    argv: list[str] = []
+    if draw(st.booleans()):
+        argv.append("--precision")
+    for _ in range(draw(st.integers(0, 2))):
+        key = draw(st.sampled_from([k for k in OPTIONS if "." in k] + ["nosuch.x", "rcprop"]))
+        values = draw(st.lists(OPTIONS.get(key, anything), min_size=1, max_size=3))
+        argv += ["--ladder", f"{key}=" + ",".join(set_value_text(v) for v in values)]
+    if draw(st.booleans()):
+        argv += ["--replay-source", draw(st.sampled_from(SOLVERS))]
+    engine = draw(st.integers(0, 2))
+    if engine == 1:
+        argv += ["--cluster", draw(st.sampled_from(CLUSTERS))]
+    elif engine == 2:
+        argv += ["--scheduler", draw(st.sampled_from(SCHEDULERS))]
+    if draw(st.booleans()):
+        text = draw(st.text(st.characters(min_codepoint=0, max_codepoint=0x2030), max_size=8))
+        argv += ["--set", f"{draw(st.sampled_from(['title', 'description']))}={json.dumps(text)}"]
+    return argv
+
+
+CLUSTERS = ["local:1", "local:2", "local:0", "local:-1", "local:100000", "local:x", "foo", ""]
+SCHEDULERS = [
+    "tcp://127.0.0.1:8786",
+    "127.0.0.1:8786",
+    "garbage",
+    "tcp://127.0.0.1:abc",
+    "foo://127.0.0.1:8786",
+    "inproc://xyz",
+    "tcp://127.0.0.1:99999",
+    "tcp://[::1]:8786",
+    "",
+]
+
+
 # -- the test -------------------------------------------------------------------------------------
 def _dry_run(argv, folder: Path):
     out = folder / "out"
@@ -320,4 +383,39 @@ def test_random_plans_are_a_plan_or_one_line(kind, tmp_path):
         database=None,
         suppress_health_check=list(HealthCheck),
     )(example(**KNOWN[kind])(strategies(check)))
+    run()
+
+
+def test_random_engine_and_study_options_are_a_plan_or_one_line(tmp_path, monkeypatch):
+    """A dry run checks the engine's options and plans the study without connecting to or
+    starting any Dask worker."""
+    monkeypatch.delenv("NMPCBENCH_SCHEDULER", raising=False)
+
+    def check(flags, solvers, sets):
+        folder = Path(tempfile.mkdtemp(dir=tmp_path))
+        argv = ["run", "eight", "--set", "duration=0.2", *flags]
+        for s in solvers:
+            argv += ["--solver", s]
+        for s in sets[0]:
+            argv += ["--set", s]
+        res = _dry_run(argv, folder)
+        assert res.code in (0, 2), f"exit {res.code}: {res.err[-2000:]}"
+        if res.code == 2:
+            assert len(res.lines) == 1 and res.lines[0].startswith(ERROR_PREFIX), res.err[-2000:]
+        else:
+            assert not any(c in "".join(argv) for c in "\n\r\x00"), f"accepted: {argv}"
+
+    run = settings(
+        max_examples=60,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )(
+        given(
+            flags=engine_and_study(),
+            solvers=st.lists(st.sampled_from(SOLVERS), max_size=2),
+            sets=set_options(),
+        )(check)
+    )
     run()
