@@ -20,6 +20,8 @@ from guarantees_helpers import (
     assert_one_line_error,
     assert_unchanged,
     cli,
+    cut_mid_row,
+    cut_to_rows,
     figure_links,
     snapshot,
 )
@@ -135,3 +137,124 @@ def test_report_on_a_read_only_folder_is_one_line(tiny, tmp_path):
     assert_one_line_error(res, (str(folder), folder.name))
     assert res.lines[0].startswith(ERROR_PREFIX)
     assert_unchanged(before, folder, "the read-only folder")
+
+
+# -- a per-run table that does not match its mark: one line, for the report and --precision-from -
+@pytest.fixture(scope="module")
+def replayed(tmp_path_factory) -> Path:
+    """A finished folder of replayed steps (RCPROP on its own recorded closed loop): what
+    ``--precision-from`` reads."""
+    out = tmp_path_factory.mktemp("replayed") / "out"
+    res = cli([*TINY_RUN, "--set", "replay=rcprop", "--out", out])
+    assert res.code == 0, res.err
+    return out
+
+
+CUTS = {
+    "steps cut mid-row": ("steps.csv", cut_mid_row, "cut"),
+    "steps short of the mark": ("steps.csv", cut_to_rows, "records 4 steps"),
+    "iterations cut mid-row": ("iterations.csv", cut_mid_row, "cut"),
+}
+
+
+@pytest.mark.parametrize("how", list(CUTS))
+@pytest.mark.parametrize("as_study", [False, True], ids=["report", "precision-from"])
+def test_a_per_run_table_cut_short_is_one_line(how, as_study, tiny, replayed, tmp_path):
+    suffix, cut, says = CUTS[how]
+    folder = _copy(replayed, tmp_path / "cut")
+    (table,) = (folder / "runs").glob(f"*.{suffix}")
+    cut(table)
+    before = snapshot(folder)
+    argv = ["report", tiny, "--precision-from", folder] if as_study else ["report", folder]
+    res = cli([*argv, "--print-markdown"], timeout=300)
+    assert_one_line_error(res, table.name, says, "--resume")
+    assert_unchanged(before, folder, "the folder with the cut table")
+
+
+# -- figure file names hold no user text -----------------------------------------------------------
+def test_figure_names_do_not_grow_with_a_long_description(tmp_path):
+    out = tmp_path / "out"
+    text = "a/b " * 75  # 300 characters, slashes among them
+    res = cli([*TINY_RUN, "--set", f'description="{text}"', "--out", out])
+    assert res.code == 0, res.err
+    res = cli(["report", out, "--jobs", "1"], timeout=300)
+    assert res.code == 0 and "Traceback" not in res.err, res.err[-3000:]
+    links = figure_links((out / "report.md").read_text(encoding="utf-8"))
+    assert links and all((out / rel).is_file() for rel in links)
+    assert max(len(Path(rel).name) for rel in links) <= 40, links
+    assert not any("a_b" in rel or "description" in rel for rel in links), links
+
+
+# -- a work-precision study without the suboptimality reference reports, saying why -------------
+def test_a_precision_study_without_suboptimality_reports_without_an_accuracy_axis(tmp_path):
+    out = tmp_path / "study"
+    study = ["--precision", "--ladder", "rcprop.I_max=5", "--ladder", "ipopt.tol=1e-4"]
+    res = cli([*TINY_RUN, "--solver", "ipopt", *study, "--out", out], timeout=300)
+    assert res.code == 0, res.err[-3000:]
+    res = cli(["report", out, "--jobs", "1"], timeout=300)
+    assert res.code == 0 and res.err == "", res.err[-3000:]
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert md.count("No replayed step here has a finite suboptimality") == 2  # study, profile
+    assert "![Figure" in md and all((out / rel).is_file() for rel in figure_links(md))
+
+
+# -- the report says what a replay's source ran, and marks a source solver whose runs failed -----
+def test_a_replay_of_a_source_whose_own_runs_failed_says_so(tmp_path):
+    f = (
+        tmp_path / "bad_ipopt.toml"
+    )  # IPOPT's own runs cannot build; the replayed loop (defaults) runs
+    f.write_text("duration = 0.2\n[solvers.ipopt]\nnative = {no_such_option = 1}\n")
+    out = tmp_path / "out"
+    argv = ["run", f, "--solver", "rcprop", "--solver", "ipopt", "--set", "replay=ipopt"]
+    res = cli([*argv, "--no-suboptimality", "--quiet", "--out", out])
+    assert res.code == 0, res.err[-3000:]
+    res = cli(["report", out, "--print-markdown"], timeout=300)
+    assert res.code == 0 and res.err == "", res.err[-3000:]
+    assert "replaying IPOPT (IP)'s closed loop at its default options" in res.out
+    (line,) = [ln for ln in res.out.splitlines() if "every run of IPOPT (IP)" in ln]
+    assert line.startswith("- bad_ipopt: every run of IPOPT (IP) at the scenario's options failed")
+    assert "build failed" in line and line.endswith("IPOPT (IP)'s at its default options.")
+
+
+def _children(pid: int) -> list[str]:
+    try:
+        return Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return []
+
+
+@pytest.mark.parametrize("when", ["workers-importing", "figures-drawn"])
+def test_ctrl_c_of_a_report_drawing_in_worker_processes_is_one_line(when, replayed, tmp_path):
+    """Ctrl-C reaches the whole process group, the drawing workers too (while they import the
+    drawing modules, or draw): only the command answers, in one line, and the previous report
+    stays."""
+    import os
+    import signal
+    import sys
+    import time
+
+    folder = _copy(replayed, tmp_path / "out")
+    old = _with_previous_report(folder)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "benchmarks", "report", str(folder), "--jobs", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # a process group of its own, as a terminal's job is
+    )
+
+    def ready() -> bool:
+        if when == "workers-importing":
+            return len(_children(proc.pid)) >= 2
+        return bool(list(folder.glob(".report-tmp-*/figures/*.png")))
+
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not ready():
+        time.sleep(0.002)
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err[-3000:]
+    assert err.splitlines() == [
+        f"nmpcbench: interrupted; the previous report in {folder} is unchanged"
+    ], err[-3000:]
+    _assert_a_whole_report(folder, old)

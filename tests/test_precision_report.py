@@ -18,6 +18,7 @@ import pytest
 
 from benchmarks.report import precision as P
 from benchmarks.report.document import build
+from benchmarks.report.figures import figure_name
 from benchmarks.report.model import Run, load_paper
 from benchmarks.report.precision_section import TITLE, section_precision
 from benchmarks.report.verdict import UNEQUAL, section_verdict
@@ -444,7 +445,7 @@ def test_the_section_and_the_verdict_with_replayed_steps() -> None:
     assert "no setup of active set (AS) reaches RCPROP's median suboptimality 1.0e-04" in text
     assert "at 1e-02, RCPROP I_max=5, 0.500 ms (no interval); at 1e-04" in text
     assert "**Closed loop, eight: RMS position errors per setup**" in text
-    assert "![Figure 3](figures/eight-work-precision-ipopt.png)" in text
+    assert f"![Figure 3](figures/{figure_name('work-precision', 'eight', '', 'ipopt')}.png)" in text
     assert [f.drawer for f in figures] == [
         "work_precision_diagram",
         "closed_loop_panel",
@@ -455,7 +456,8 @@ def test_the_section_and_the_verdict_with_replayed_steps() -> None:
     claims = [ln for ln in verdict.splitlines() if ln.startswith("- ")]
     assert len(claims) == len(run.paper["claims"])  # one bullet per claim still
     ipopt_t1 = claims[0]
-    assert "At equal accuracy on eight, replaying IPOPT (IP)'s closed loop: IPOPT (IP)" in ipopt_t1
+    source = "replaying IPOPT (IP)'s closed loop at its default options"
+    assert f"At equal accuracy on eight, {source}: IPOPT (IP)" in ipopt_t1
     assert "8.0× (no interval)" in ipopt_t1
     assert "No replayed steps of eight_constrained" not in verdict  # it did not run at all
     assert "Fastest at each accuracy level, eight" in verdict

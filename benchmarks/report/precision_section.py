@@ -10,14 +10,15 @@ The numbers come from :mod:`benchmarks.report.precision`; the drawers are in
 from __future__ import annotations
 
 import math
-import re
 
+import numpy as np
 import pandas as pd
 
 from benchmarks.report import FIGURES_DIR
-from benchmarks.report.figures import Figure
+from benchmarks.report.figures import Figure, figure_name
 from benchmarks.report.fmt import (
     bullets,
+    escaped,
     fmt_ms,
     fmt_ms_ci,
     fmt_pct,
@@ -33,6 +34,7 @@ from benchmarks.report.precision import (
     BASE_SOLVER,
     PRECISION_FLOOR,
     PROFILE_THRESHOLD,
+    REPLAY,
     EqualAccuracy,
     closed_loop_points,
     equal_accuracy,
@@ -48,10 +50,9 @@ from benchmarks.report.precision import (
 )
 
 TITLE = "## Work-precision and performance profiles"
-
-
-def _safe(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text).strip("_")
+#: How a replayed run's status begins when its source's closed loop could not be recorded
+#: (:func:`benchmarks.harness.closed_loop.run_closed_loop`).
+REPLAY_FAILED = "replay failed"
 
 
 def fmt_subopt(value: float | None) -> str:
@@ -71,9 +72,41 @@ def fmt_times(ratio: float) -> str:
 
 
 def where(scenario: str, study: str, source: str = "") -> str:
-    """A study as the report names it: ``eight (Np=20), replaying IPOPT (IP)'s closed loop``."""
+    """A study as the report names it: ``eight (Np=20), replaying IPOPT (IP)'s closed loop at its
+    default options`` (what the source ran: :mod:`benchmarks.harness.replay`, whatever options the
+    scenario gives that solver's own runs)."""
     text = scenario + (f" ({study})" if study else "")
-    return text + (f", replaying {display_name(source)}'s closed loop" if source else "")
+    shown = f", replaying {display_name(source)}'s closed loop at its default options"
+    return text + (shown if source else "")
+
+
+def _failed_sources(run: Run, frame: pd.DataFrame) -> list[str]:
+    """One bullet per scenario where a replay's source failed (its replayed runs have no steps),
+    or where every run of the source solver at the scenario's options failed while its replayed
+    loop, at its default options, ran: neither may read as a study of that solver that ran."""
+    failed: dict[tuple[str, str], int] = {}
+    for r in run.results.records:
+        if r.run_status.startswith(REPLAY_FAILED):
+            key = (r.key.scenario, r.run_status)
+            failed[key] = failed.get(key, 0) + 1
+    out = [
+        f"- {scenario}: the replay source failed, so its {n} replayed runs have no steps "
+        f"({escaped(status)})."
+        for (scenario, status), n in failed.items()
+    ]
+    replayed = frame[frame["mode"] == REPLAY][["scenario", "source"]].drop_duplicates()
+    for scenario, source in replayed.itertuples(index=False):
+        if not source:  # replay set in a scenario file: the label does not name the source
+            continue
+        own = [r for r in run.results.records if r.key[::2] == (scenario, source)]
+        if own and all(r.run_status != "done" for r in own):
+            name = display_name(source)
+            out.append(
+                f"- {scenario}: every run of {name} at the scenario's options failed "
+                f"({escaped(own[0].run_status)}); the closed loop replayed is {name}'s at its "
+                "default options."
+            )
+    return out
 
 
 def setup_name(solver: str, setup: str) -> str:
@@ -125,12 +158,8 @@ def describe_fastest(wp: pd.DataFrame, levels: tuple[float, ...] = ACCURACY_LEVE
     return "; ".join(parts)
 
 
-def _name(*parts: str) -> str:
-    return "-".join(p for p in parts if p)
-
-
 def _figure(name: str, caption: str, drawer: str, *args: object, **kw: object) -> Figure:
-    return Figure(_safe(name), caption, drawer, tuple(args), dict(kw))
+    return Figure(name, caption, drawer, tuple(args), dict(kw))
 
 
 def _embed(fig: Figure, n: int) -> list[str]:
@@ -249,18 +278,36 @@ def _profile_table(ratios: pd.DataFrame) -> list[str]:
     )
 
 
+#: Said instead of a diagram, the equal-accuracy lines and a profile where no replayed step has a
+#: finite suboptimality: every one of them places a setup by its accuracy.
+NO_ACCURACY_AXIS = (
+    "No replayed step here has a finite suboptimality (the sweep ran with `--no-suboptimality`, "
+    "the scenario sets `suboptimality = false`, or every step failed), so there is no accuracy "
+    "axis: no work-precision diagram, ratio at equal accuracy, fastest setup per accuracy level "
+    "or performance profile; the table's times stand."
+)
+
+
+def _measured(wp: pd.DataFrame) -> bool:
+    """Whether any setup of ``wp`` has a finite median or p95 suboptimality (a study whose steps
+    all failed has only infinities; one without the reference only NaN)."""
+    values = wp[["subopt_median", "subopt_p95"]].to_numpy(dtype=float)
+    return bool(np.isfinite(values).any())
+
+
 def section_precision(
     run: Run, first_figure: int = 1, threshold: float = PROFILE_THRESHOLD
 ) -> tuple[list[str], list[Figure]]:
     """The work-precision section and its figures (numbered from ``first_figure``); both empty
     when ``run`` has no replayed steps."""
     frame = precision_steps(run)
+    failed = _failed_sources(run, frame)
     if not has_replay(frame):
-        return [], []
+        return ([TITLE, "", *failed, ""], []) if failed else ([], [])
     wp_all = work_precision(frame, run.summary)
     cl_all = closed_loop_points(frame, run.summary)
     order = run.solvers
-    lines = _intro(frame)
+    lines = _intro(frame) + ([""] + failed if failed else [])
     figures: list[Figure] = []
 
     def add(fig: Figure) -> None:
@@ -280,6 +327,9 @@ def section_precision(
                 wp,
                 run.interval_note,
             )
+            if not _measured(wp):
+                lines += [NO_ACCURACY_AXIS, ""]
+                continue
             peers = [s for s in order if s != BASE_SOLVER and (wp["solver"] == s).any()]
             if (wp["solver"] == BASE_SOLVER).any() and peers:
                 lines += ["At equal accuracy:", ""]
@@ -288,7 +338,7 @@ def section_precision(
             lines += [f"Fastest at each accuracy level: {describe_fastest(wp)}.", ""]
             add(
                 _figure(
-                    _name(scenario, study, "work-precision", key[2]),
+                    figure_name("work-precision", scenario, study, key[2]),
                     f"Work-precision, {name}: median time per step against median "
                     "suboptimality, one line per solver and knob through its rungs (values "
                     "printed), whiskers to the p95 of each, default setups ringed in black, "
@@ -308,7 +358,7 @@ def section_precision(
             )
             add(
                 _figure(
-                    _name(scenario, study, "closed-loop-rms"),
+                    figure_name("closed-loop-rms", scenario, study),
                     f"Closed loop, {name}: RMS position errors Mx (left) and My (right) "
                     "against median time per step, one point per setup, default setups ringed.",
                     "closed_loop_panel",
@@ -317,7 +367,9 @@ def section_precision(
                 )
             )
     ratios = profile_ratios(frame, threshold)
-    if len(ratios.columns):
+    if len(ratios.columns) and not _measured(wp_all):
+        lines += ["### Performance profile (Dolan and Moré, 2002)", "", NO_ACCURACY_AXIS, ""]
+    elif len(ratios.columns):
         lines += ["### Performance profile (Dolan and Moré, 2002)", ""]
         lines += [
             (
