@@ -502,6 +502,7 @@ TIMED = {
         "ratio_median_hi": 1.0,
         "rounds": 5,
         "noise_rel": 0.02,
+        "disturbed_share": 0.0,
         "resolve_max_du": 0.0,
     },
     "ipopt": {
@@ -511,6 +512,7 @@ TIMED = {
         "ratio_median_hi": 52.0,
         "rounds": 5,
         "noise_rel": 0.04,
+        "disturbed_share": 0.0,
         "resolve_max_du": 0.0,
     },
 }
@@ -608,18 +610,19 @@ def test_the_header_prints_the_noise_and_warns(results: Path) -> None:
 
     quiet = "\n".join(section_header(_timed(results, TIMED, rounds="5, interleaved"), "now"))
     assert "- Timing, rounds: 5, interleaved" in quiet
-    assert "- Timed repeats (rounds) of each step: 5" in quiet
+    assert "- Timed solves of a step (mean per run): 5" in quiet
     assert "- Measurement noise: 2.0% to 4.0% over 2 runs" in quiet
+    assert "- Steps without an undisturbed solve: at most 0% of a run's steps" in quiet
     assert "Warning" not in quiet
     noisy = {
         "rcprop": {**TIMED["rcprop"], "resolve_max_du": 3e-4},
-        "ipopt": {**TIMED["ipopt"], "noise_rel": 0.15, "rounds": 3},
+        "ipopt": {**TIMED["ipopt"], "noise_rel": 0.15, "rounds": 3.5, "disturbed_share": 0.25},
     }
     text = "\n".join(section_header(_timed(results, noisy), "now"))
-    assert "- Timed repeats (rounds) of each step: 3 to 5" in text
+    assert "- Timed solves of a step (mean per run): 3.5 to 5" in text
     assert (
-        "**Warning: noise above 10%** in 1 run: eight/duration=1.0/ipopt (15%). Their times and "
-        "ratios should not be trusted"
+        "**Warning: more than 10% of the steps without an undisturbed solve** in 1 run: "
+        "eight/duration=1.0/ipopt (25%). The machine stayed disturbed"
     ) in text
     assert (
         "**Warning: re-solved steps differ from the closed loop's** by more than 1e-06 in an "

@@ -1,9 +1,10 @@
 """Section 1 of the report: the title, the run's provenance (run.json) and its completeness.
 
-The measurement says how each step was timed (run.json's ``timing`` entries ``rounds``, ``block``
-and ``interval``), how noisy the runs were (``noise_rel`` of summary.csv) and warns where a run's
-ratios should not be trusted: its noise above :data:`NOISE_WARN`, or a re-solved step whose input
-differs from the closed loop's by more than :data:`RESOLVE_WARN`. Completeness names everything a
+The measurement says how each step was timed (run.json's ``timing`` entries ``rounds``, ``block``,
+``probe`` and ``interval``), how noisy the runs were (``noise_rel`` and ``disturbed_share`` of
+summary.csv) and warns where a run's ratios should not be trusted: more than
+:data:`DISTURBED_WARN` of its steps without a solve in a calm spell of the machine, or a re-solved
+step whose input differs from the closed loop's by more than :data:`RESOLVE_WARN`. Completeness names everything a
 reader must know before trusting a figure: planned runs not on disk, top-level tables that disagree
 with ``runs/``, the paper's solvers that did not run, runs that did not end "done", and failed steps
 per run.
@@ -18,14 +19,14 @@ from benchmarks.report.model import Run
 from benchmarks.report.names import PAPER_SOLVERS
 from benchmarks.store.schema import KEY_COLUMNS, RUNS_DIR
 
-#: A run whose noise (the median over steps of the relative spread of its repeated identical
-#: solves) passes this is flagged: pyperf warns when the standard deviation passes 10% of the mean.
-NOISE_WARN = 0.10
+#: A run more of whose steps than this had no solve between two calm readings of the machine's probe
+#: is flagged: its fastest solves may all be disturbed ones (pyperf warns at 10% noise alike).
+DISTURBED_WARN = 0.10
 #: A re-solved step whose input differs from the closed loop's by more than this (the largest
 #: absolute difference of any input) was another computation than the one assessed.
 RESOLVE_WARN = 1e-6
 #: The entries of run.json's ``timing`` that describe the repeated measurement, in print order.
-MEASUREMENT_KEYS = ("rounds", "block", "interval")
+MEASUREMENT_KEYS = ("rounds", "block", "probe", "interval")
 
 
 def section_header(run: Run, generated: str) -> list[str]:
@@ -89,35 +90,44 @@ def _column(run: Run, name: str) -> list[tuple[float, dict]]:
 
 def measurement(run: Run) -> list[str]:
     """How the steps were timed and how noisy the runs were, with a warning line for each reason
-    not to trust a run's ratios: noise above :data:`NOISE_WARN`, a re-solve above
+    not to trust a run's ratios: disturbed steps above :data:`DISTURBED_WARN`, a re-solve above
     :data:`RESOLVE_WARN`."""
     timing = run.meta.timing
     items = [f"Timing, {k}: {escaped(timing[k])}" for k in MEASUREMENT_KEYS if timing.get(k)]
-    rounds = sorted({int(v) for v, _ in _column(run, "rounds")})
+    rounds = [v for v, _ in _column(run, "rounds")]
     if rounds:
-        each = str(rounds[0]) if len(rounds) == 1 else f"{rounds[0]} to {rounds[-1]}"
-        items.append(f"Timed repeats (rounds) of each step: {each}")
+        lo, hi = min(rounds), max(rounds)
+        each = f"{lo:.3g}" if lo == hi else f"{lo:.3g} to {hi:.3g}"
+        items.append(f"Timed solves of a step (mean per run): {each}")
     else:
-        items.append("Timed repeats (rounds) of each step: not recorded (no interval)")
+        items.append("Timed solves of a step: not recorded (no interval)")
     noise = _column(run, "noise_rel")
     if noise:
         lo, hi = min(v for v, _ in noise), max(v for v, _ in noise)
         items.append(
             f"Measurement noise: {fmt_pct(lo)} to {fmt_pct(hi)} over {len(noise)} runs (each "
             "run's median over steps of the relative spread, 1.4826 MAD / median, of a step's "
-            "repeated identical solves)"
+            "repeated identical solves; a step's time is the fastest of them)"
         )
     else:
         items.append("Measurement noise: not recorded (no interval)")
+    disturbed = _column(run, "disturbed_share")
+    if disturbed:
+        worst = max(v for v, _ in disturbed)
+        items.append(
+            f"Steps without an undisturbed solve: at most {fmt_pct(worst)} of a run's steps "
+            f"(over {len(disturbed)} runs)"
+        )
     lines = ["**Measurement.**", "", *bullets(items)]
-    noisy = [(v, r) for v, r in noise if v > NOISE_WARN]
-    if noisy:
-        runs = ", ".join(f"{_run_name(r)} ({fmt_pct(v)})" for v, r in noisy)
-        plural = "s" if len(noisy) > 1 else ""
+    flagged = [(v, r) for v, r in disturbed if v > DISTURBED_WARN]
+    if flagged:
+        runs = ", ".join(f"{_run_name(r)} ({fmt_pct(v)})" for v, r in flagged)
+        plural = "s" if len(flagged) > 1 else ""
         warning = (
-            f"**Warning: noise above {fmt_pct(NOISE_WARN)}** in {len(noisy)} run{plural}: "
-            f"{runs}. Their times and ratios should not be trusted; rerun them on a quieter "
-            "machine."
+            f"**Warning: more than {fmt_pct(DISTURBED_WARN)} of the steps without an undisturbed "
+            f"solve** in {len(flagged)} run{plural}: {runs}. The machine stayed disturbed through "
+            "every round of those blocks; their times and ratios should not be trusted: rerun "
+            "them on a quieter machine, or with a larger --max-rounds."
         )
         lines += [warning, ""]
     moved = [(v, r) for v, r in _column(run, "resolve_max_du") if v > RESOLVE_WARN]
