@@ -506,8 +506,9 @@ SUMMARY_PRINTED = [
     "failures",
     "time_median_s",
     "time_max_s",
-    "ratio_mean",
-    "ratio_max",
+    "ratio_median",
+    "ratio_median_lo",
+    "ratio_median_hi",
     "iterations_mean",
     "rms_x",
     "rms_y",
@@ -525,7 +526,14 @@ def _print_summary(summary) -> None:
     t = summary[SUMMARY_PRINTED].copy()
     t["time_median_s"] = (t["time_median_s"] * 1e6).round(1)
     t["time_max_s"] = (t["time_max_s"] * 1e6).round(0)
-    t = t.rename(columns={"time_median_s": "median_us", "time_max_s": "max_us"})
+    t["ratio_median"] = [
+        f"{r:.4g} [{lo:.4g}, {hi:.4g}]"
+        for r, lo, hi in zip(t["ratio_median"], t["ratio_median_lo"], t["ratio_median_hi"])
+    ]
+    t = t.drop(columns=["ratio_median_lo", "ratio_median_hi"])
+    t = t.rename(
+        columns={"time_median_s": "median_us", "time_max_s": "max_us", "ratio_median": "ratio 95%"}
+    )
     print(tabulate(t, headers="keys", showindex=False, floatfmt=".4g"))
 
 
