@@ -355,15 +355,15 @@ class Executor:
         )
         self.unit_times = []
         try:
-            for k, unit in enumerate(todo):
-                bar.set_postfix_str(f"unit {k + 1}/{len(todo)}", refresh=False)
-                out = self._runner.run(
-                    unit,
-                    reference=self._use_reference,
-                    trace=self.trace,
-                    on_step=bar.update,
-                    describe=bar.set_description,
-                )
+            outs = self._runner.run_units(
+                todo,
+                reference=self._use_reference,
+                trace=self.trace,
+                on_step=bar.update,
+                describe=bar.set_description,
+            )
+            for k, out in enumerate(outs):
+                bar.set_postfix_str(f"unit {k + 1}/{len(todo)} done", refresh=False)
                 self.unit_times.append(out.elapsed_s)
                 write(out)
         finally:

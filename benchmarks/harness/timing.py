@@ -124,44 +124,87 @@ def order(n_runs: int, round_: int, block: int) -> list[int]:
     return runs[::-1] if round_ % 2 else runs
 
 
-def time_unit(loops: list[Loop], plan: TimingPlan, probe: Any = None) -> None:
-    """Advance every loop of a unit to its end and re-solve its steps, interleaved and probed as
-    the module says; each loop then holds its timings
-    (:meth:`~benchmarks.harness.closed_loop.Loop.timings`) and, per step, whether one of its solves
-    ran undisturbed (``undisturbed``). ``probe``: a :class:`~benchmarks.harness.probe.Probe`
-    (default: a new one)."""
-    if probe is None:
-        from benchmarks.harness.probe import Probe
+class UnitTiming:
+    """One unit's measurement in progress: its loops, the next round to run and, per run and
+    block, whether a solve of it ran between two calm probe readings.
 
-        probe = Probe()
-    B = plan.block
-    n_blocks = -(-max((lp.n for lp in loops), default=0) // B)
-    calm = np.zeros((len(loops), n_blocks), dtype=bool)  # a block had an undisturbed round
+    :meth:`run_round` runs the next of the first :attr:`TimingPlan.rounds` rounds (the first one
+    advances the loops themselves), :meth:`finish` the extra rounds of the blocks that never ran
+    undisturbed, then leaves each loop its timings and, per step, ``undisturbed``. A sweep may run
+    the rounds of several units in turn (:meth:`~benchmarks.harness.units.UnitRunner.run_units`),
+    so that a unit's rounds lie further apart than its own duration.
+    """
 
-    def cell(i: int, b: int, r: int) -> None:
-        lp = loops[i]
-        before = probe.read()
+    def __init__(self, loops: list[Loop], plan: TimingPlan, probe: Any) -> None:
+        self.loops, self.plan, self.probe = loops, plan, probe
+        self.n_blocks = -(-max((lp.n for lp in loops), default=0) // plan.block)
+        self.calm = np.zeros((len(loops), self.n_blocks), dtype=bool)
+        self.next_round = 0
+        self._live: list[int] = []
+
+    @property
+    def rounds_done(self) -> bool:
+        """Whether the first :attr:`TimingPlan.rounds` rounds have run."""
+        return self.next_round >= self.plan.rounds
+
+    def _cell(self, i: int, b: int, r: int) -> None:
+        lp, B = self.loops[i], self.plan.block
+        before = self.probe.read()
         if r == 0:
             lp.advance((b + 1) * B)
         else:
             lp.resolve(b * B, (b + 1) * B, lp.resolved[r - 1])
-        calm[i, b] |= probe.undisturbed(before, probe.read())
+        self.calm[i, b] |= self.probe.undisturbed(before, self.probe.read())
 
-    for b in range(n_blocks):
-        for i in order(len(loops), 0, b):
-            cell(i, b, 0)
-    live = [i for i, lp in enumerate(loops) if lp.failure is None]
-    for i in live:
-        lp = loops[i]
-        lp.resolved = [np.full(lp.steps_done, np.nan) for _ in range(plan.max_rounds - 1)]
-    for r in range(1, plan.max_rounds):
-        extra = r >= plan.rounds
-        if extra and calm[live].all():
-            break
-        for b in range(n_blocks):
-            for i in order(len(loops), r, b):
-                if i in live and not (extra and calm[i, b]) and b * B < loops[i].steps_done:
-                    cell(i, b, r)
-    for i, lp in enumerate(loops):
-        lp.resolved = [t for t in lp.resolved if np.isfinite(t).any()]
-        lp.undisturbed = np.repeat(calm[i], B)[: lp.steps_done]
+    def _round(self, r: int, extra: bool) -> None:
+        for b in range(self.n_blocks):
+            for i in order(len(self.loops), r, b):
+                if r == 0:
+                    self._cell(i, b, 0)
+                elif (
+                    i in self._live
+                    and not (extra and self.calm[i, b])
+                    and b * self.plan.block < self.loops[i].steps_done
+                ):
+                    self._cell(i, b, r)
+
+    def run_round(self) -> None:
+        """The next of the first :attr:`TimingPlan.rounds` rounds."""
+        r = self.next_round
+        self._round(r, extra=False)
+        if r == 0:
+            self._live = [i for i, lp in enumerate(self.loops) if lp.failure is None]
+            for i in self._live:
+                lp = self.loops[i]
+                lp.resolved = [
+                    np.full(lp.steps_done, np.nan) for _ in range(self.plan.max_rounds - 1)
+                ]
+        self.next_round += 1
+
+    def finish(self) -> None:
+        """The extra rounds, then each loop's timings and ``undisturbed`` steps."""
+        while not self.rounds_done:
+            self.run_round()
+        for r in range(self.plan.rounds, self.plan.max_rounds):
+            if self.calm[self._live].all():
+                break
+            self._round(r, extra=True)
+        for i, lp in enumerate(self.loops):
+            lp.resolved = [t for t in lp.resolved if np.isfinite(t).any()]
+            lp.undisturbed = np.repeat(self.calm[i], self.plan.block)[: lp.steps_done]
+
+
+def new_probe() -> Any:
+    """A :class:`~benchmarks.harness.probe.Probe` (imported here: the command line reads this
+    module without numba)."""
+    from benchmarks.harness.probe import Probe
+
+    return Probe()
+
+
+def time_unit(loops: list[Loop], plan: TimingPlan, probe: Any = None) -> None:
+    """Time one unit whole, its rounds back to back (:class:`UnitTiming`); each loop then holds
+    its timings (:meth:`~benchmarks.harness.closed_loop.Loop.timings`) and, per step, whether one
+    of its solves ran undisturbed (``undisturbed``). ``probe``: default, a new one."""
+    timing = UnitTiming(loops, plan, probe if probe is not None else new_probe())
+    timing.finish()

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +20,7 @@ import pandas as pd
 from benchmarks.harness.closed_loop import Loop, RunOutput, merge_trace, run_closed_loop
 from benchmarks.harness.plan import RunSpec
 from benchmarks.harness.reference import Reference, ReferencePool, References
-from benchmarks.harness.timing import TimingPlan, time_unit
+from benchmarks.harness.timing import TimingPlan, UnitTiming, new_probe
 from benchmarks.store import RunKey
 from benchmarks.store.intervals import noise, ratio_interval, resampled_medians
 from benchmarks.store.keys import base_settings
@@ -78,6 +78,16 @@ class RunDone:
     out: RunOutput
     problem_build_s: float
     timing: dict[str, float] | None = None
+
+
+@dataclass
+class _Open:
+    """A unit being timed: its runs as built (run, problem spec, OCP, problem build time, loop)."""
+
+    unit: Unit
+    built: list[tuple[Any, ...]]
+    timing: UnitTiming
+    started: float
 
 
 @dataclass
@@ -147,9 +157,54 @@ class UnitRunner:
         on_step: Callable[..., Any] | None = None,
         describe: Callable[[str], Any] | None = None,
     ) -> UnitOutput:
-        """Every run of ``unit``: all of them built, then timed side by side
-        (:func:`~benchmarks.harness.timing.time_unit`), then, outside any timed loop, each
+        """Every run of ``unit``: all of them built, then timed side by side, its rounds back to
+        back (:class:`~benchmarks.harness.timing.UnitTiming`), then, outside any timed loop, each
         one's reference solves and, with ``trace``, its traced pass."""
+        (out,) = self.run_units(
+            [unit], reference=reference, trace=trace, on_step=on_step, describe=describe
+        )
+        return out
+
+    def run_units(
+        self,
+        units: list[Unit],
+        *,
+        reference: bool,
+        trace: bool,
+        on_step: Callable[..., Any] | None = None,
+        describe: Callable[[str], Any] | None = None,
+    ) -> Iterator[UnitOutput]:
+        """Every unit of ``units``, each handed back as soon as it is finished, in their order.
+
+        The units' rounds are staggered: unit ``k`` runs its first round (its closed loops) in
+        turn ``k``, and every later turn runs the next round of each unit still open, so that a
+        unit's rounds are spread over the next ones' turns (a slow spell of the machine lasting as
+        long as one unit cannot cover every solve of its steps). At most
+        :attr:`TimingPlan.rounds` units are open at a time; a unit whose first rounds are done
+        runs its extra rounds (:meth:`~benchmarks.harness.timing.UnitTiming.finish`), then its
+        reference solves and traced pass, and is handed back.
+        """
+        if self._probe is None:  # one probe per process: its fastest reading spans every unit
+            self._probe = new_probe()
+        open_: list[_Open] = []
+        pending = list(units)
+        while pending or open_:
+            if pending:
+                open_.append(self._build(pending.pop(0), on_step, describe))
+            for o in open_:
+                if not o.timing.rounds_done:
+                    if describe is not None:
+                        describe(f"{o.unit.label} (round {o.timing.next_round + 1})")
+                    o.timing.run_round()
+            while open_ and open_[0].timing.rounds_done:
+                yield self._finish(open_.pop(0), reference, trace, describe)
+
+    def _build(
+        self,
+        unit: Unit,
+        on_step: Callable[..., Any] | None,
+        describe: Callable[[str], Any] | None,
+    ) -> _Open:
         t0 = time.perf_counter()
         built = []
         for r in unit.runs:
@@ -159,15 +214,19 @@ class UnitRunner:
             ocp, problem_build_s = self._problem(spec)
             loop = Loop(r.scenario, r.solver, r.settings, ocp, on_step=on_step)
             built.append((r, spec, ocp, problem_build_s, loop))
-        if describe is not None:
-            describe(f"{unit.label} ({len(built)} runs, {self.timing.rounds} rounds)")
-        if self._probe is None:  # one probe per process: its fastest reading spans every unit
-            from benchmarks.harness.probe import Probe
+        timing = UnitTiming([b[4] for b in built], self.timing, self._probe)
+        return _Open(unit, built, timing, t0)
 
-            self._probe = Probe()
-        time_unit([b[4] for b in built], self.timing, self._probe)
+    def _finish(
+        self,
+        o: _Open,
+        reference: bool,
+        trace: bool,
+        describe: Callable[[str], Any] | None,
+    ) -> UnitOutput:
+        o.timing.finish()
         done = []
-        for r, spec, ocp, problem_build_s, loop in built:
+        for r, spec, ocp, problem_build_s, loop in o.built:
             label = f"{r.scenario.name} {r.settings} {r.solver}"
             ref = self._reference(r, spec, ocp) if reference else None
             out = loop.finish(ref)
@@ -179,7 +238,8 @@ class UnitRunner:
             done.append(RunDone(r.key, out, problem_build_s))
         for d, figures in zip(done, timing_figures(done), strict=True):
             d.timing = figures
-        return UnitOutput(unit.index, done, host_identity(self.worker), time.perf_counter() - t0)
+        elapsed = time.perf_counter() - o.started
+        return UnitOutput(o.unit.index, done, host_identity(self.worker), elapsed)
 
     def _problem(self, spec: ProblemSpec) -> tuple[OCP, float]:
         if spec not in self._ocps:
