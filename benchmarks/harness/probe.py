@@ -67,3 +67,7 @@ class Probe:
     def undisturbed(self, *readings: float) -> bool:
         """Whether every reading is within :data:`DISTURBED_ABOVE` of the fastest so far."""
         return max(readings) <= (1.0 + DISTURBED_ABOVE) * self.best
+
+    def undisturbed_array(self, readings: np.ndarray) -> np.ndarray:
+        """:meth:`undisturbed` of each reading of an array."""
+        return readings <= (1.0 + DISTURBED_ABOVE) * self.best

@@ -138,7 +138,8 @@ class UnitTiming:
     def __init__(self, loops: list[Loop], plan: TimingPlan, probe: Any) -> None:
         self.loops, self.plan, self.probe = loops, plan, probe
         self.n_blocks = -(-max((lp.n for lp in loops), default=0) // plan.block)
-        self.calm = np.zeros((len(loops), self.n_blocks), dtype=bool)
+        # per run and block: the calmest round's probe reading (the slower of the two around it)
+        self.reading = np.full((len(loops), self.n_blocks), np.inf)
         self.next_round = 0
         self._live: list[int] = []
 
@@ -154,16 +155,23 @@ class UnitTiming:
             lp.advance((b + 1) * B)
         else:
             lp.resolve(b * B, (b + 1) * B, lp.resolved[r - 1])
-        self.calm[i, b] |= self.probe.undisturbed(before, self.probe.read())
+        self.reading[i, b] = min(self.reading[i, b], max(before, self.probe.read()))
+
+    @property
+    def calm(self) -> np.ndarray:
+        """Per run and block: whether one of its rounds ran between two calm readings, judged
+        against the fastest reading so far (which later blocks may lower)."""
+        return self.probe.undisturbed_array(self.reading)
 
     def _round(self, r: int, extra: bool) -> None:
+        calm = self.calm
         for b in range(self.n_blocks):
             for i in order(len(self.loops), r, b):
                 if r == 0:
                     self._cell(i, b, 0)
                 elif (
                     i in self._live
-                    and not (extra and self.calm[i, b])
+                    and not (extra and calm[i, b])
                     and b * self.plan.block < self.loops[i].steps_done
                 ):
                     self._cell(i, b, r)
@@ -189,9 +197,10 @@ class UnitTiming:
             if self.calm[self._live].all():
                 break
             self._round(r, extra=True)
+        calm = self.calm
         for i, lp in enumerate(self.loops):
             lp.resolved = [t for t in lp.resolved if np.isfinite(t).any()]
-            lp.undisturbed = np.repeat(self.calm[i], self.plan.block)[: lp.steps_done]
+            lp.undisturbed = np.repeat(calm[i], self.plan.block)[: lp.steps_done]
 
 
 def new_probe() -> Any:
