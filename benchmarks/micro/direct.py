@@ -6,9 +6,10 @@ scenario, warm start, plant) is run again, timing only the bare call:
 
 - IPOPT and active set: the CasADi ``nlpsol`` object, built from the shared problem with the
   backend's own native options, called as ``f(x0=..., p=..., lbx=..., ...)``; timed together with
-  reading the input and the status out of CasADi (``direct+readout``), which every loop must do
-  before it can apply the input and which the backend's ``solve`` does inside the timed call, and,
-  for information, without that readout (``direct``);
+  reading the input out of CasADi (``direct+readout``), which every loop must do before it can
+  apply the input and which the backend's ``solve`` does inside the timed call, and, for
+  information, the call alone (``direct``); the status (``stats()``) is read after the timer in
+  both, as the backend does;
 - the compiled backends (RCPROP, Gauss-Newton, RTI and any other with ``entry``): the compiled
   entry their ``solve`` calls, which writes the step's state and reference window into the
   parameter vector and runs the loop, called with the backend's own buffer table (``entry``); and
@@ -129,8 +130,8 @@ def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str, readout: bool = False):
     """A bare ``nlpsol`` call with the backend's options, single shooting as the backend's default.
 
     With ``readout`` the timer also covers what any loop must do with the answer before it can
-    apply it: read the input out of CasADi and the solver's status (the first Python work after a
-    solve runs on cold caches, about 20-40 us here, whatever it is).
+    apply it: read the input out of CasADi (the first Python work after a solve runs on cold
+    caches, whatever it is). The status is read after the timer either way, as the backend does.
     """
     backend = make_solver(solver, ocp, sc.solver_options(solver))
     if backend.options.get("shooting", "single") != "single":
@@ -152,10 +153,11 @@ def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str, readout: bool = False):
         t0 = time.perf_counter_ns()
         sol = f(x0=warm, p=p, **bounds)
         if readout:
-            x, status = sol["x"].full().ravel(), f.stats()["return_status"]
+            x = sol["x"].full().ravel()
         t1 = time.perf_counter_ns()
         if not readout:
-            x, status = sol["x"].full().ravel(), f.stats()["return_status"]
+            x = sol["x"].full().ravel()
+        status = f.stats()["return_status"]
         return x, status in backend.STATUS_MAP, (t1 - t0) * 1e-9
 
     return step
