@@ -12,9 +12,9 @@ import pandas as pd
 import pytest
 
 from benchmarks.cli import main
+from benchmarks.harness.timing import TimingPlan
 from benchmarks.regress import baseline as bl
 from benchmarks.regress import check
-from benchmarks.harness.timing import TimingPlan
 from benchmarks.regress.measure import measure
 from benchmarks.store import ResultsFolder
 from benchmarks.store.schema import MEASURE_JSON
