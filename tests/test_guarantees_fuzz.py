@@ -267,8 +267,9 @@ def set_options(draw):
 @st.composite
 def engine_and_study(draw):
     """The options of the newer features: a work-precision study (``--precision``, ``--ladder``,
-    ``--replay-source``) and a Dask engine (``--cluster``, ``--scheduler``), valid or not; and
-    text values holding control characters."""
+    ``--replay-source``), a Dask engine (``--cluster``, ``--scheduler``) and the measurement
+    (``--rounds``, ``--max-rounds``, ``--block``, ``--cpu``), valid or not; and text values holding
+    control characters."""
     argv: list[str] = []
     if draw(st.booleans()):
         argv.append("--precision")
@@ -283,12 +284,21 @@ def engine_and_study(draw):
         argv += ["--cluster", draw(st.sampled_from(CLUSTERS))]
     elif engine == 2:
         argv += ["--scheduler", draw(st.sampled_from(SCHEDULERS))]
+    for option, values in TIMING_OPTIONS.items():
+        if draw(st.booleans()):
+            argv += [option, draw(st.sampled_from(values))]
     if draw(st.booleans()):
         text = draw(st.text(st.characters(min_codepoint=0, max_codepoint=0x2030), max_size=8))
         argv += ["--set", f"{draw(st.sampled_from(['title', 'description']))}={json.dumps(text)}"]
     return argv
 
 
+TIMING_OPTIONS = {
+    "--rounds": ["1", "3", "100", "0", "-1", "101", "1000000000", "x", "2.5"],
+    "--max-rounds": ["3", "9", "100", "2", "0", "101", "x"],
+    "--block": ["1", "40", "0", "-5", "x"],
+    "--cpu": ["0", "-1", "4096", "x"],
+}
 CLUSTERS = ["local:1", "local:2", "local:0", "local:-1", "local:100000", "local:x", "foo", ""]
 SCHEDULERS = [
     "tcp://127.0.0.1:8786",
@@ -419,3 +429,26 @@ def test_random_engine_and_study_options_are_a_plan_or_one_line(tmp_path, monkey
         )(check)
     )
     run()
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--repeats", "0"], "--repeats must be between 1 and 100, got 0"),
+        (["--repeats", "1000000000"], "--repeats must be between 1 and 100, got 1000000000"),
+        (["--repeats", "5", "--max-rounds", "4"], "--max-rounds must be between --repeats (5)"),
+        (["--block", "0"], "--block must be >= 1, got 0"),
+        (["--duration", "0"], "--duration must be > 0, got 0"),
+        (["--duration", "-1"], "--duration must be > 0, got -1"),
+        (["--duration", "1e300"], "--max-steps"),
+        (["--duration", "nan"], "duration"),
+        (["--cpu", "4096"], "--cpu must be one of this process's CPUs"),
+    ],
+)
+def test_measure_refuses_bad_counts_in_one_line(flags, message, tmp_path):
+    """``measure`` has no dry run: its bad counts are refused before anything is measured."""
+    out = tmp_path / "m"
+    res = cli(["measure", "--out", out, "--quiet", *flags], timeout=30)
+    assert res.code == 2 and len(res.lines) == 1, res.err[-2000:]
+    assert res.lines[0].startswith(ERROR_PREFIX) and message in res.lines[0], res.lines
+    assert not out.exists()

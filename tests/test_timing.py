@@ -57,10 +57,27 @@ class _Recorder:
             times[start:stop] = 1.0
 
 
+class _Probe:
+    """A stand-in probe: every reading 1.0 (calm), but ``slow`` readings in a row of 9.0 once
+    ``arm`` is set."""
+
+    def __init__(self) -> None:
+        self.best, self.slow, self.arm = 1.0, 0, False
+
+    def read(self) -> float:
+        if self.arm and self.slow:
+            self.slow -= 1
+            return 9.0
+        return 1.0
+
+    def undisturbed_array(self, readings: np.ndarray) -> np.ndarray:
+        return readings <= 1.5 * self.best
+
+
 def test_time_unit_interleaves_blocks_in_every_round() -> None:
     log: list = []
     loops = [_Recorder(n, 100, log) for n in "abc"]
-    time_unit(loops, TimingPlan(rounds=3, block=40))  # type: ignore[arg-type]
+    time_unit(loops, TimingPlan(rounds=3, block=40), _Probe())  # type: ignore[arg-type]
     # round 1: each block of every loop in turn, the order rotated per block
     assert [(e[0], e[2], e[3]) for e in log[:9]] == [
         ("a", 0, 40), ("b", 0, 40), ("c", 0, 40),
@@ -73,6 +90,33 @@ def test_time_unit_interleaves_blocks_in_every_round() -> None:
         assert len(lp.resolved) == 2 and all(np.all(t == 1.0) for t in lp.resolved)
     # round 2 at block 0: the order rotated by one and reversed
     assert [e[0] for e in resolves[:3]] == ["abc"[i] for i in order(3, 1, 0)] == ["a", "c", "b"]
+    assert all(lp.undisturbed.all() for lp in loops)  # every block ran calm: no extra round
+
+
+def test_a_block_that_never_ran_calm_runs_again_until_it_does() -> None:
+    """Loop a's first block ran between slow readings in all three rounds (the probe reads slow
+    around it each time): it, and only it, gets extra rounds until one runs calm."""
+    log: list = []
+    loops = [_Recorder(n, 80, log) for n in "ab"]
+    probe = _Probe()
+
+    class Slow(_Recorder):  # the readings around a's block 0 are slow, in every round
+        def advance(self, stop: int) -> None:
+            super().advance(stop)
+            probe.arm, probe.slow = stop == 40, 1 if stop == 40 else 0
+
+        def resolve(self, start: int, stop: int, times: np.ndarray) -> None:
+            super().resolve(start, stop, times)
+            extra = len(self.resolved) > 2 and np.isfinite(self.resolved[2][0])
+            probe.arm, probe.slow = start == 0 and not extra, 1 if start == 0 else 0
+
+    loops[0] = Slow("a", 80, log)
+    time_unit(loops, TimingPlan(rounds=3, block=40, max_rounds=9), probe)  # type: ignore[arg-type]
+    extra = [e for e in log[4:] if e[0] == "a" and e[2] == 0]
+    assert len(extra) == 3  # rounds 2 and 3, then one extra round, calm at last
+    assert len([e for e in log[4:] if e[0] == "b"]) == 4  # b's two blocks in rounds 2 and 3
+    assert loops[0].undisturbed.all() and loops[1].undisturbed.all()
+    assert len(loops[0].resolved) == 3 and len(loops[1].resolved) == 2
 
 
 # -- a real unit -----------------------------------------------------------------------------------
