@@ -172,30 +172,38 @@ def test_a_per_run_table_cut_short_is_one_line(how, as_study, tiny, replayed, tm
 
 
 # -- figure file names hold no user text -----------------------------------------------------------
-def test_figure_names_do_not_grow_with_a_long_description(tmp_path):
-    out = tmp_path / "out"
-    text = "a/b " * 75  # 300 characters, slashes among them
-    res = cli([*TINY_RUN, "--set", f'description="{text}"', "--out", out])
-    assert res.code == 0, res.err
+@pytest.fixture(scope="module")
+def long_text_study(tmp_path_factory) -> Path:
+    """A work-precision study without the suboptimality reference, its scenario given a
+    300-character description full of slashes, reported with its figures (one run and one
+    report serve the two tests below)."""
+    out = tmp_path_factory.mktemp("long") / "study"
+    text = "a/b " * 75
+    study = ["--precision", "--ladder", "rcprop.I_max=5", "--ladder", "ipopt.tol=1e-4"]
+    res = cli(
+        [*TINY_RUN, "--solver", "ipopt", *study, "--set", f'description="{text}"', "--out", out],
+        timeout=300,
+    )
+    assert res.code == 0, res.err[-3000:]
     res = cli(["report", out, "--jobs", "1"], timeout=300)
-    assert res.code == 0 and "Traceback" not in res.err, res.err[-3000:]
-    links = figure_links((out / "report.md").read_text(encoding="utf-8"))
-    assert links and all((out / rel).is_file() for rel in links)
+    assert res.code == 0 and res.err == "", res.err[-3000:]
+    return out
+
+
+def test_figure_names_do_not_grow_with_a_long_description(long_text_study):
+    links = figure_links((long_text_study / "report.md").read_text(encoding="utf-8"))
+    assert links and all((long_text_study / rel).is_file() for rel in links)
     assert max(len(Path(rel).name) for rel in links) <= 40, links
     assert not any("a_b" in rel or "description" in rel for rel in links), links
 
 
 # -- a work-precision study without the suboptimality reference reports, saying why -------------
-def test_a_precision_study_without_suboptimality_reports_without_an_accuracy_axis(tmp_path):
-    out = tmp_path / "study"
-    study = ["--precision", "--ladder", "rcprop.I_max=5", "--ladder", "ipopt.tol=1e-4"]
-    res = cli([*TINY_RUN, "--solver", "ipopt", *study, "--out", out], timeout=300)
-    assert res.code == 0, res.err[-3000:]
-    res = cli(["report", out, "--jobs", "1"], timeout=300)
-    assert res.code == 0 and res.err == "", res.err[-3000:]
-    md = (out / "report.md").read_text(encoding="utf-8")
+def test_a_precision_study_without_suboptimality_reports_without_an_accuracy_axis(
+    long_text_study,
+):
+    md = (long_text_study / "report.md").read_text(encoding="utf-8")
     assert md.count("No replayed step here has a finite suboptimality") == 2  # study, profile
-    assert "![Figure" in md and all((out / rel).is_file() for rel in figure_links(md))
+    assert "![Figure" in md and all((long_text_study / rel).is_file() for rel in figure_links(md))
 
 
 # -- the report says what a replay's source ran, and marks a source solver whose runs failed -----

@@ -165,7 +165,7 @@ def test_interval_of_a_known_distribution_covers_its_median() -> None:
     covered = 0
     for _ in range(40):
         x = rng.lognormal(mean=0.0, sigma=0.3, size=400)
-        lo, hi = percentile_interval(resampled_medians([x])[0])
+        lo, hi = percentile_interval(resampled_medians([x], resamples=500)[0])
         covered += lo <= 1.0 <= hi  # the lognormal's median is exp(0) = 1
     assert covered >= 34  # a 95% interval: 38 of 40 expected, 34 is far in the tail
 
