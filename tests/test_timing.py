@@ -10,12 +10,12 @@ import pandas as pd
 import pytest
 
 from benchmarks.cli import main
-from benchmarks.harness.timing import TimingPlan, order, time_unit
+from benchmarks.harness.timing import TimingPlan, UnitTiming, order
 from benchmarks.harness.units import UnitRunner, plan_units
 from benchmarks.store.intervals import (
     BOOT_BLOCK,
     noise,
-    percentile_interval,
+    ratio_interval,
     resampled_medians,
 )
 from scenarios import load
@@ -74,10 +74,10 @@ class _Probe:
         return readings <= 1.5 * self.best
 
 
-def test_time_unit_interleaves_blocks_in_every_round() -> None:
+def test_a_unit_interleaves_blocks_in_every_round() -> None:
     log: list = []
     loops = [_Recorder(n, 100, log) for n in "abc"]
-    time_unit(loops, TimingPlan(rounds=3, block=40), _Probe())  # type: ignore[arg-type]
+    UnitTiming(loops, TimingPlan(rounds=3, block=40), _Probe()).finish()  # type: ignore[arg-type]
     # round 1: each block of every loop in turn, the order rotated per block
     assert [(e[0], e[2], e[3]) for e in log[:9]] == [
         ("a", 0, 40), ("b", 0, 40), ("c", 0, 40),
@@ -111,7 +111,7 @@ def test_a_block_that_never_ran_calm_runs_again_until_it_does() -> None:
             probe.arm, probe.slow = start == 0 and not extra, 1 if start == 0 else 0
 
     loops[0] = Slow("a", 80, log)
-    time_unit(loops, TimingPlan(rounds=3, block=40, max_rounds=9), probe)  # type: ignore[arg-type]
+    UnitTiming(loops, TimingPlan(rounds=3, block=40, max_rounds=9), probe).finish()  # type: ignore[arg-type]
     extra = [e for e in log[4:] if e[0] == "a" and e[2] == 0]
     assert len(extra) == 3  # rounds 2 and 3, then one extra round, calm at last
     assert len([e for e in log[4:] if e[0] == "b"]) == 4  # b's two blocks in rounds 2 and 3
@@ -165,7 +165,8 @@ def test_interval_of_a_known_distribution_covers_its_median() -> None:
     covered = 0
     for _ in range(40):
         x = rng.lognormal(mean=0.0, sigma=0.3, size=400)
-        lo, hi = percentile_interval(resampled_medians([x], resamples=500)[0])
+        draws = resampled_medians([x], resamples=500)[0]
+        lo, hi = ratio_interval(float(np.median(x)), draws, allowance=0.0)
         covered += lo <= 1.0 <= hi  # the lognormal's median is exp(0) = 1
     assert covered >= 34  # a 95% interval: 38 of 40 expected, 34 is far in the tail
 
@@ -174,19 +175,20 @@ def test_paired_ratio_of_a_scaled_series_is_exact() -> None:
     rng = np.random.default_rng(2)
     x = rng.lognormal(size=200)
     draws = resampled_medians([x, 2.5 * x])
-    lo, hi = percentile_interval(draws[1] / draws[0])
+    lo, hi = ratio_interval(2.5, draws[1] / draws[0], allowance=0.0)
     assert lo == pytest.approx(2.5) and hi == pytest.approx(2.5)
 
 
 def test_intervals_are_a_function_of_the_times() -> None:
     x = np.random.default_rng(3).lognormal(size=150)
-    assert percentile_interval(resampled_medians([x])[0]) == percentile_interval(
-        resampled_medians([x.copy()])[0]
+    theta = float(np.median(x))
+    assert ratio_interval(theta, resampled_medians([x])[0]) == ratio_interval(
+        theta, resampled_medians([x.copy()])[0]
     )
 
 
 def test_too_few_steps_give_no_interval() -> None:
-    lo, hi = percentile_interval(resampled_medians([np.ones(BOOT_BLOCK)])[0])
+    lo, hi = ratio_interval(1.0, resampled_medians([np.ones(BOOT_BLOCK)])[0])
     assert math.isnan(lo) and math.isnan(hi)
 
 

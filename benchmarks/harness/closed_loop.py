@@ -71,6 +71,28 @@ class RunOutput:
 CALL_COST_REPEATS = 51
 
 
+def timed_solve(
+    solver: Any, state: np.ndarray, window: np.ndarray, warm: np.ndarray | None, n_u: int
+) -> tuple[SolveResult, int]:
+    """One timed solve: ``time.perf_counter_ns()`` around ``solver.solve(...)`` alone, the garbage
+    collector off inside; a solve that raises is a failed result (:meth:`SolveResult.error`)
+    with the time it took. Returns the result and the time in ns."""
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    start = time.perf_counter_ns()
+    try:
+        res = solver.solve(state, window, warm)
+    except Exception as e:  # noqa: BLE001 -- any backend failure is a failed step, not a crash
+        stop = time.perf_counter_ns()
+        res = SolveResult.error(n_u, f"{type(e).__name__}: {e}")
+    else:
+        stop = time.perf_counter_ns()
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    return res, stop - start
+
+
 def call_cost(solver: Any, ocp: OCP, repeats: int = CALL_COST_REPEATS) -> float:
     """The fixed cost of one call of ``solver``'s path, in seconds: the median time of a trivial
     step, timed as every closed-loop step is (the robot at rest on a reference at rest, from a zero
@@ -79,20 +101,11 @@ def call_cost(solver: Any, ocp: OCP, repeats: int = CALL_COST_REPEATS) -> float:
     state = np.zeros(NX)
     window = np.zeros((ocp.spec.Np + 1, NX))
     times = np.empty(repeats)
-    gc_was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        for i in range(repeats):
-            start = time.perf_counter_ns()
-            res = solver.solve(state, window, None)
-            times[i] = (time.perf_counter_ns() - start) * 1e-9
-            if not res.success:
-                return math.nan  # never a fast figure from a failed solve
-    except Exception:  # noqa: BLE001 -- a solver that fails here has no figure, the run stands
-        return math.nan
-    finally:
-        if gc_was_enabled:
-            gc.enable()
+    for i in range(repeats):
+        res, ns = timed_solve(solver, state, window, None, ocp.spec.n_u)
+        if not res.success:
+            return math.nan  # never a fast figure from a failed solve
+        times[i] = ns * 1e-9
     return float(np.median(times))
 
 
@@ -188,7 +201,7 @@ class Loop:
             self.failure = f"replay failed: {type(e).__name__}: {e}".splitlines()[0]
             return
         self.n = self.rec.n_steps if self.rec else sc.n_steps
-        self.Np, self.T = sc.spec.Np, sc.spec.T
+        self.Np = sc.spec.Np
         self.mode = "replay" if self.rec else "closed_loop"
         self.refs = sc.reference_trajectory(self.n + self.Np + 1)
         self.q = np.array(sc.q0, dtype=float)
@@ -213,84 +226,51 @@ class Loop:
         if self.failure is not None:
             return
         sc, ocp, solver, rec = self.sc, self.ocp, self.solver, self.rec
-        gc_was_enabled = gc.isenabled()
-        try:
-            for j in range(self.steps_done, min(stop, self.n)):
-                if self.ended:
-                    break
-                window = self.refs[j : j + self.Np + 1]
-                warm = self.warm
-                if rec is not None:
-                    q, meas, warm = rec.states[j], rec.meas[j], rec.warm(ocp, j)
-                else:
-                    q = self.q
-                    meas = q + self.noise[j]
-                gc.disable()
-                start = time.perf_counter_ns()
-                try:
-                    res = solver.solve(meas, window, warm)
-                except Exception as e:  # noqa: BLE001 -- any backend failure is a failed step
-                    stop_ns = time.perf_counter_ns()
-                    res = SolveResult.error(ocp.spec.n_u, f"{type(e).__name__}: {e}")
-                else:
-                    stop_ns = time.perf_counter_ns()
-                if gc_was_enabled:
-                    gc.enable()
-                # ---- outside the timed region: only what the next step needs; rows after the
-                # loop, so that as little as possible runs between two timed solves ----
-                ok = res.success
-                plan = res.u if ok else (warm if warm is not None else np.zeros(ocp.spec.n_u))
-                u_apply = plan[:NU]
-                self.returned.append(res.u)
-                self.inputs.append((meas, window, warm))
-                trace = self.snapshot() if self.snapshot is not None else solver.trace()
-                times = None
-                if self.traced and hasattr(solver, "iteration_times"):
-                    times = solver.iteration_times(meas, window, warm, res.iterations)
-                self.done.append((q, meas, u_apply, stop_ns - start, res, trace, times))
-                if self.on_step is not None:
-                    self.on_step()
-                if rec is not None:
-                    continue
-                self.warm = ocp.shift(plan)
-                self.q = plant_step(q, self.gain * u_apply, sc.spec.T)
-                if not np.all(np.isfinite(self.q)):
-                    self.run_status = f"aborted: the plant state became non-finite after step {j}"
-                    self.ended = True
-        finally:
-            if gc_was_enabled:
-                gc.enable()
+        for j in range(self.steps_done, min(stop, self.n)):
+            if self.ended:
+                break
+            window = self.refs[j : j + self.Np + 1]
+            warm = self.warm
+            if rec is not None:
+                q, meas, warm = rec.states[j], rec.meas[j], rec.warm(ocp, j)
+            else:
+                q = self.q
+                meas = q + self.noise[j]
+            res, ns = timed_solve(solver, meas, window, warm, ocp.spec.n_u)
+            # ---- outside the timed region: only what the next step needs; rows after the
+            # loop, so that as little as possible runs between two timed solves ----
+            ok = res.success
+            plan = res.u if ok else (warm if warm is not None else np.zeros(ocp.spec.n_u))
+            u_apply = plan[:NU]
+            self.returned.append(res.u)
+            self.inputs.append((meas, window, warm))
+            trace = self.snapshot() if self.snapshot is not None else solver.trace()
+            times = None
+            if self.traced and hasattr(solver, "iteration_times"):
+                times = solver.iteration_times(meas, window, warm, res.iterations)
+            self.done.append((q, meas, u_apply, ns, res, trace, times))
+            if self.on_step is not None:
+                self.on_step()
+            if rec is not None:
+                continue
+            self.warm = ocp.shift(plan)
+            self.q = plant_step(q, self.gain * u_apply, sc.spec.T)
+            if not np.all(np.isfinite(self.q)):
+                self.run_status = f"aborted: the plant state became non-finite after step {j}"
+                self.ended = True
 
     def resolve(self, start: int, stop: int, times: np.ndarray) -> None:
         """Solve the loop's recorded steps ``start .. stop - 1`` again, each from the inputs it had
         in the loop, timed as the loop times a step, into ``times[j]`` (ns); the largest distance
         of a re-solved input from the loop's goes into :attr:`resolve_max_du`."""
         solver, n_u = self.solver, self.ocp.spec.n_u
-        gc_was_enabled = gc.isenabled()
-        worst = self.resolve_max_du
-        try:
-            for j in range(start, min(stop, self.steps_done)):
-                meas, window, warm = self.inputs[j]
-                gc.disable()
-                t0 = time.perf_counter_ns()
-                try:
-                    res = solver.solve(meas, window, warm)
-                except Exception as e:  # noqa: BLE001 -- as in the loop: a failed step
-                    t1 = time.perf_counter_ns()
-                    res = SolveResult.error(n_u, f"{type(e).__name__}: {e}")
-                else:
-                    t1 = time.perf_counter_ns()
-                if gc_was_enabled:
-                    gc.enable()
-                times[j] = t1 - t0
-                res.success  # noqa: B018 -- its status read now, outside the timer
-                worst = max(worst, input_distance(res.u, self.returned[j]))
-                if self.on_step is not None:
-                    self.on_step()
-        finally:
-            if gc_was_enabled:
-                gc.enable()
-        self.resolve_max_du = worst
+        for j in range(start, min(stop, self.steps_done)):
+            meas, window, warm = self.inputs[j]
+            res, times[j] = timed_solve(solver, meas, window, warm, n_u)
+            res.success  # noqa: B018 -- its status read now, outside the timer
+            self.resolve_max_du = max(self.resolve_max_du, input_distance(res.u, self.returned[j]))
+            if self.on_step is not None:
+                self.on_step()
 
     def timings(self) -> np.ndarray:
         """Each step's timed solves (``steps x rounds``, ns): the loop's, then each re-solve's (NaN

@@ -1,11 +1,13 @@
 """The one executor of a sweep: every run of a plan, unit by unit, into one results folder.
 
 ``nmpcbench run`` and ``nmpcbench measure`` both come here. The plan is cut into units
-(:class:`~benchmarks.harness.units.Unit`): one scenario and base settings with all of its solver runs, which execute back to
-back in one process, so that a ratio never mixes two processes or machines. For each run the
-:class:`~benchmarks.harness.units.UnitRunner` builds (once per problem) the shared CasADi problem and the tight reference,
-runs the closed loop and optionally a ``--trace`` pass; when a unit has ended, the executor hands
-its finished runs to the results store (a unit killed half-way leaves nothing of itself). Units run
+(:class:`~benchmarks.harness.units.Unit`): one scenario and base settings with all of its solver
+runs, timed side by side in one process, so that a ratio never mixes two processes or machines.
+The :class:`~benchmarks.harness.units.UnitRunner` builds (once per problem) the shared CasADi
+problem and the tight reference, times the unit's closed loops and re-solves
+(:mod:`benchmarks.harness.timing`; in this process, units take turns round by round) and
+optionally runs a ``--trace`` pass; when a unit has ended, the executor hands its finished runs to
+the results store (a unit killed half-way leaves nothing of itself). Units run
 in this process, or on Dask workers (:mod:`benchmarks.harness.cluster`, imported only then); in
 both cases only this process writes the folder. The executor is also the one writer of
 ``run.json`` and the one place that records machine, versions and the paper's open points.

@@ -1,13 +1,12 @@
 """The machine's state between two blocks of timed solves: a short pointer chase.
 
 On this project's virtual machine the solvers' speed switches, for tens of milliseconds to seconds
-at a time, between two levels about twofold apart for a small compiled kernel (RCPROP, the
-Gauss-Newton loop) and about 1.4-fold for a CasADi call: the caches this process shares with other
-guests of the host are being used by them. A pointer chase through a :data:`PROBE_BYTES` array (one
+at a time, between two levels: in the slow one a small compiled kernel (RCPROP, the Gauss-Newton
+loop) takes up to about twice as long and a CasADi call less so: the caches this process shares
+with other guests of the host are being used by them. A pointer chase through a :data:`PROBE_BYTES` array (one
 dependent load after the other, each a likely miss in the first-level cache) slows down by the
-same factor in the same spells, while arithmetic alone does not; it takes about 6 microseconds
-undisturbed. :class:`Probe` reads it before and after every block
-(:func:`~benchmarks.harness.timing.time_unit`), and a block between two readings within
+same factor in the same spells, while arithmetic alone does not; a reading takes microseconds. :class:`Probe` reads it before and after every block
+(:class:`~benchmarks.harness.timing.UnitTiming`), and a block between two readings within
 :data:`DISTURBED_ABOVE` of the fastest reading so far counts as undisturbed.
 """
 
@@ -64,10 +63,6 @@ class Probe:
         self.best = min(self.best, t)
         return t
 
-    def undisturbed(self, *readings: float) -> bool:
-        """Whether every reading is within :data:`DISTURBED_ABOVE` of the fastest so far."""
-        return max(readings) <= (1.0 + DISTURBED_ABOVE) * self.best
-
     def undisturbed_array(self, readings: np.ndarray) -> np.ndarray:
-        """:meth:`undisturbed` of each reading of an array."""
+        """Per reading: whether it is within :data:`DISTURBED_ABOVE` of the fastest so far."""
         return readings <= (1.0 + DISTURBED_ABOVE) * self.best

@@ -22,7 +22,7 @@ speed falls on all of them alike and a ratio compares solves made close together
 Each step's time is the **fastest** of its timed solves. The solves of one step do the same work on
 the same inputs, so what tells them apart is the machine: other jobs, interrupts, and on this
 project's virtual machine spells of tens of milliseconds to seconds in which a small compiled
-kernel runs twice as slow and a CasADi call about 1.4 times as slow (the caches it shares with
+kernel runs up to about twice as slow and a CasADi call less so (the caches it shares with
 other guests are in use). Such a spell changes a ratio however closely the solvers are interleaved,
 since it does not slow them alike; the fastest of repeats, at least one of them outside such a
 spell, is the time least disturbed by it (the hanging-chain benchmark of Kouzoupis et al. keeps
@@ -209,11 +209,3 @@ def new_probe() -> Any:
     from benchmarks.harness.probe import Probe
 
     return Probe()
-
-
-def time_unit(loops: list[Loop], plan: TimingPlan, probe: Any = None) -> None:
-    """Time one unit whole, its rounds back to back (:class:`UnitTiming`); each loop then holds
-    its timings (:meth:`~benchmarks.harness.closed_loop.Loop.timings`) and, per step, whether one
-    of its solves ran undisturbed (``undisturbed``). ``probe``: default, a new one."""
-    timing = UnitTiming(loops, plan, probe if probe is not None else new_probe())
-    timing.finish()

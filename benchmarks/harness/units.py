@@ -1,9 +1,10 @@
 """The unit of work of a sweep: one scenario and base settings with all of its solver runs.
 
-A unit's runs execute back to back in one process (in-process, or one Dask worker), so a ratio never
-mixes two processes or machines. :class:`UnitRunner` is the one engine of a unit, used by the
-executor in-process and by :mod:`benchmarks.harness.cluster` on each worker; each run's fixed
-per-call cost is measured there too, after its timed loop.
+A unit's runs are timed side by side in one process (in-process, or one Dask worker:
+:mod:`benchmarks.harness.timing`), so a ratio never mixes two processes or machines.
+:class:`UnitRunner` is the one engine of a unit, used by the executor in-process and by
+:mod:`benchmarks.harness.cluster` on each worker; each run's fixed per-call cost is measured there
+too, after the unit's timed rounds.
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ IN_PROCESS = "in-process"  # the ``worker`` of a run that ran in the command's o
 class Unit:
     """One scenario and base settings with every solver run of them, the unit of work of a sweep.
 
-    A unit's runs execute back to back in one process (in-process, or one Dask worker), in
-    ``runs`` order, so every ratio (a run's time over its base RCPROP run,
+    A unit's runs are timed side by side in one process (in-process, or one Dask worker), their
+    blocks in an order rotated from ``runs`` order, so every ratio (a run's time over its base RCPROP run,
     :func:`~benchmarks.store.keys.base_settings`) is taken within one process on one machine. A
     sweep of one solver's options (``rcprop.I_max=10,20``) is one unit with its base run.
     """
@@ -93,7 +94,8 @@ class _Open:
 @dataclass
 class UnitOutput:
     """A unit's runs as they ended, where they ran (:func:`host_identity`) and how long the unit
-    took there; ``failed``: it failed on every try, its runs are failed runs without steps."""
+    took there, from its build to its end (in-process, the other units' rounds of its turns
+    included); ``failed``: it failed on every try, its runs are failed runs without steps."""
 
     index: int
     runs: list[RunDone]

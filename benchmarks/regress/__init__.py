@@ -11,5 +11,5 @@ CHECK_SCENARIOS = ("eight", "eight_constrained")
 CHECK_SOLVERS = ("rcprop", "ipopt", "active_set", "gauss_newton", "rti")
 #: Seconds of each scenario per repeat: 120 steps at T = 0.05 s, the start-up transient included.
 CHECK_DURATION_S = 6.0
-#: Timing repeats; the check takes each step's best time over them.
+#: Timed solves of every step (``measure --repeats``); a step's time is the fastest of them.
 CHECK_REPEATS = 9

@@ -32,8 +32,9 @@ BASELINE_PATH = Path(__file__).resolve().parent.parent / "baseline.json"
 BASELINE_KIND = "nmpcbench-baseline"
 BASELINE_VERSION = 1
 
-#: Timing figures: each solver's median and 95th percentile over the steps of the per-step best time
-#: over the repeats, over RCPROP's (:func:`timing_ratios`); the summary column of the same statistic.
+#: Timing figures: each solver's median and 95th percentile over the steps of each step's time (the
+#: fastest of its timed solves), over RCPROP's (:func:`timing_ratios`); the summary column of the
+#: same statistic.
 TIMING_FIGURES = {"ratio_median": "time_median_s", "ratio_p95": "time_p95_s"}
 #: The narrowest timing band: the issue's "factor of about 2" of run-to-run drift.
 MIN_FACTOR = 2.0
@@ -125,12 +126,10 @@ class Measured:
 
     Attributes:
         values: every figure's value.
-        repeats: for timing figures, the per-repeat ratios the value is the median of.
         meta: machine, packages and commit of the folder.
     """
 
     values: dict[Figure, float]
-    repeats: dict[Figure, list[float]] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
 
 
@@ -176,13 +175,7 @@ def make_baseline(
         }
         if kind == "timing":
             dev = float(max(np.max(vs) / value, value / np.min(vs))) if len(finite) else math.nan
-            within = [max(rs) / min(rs) for r in runs if (rs := r.repeats.get(key)) and min(rs) > 0]
-            spread.update(
-                {
-                    "max_deviation_factor": _clean(dev),
-                    "within_run_max_over_min": _clean(float(np.median(within))) if within else None,
-                }
-            )
+            spread["max_deviation_factor"] = _clean(dev)
             band = Band(factor=max(min_factor, dev**safety) if math.isfinite(dev) else min_factor)
         else:
             dev = float(np.max(np.abs(vs - value))) if len(finite) == len(vs) else 0.0

@@ -34,17 +34,14 @@ from benchmarks.store.summary import RATIO_BASE
 from solvers.errors import ResultsError
 
 
-def best_step_times(steps: list[pd.DataFrame]) -> pd.Series:
-    """Each step's best (lowest) solve time over the given step tables, by (scenario, settings,
-    solver, step): with one table, its ``solve_time_s`` as it is (already the fastest of the
-    step's timed solves, :mod:`benchmarks.harness.timing`)."""
-    cols = [*KEY_COLUMNS, "step", "solve_time_s"]
-    both = pd.concat([s[cols] for s in steps], ignore_index=True)
-    return both.groupby([*KEY_COLUMNS, "step"], sort=False)["solve_time_s"].min()
+def step_times(steps: pd.DataFrame) -> pd.Series:
+    """Each step's time by (scenario, settings, solver, step): its ``solve_time_s``, already the
+    fastest of the step's timed solves (:mod:`benchmarks.harness.timing`)."""
+    return steps.set_index([*KEY_COLUMNS, "step"])["solve_time_s"].sort_index()
 
 
 def timing_ratios(best: pd.Series) -> dict[Figure, float]:
-    """Each solver's :data:`TIMING_FIGURES` over RCPROP's, from :func:`best_step_times`."""
+    """Each solver's :data:`TIMING_FIGURES` over RCPROP's, from :func:`step_times`."""
     out: dict[Figure, float] = {}
     stats = {"ratio_median": np.median, "ratio_p95": lambda t: np.percentile(t, 95)}
     for (scenario, settings, solver), t in best.groupby(level=[0, 1, 2], sort=False):
@@ -85,7 +82,7 @@ def collect(path: str | Path) -> Measured:
         )
     read = ResultsFolder(path).read()
     values = deterministic_figures(read.summary)
-    values.update(timing_ratios(best_step_times([read.steps])))
+    values.update(timing_ratios(step_times(read.steps)))
     info = {
         k: meta.get(k)
         for k in (
@@ -100,7 +97,7 @@ def collect(path: str | Path) -> Measured:
             "solvers",
         )
     }
-    return Measured(values, {}, info)
+    return Measured(values, info)
 
 
 @dataclass(frozen=True)

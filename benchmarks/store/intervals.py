@@ -32,9 +32,6 @@ RESAMPLES = 2000
 LEVEL = 0.95
 #: The bootstrap's random seed (an interval is a function of the times alone).
 SEED = 20250627
-#: Above this relative spread of a step's repeats (:func:`noise`), a run's ratios are not to be
-#: trusted (pyperf warns when the standard deviation passes 10% of the mean).
-NOISE_WARN = 0.10
 #: What a ratio's interval adds, as a factor ``1 + RUN_TO_RUN`` on each side, for what one run cannot
 #: see: between two runs minutes apart the machine's undisturbed speed moves, and not by the same
 #: factor for every solver (a compiled kernel that lives in the L1 cache and a CasADi call that
@@ -139,15 +136,3 @@ def ratio_interval(
     if not mid > 0:
         return (math.nan, math.nan)
     return (float(theta * lo / mid / (1 + allowance)), float(theta * hi / mid * (1 + allowance)))
-
-
-def percentile_interval(draws: np.ndarray, level: float = LEVEL) -> tuple[float, float]:
-    """The percentile interval of a bootstrap distribution (NaN draws left out; NaN bounds when
-    fewer than half the draws are finite)."""
-    d = np.asarray(draws, dtype=float)
-    d = d[np.isfinite(d)]
-    if len(d) < max(1, np.size(draws) // 2):
-        return (math.nan, math.nan)
-    a = (1.0 - level) / 2.0
-    lo, hi = np.quantile(d, [a, 1.0 - a])
-    return (float(lo), float(hi))
