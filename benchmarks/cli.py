@@ -107,13 +107,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--cluster",
         metavar="local:N",
-        help="run the sweep's units on a Dask cluster of N worker processes started here (needs "
+        help="run the sweep's groups on a Dask cluster of N worker processes started here (needs "
         "nmpcbench[cluster]; README: three ways to run a sweep)",
     )
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="run the sweep's units on the workers of a running Dask scheduler, e.g. "
+        help="run the sweep's groups on the workers of a running Dask scheduler, e.g. "
         "tcp://HOST:8786 (default: $NMPCBENCH_SCHEDULER; needs nmpcbench[cluster])",
     )
     p.add_argument(
@@ -259,7 +259,7 @@ def _add_timing(p: argparse.ArgumentParser, rounds: str | None) -> None:
             type=int,
             default=ROUNDS,
             metavar="R",
-            help=f"timed solves of every step, interleaved with the unit's other runs "
+            help=f"timed solves of every step, interleaved with the group's other runs "
             f"(default {ROUNDS}): the loop's own, then R - 1 re-solves; a step's time is the "
             "fastest",
         )
@@ -480,7 +480,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             t0 = time.perf_counter()
             ex.run(runs, folder, command=args.argv, resume=args.resume)
             if cluster is not None and not args.quiet:
-                print(cluster.note(ex.unit_times, time.perf_counter() - t0), file=sys.stderr)
+                print(cluster.note(ex.group_times, time.perf_counter() - t0), file=sys.stderr)
         summary = ex.summary
     except OSError as e:  # a full disk, a folder removed under the run: finished runs are kept
         where = f" {e.filename}" if e.filename else ""

@@ -1,7 +1,7 @@
 """A scenario: one closed-loop tracking run, read from a TOML file and checked before anything runs.
 
 A scenario file is flat: the keys of the optimal-control problem (the fields of
-:class:`~solvers.spec.ProblemSpec` and its :class:`~solvers.spec.Limits`: ``T``, ``Np``, ``Nc``,
+:class:`~solvers.problem.spec.ProblemSpec` and its :class:`~solvers.problem.spec.Limits`: ``T``, ``Np``, ``Nc``,
 ``Q``, ``Q0``, ``R``, ``constraints``, ``mu``, ``vmax`` .. ``anmax``, ``blocking``,
 ``terminal_penalty``), the scenario's own keys (the fields of :class:`Scenario`), and two tables:
 ``[solvers.NAME]`` holds options for one solver and ``[weights.NAME]`` gives one solver its own
@@ -26,9 +26,9 @@ import numpy as np
 from scenarios.references import REFERENCES, from_csv, is_file_reference
 from solvers.checks import check_value, checked
 from solvers.errors import ConfigError
-from solvers.model import NU, NX
+from solvers.problem.model import NU, NX
+from solvers.problem.spec import Limits, ProblemSpec
 from solvers.registry import resolve_options, solver_class
-from solvers.spec import Limits, ProblemSpec
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 

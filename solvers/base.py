@@ -1,7 +1,7 @@
 """The solver contract: one result type, one status vocabulary, one protocol.
 
 A backend (found by name through :mod:`solvers.registry`) is built once for an
-:class:`~solvers.problem.OCP` (``__init__`` does all symbolic work and compilation, timed as build
+:class:`~solvers.problem.ocp.OCP` (``__init__`` does all symbolic work and compilation, timed as build
 time by the harness) and then solves many steps::
 
     solver = make_solver("ipopt", ocp, {"tol": 1e-8})
@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 import numpy as np
 
 if TYPE_CHECKING:
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
 
 class Status(str, enum.Enum):

@@ -1,6 +1,6 @@
 """Validation declared once per field: a :class:`Check` in a dataclass field's metadata.
 
-The problem's numbers (:mod:`solvers.spec`) and a scenario's own keys (:mod:`scenarios.scenario`)
+The problem's numbers (:mod:`solvers.problem.spec`) and a scenario's own keys (:mod:`scenarios.scenario`)
 declare, beside each default, what a value must be; :func:`check_value` reads the type from the
 default and the range from the field's :class:`Check`. Every number must be finite. Messages are
 one line, ``KEY must be ..., got VALUE``, with long values cut.

@@ -21,7 +21,7 @@ from solvers.checks import show
 from solvers.errors import ConfigError
 
 if TYPE_CHECKING:
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
 
 #: The entry-point group backends register under (``pyproject.toml`` of nmpcbench or of any

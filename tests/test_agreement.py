@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from solvers.problem import OCP, ProblemSpec
+from solvers.problem.ocp import OCP, ProblemSpec
 from solvers.registry import make_solver
 
 TIGHT = {"ipopt": {"tol": 1e-10}, "active_set": {"tol_pr": 1e-10, "tol_du": 1e-10, "max_iter": 200}}

@@ -6,7 +6,7 @@ import pytest
 from scenarios import load
 from solvers.base import Status
 from solvers.errors import ConfigError
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver, resolve_options
 
 

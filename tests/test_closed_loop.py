@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from benchmarks.harness.closed_loop import run_closed_loop
-from benchmarks.harness.reference import Reference
+from benchmarks.harness.optimum import Optimum
 from scenarios import load
 from solvers.base import SolveResult, Status
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 from solvers.registry import SOLVERS, register
 
 
@@ -50,7 +50,7 @@ def independent_loop(name: str) -> tuple[float, float]:
     Returns its RMS (Mx, My) over every sample including the initial state."""
     from scipy.optimize import minimize
 
-    from solvers.adjoint import cost_grad, pack
+    from solvers.problem.adjoint import cost_grad, pack
 
     sc = load(name)
     spec = sc.problem()
@@ -118,7 +118,7 @@ def test_constrained_loop_nearly_respects_the_limits(loops):
 def test_suboptimality_against_the_reference():
     sc = load("eight").with_overrides({"duration": 1.0}, "test")
     ocp = OCP(sc.problem())
-    ref = Reference(ocp)
+    ref = Optimum(ocp)
     ip = run_closed_loop(sc, "ipopt", "default", ocp, ref).steps
     rc = run_closed_loop(sc, "rcprop", "default", ocp, ref).steps
     assert np.abs(ip["suboptimality"]).max() < 1e-7
@@ -180,13 +180,13 @@ def test_rcprop_gradient_routes_give_the_same_loop():
 
 
 def test_pooled_reference_equals_the_in_process_one():
-    from benchmarks.harness.reference import ReferencePool
+    from benchmarks.harness.optimum import OptimumPool
 
     sc = load("eight_constrained").with_overrides({"duration": 1.0}, "t")
     ocp = OCP(sc.problem())
-    pool = ReferencePool(2)
+    pool = OptimumPool(2)
     try:
-        a = run_closed_loop(sc, "rcprop", "default", ocp, Reference(ocp)).steps
+        a = run_closed_loop(sc, "rcprop", "default", ocp, Optimum(ocp)).steps
         b = run_closed_loop(sc, "rcprop", "default", ocp, pool.reference(ocp.spec)).steps
     finally:
         pool.close()
@@ -240,7 +240,7 @@ def test_measurement_noise_is_the_same_for_every_solver_and_reproducible():
         {"duration": 2.0, "noise_std": [0.01, 0.01, 0.005, 0.02, 0.02, 0.01], "seed": 3}, "t"
     )
     ocp = OCP(sc.problem())
-    ref = Reference(ocp)
+    ref = Optimum(ocp)
     meas = ["x_meas", "y_meas", "theta_meas", "vx_meas", "vy_meas", "omega_meas"]
     true = ["x", "y", "theta", "vx", "vy", "omega"]
 

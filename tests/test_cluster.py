@@ -1,5 +1,5 @@
 """Sweeps on Dask workers keep the in-process guarantees: same deterministic results, a killed
-worker loses only its unit (run again, nothing partial written), a killed client resumes, a worker
+worker loses only its group (run again, nothing partial written), a killed client resumes, a worker
 of another version is refused, bad options are one line. Dask is required (``.[test]``): without
 it this file fails, it is not skipped."""
 
@@ -29,7 +29,7 @@ from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS, SUMMARY_COL
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the worker patches below
 
-# tiny units: 10 steps of rcprop and ipopt, no reference; 2 scenarios x 2 settings = 4 units
+# tiny groups: 10 steps of rcprop and ipopt, no reference; 2 scenarios x 2 settings = 4 groups
 SWEEP = [
     "run",
     "eight",
@@ -200,10 +200,10 @@ def test_local_cluster_equals_in_process_and_plain_runs_import_no_dask(tmp_path)
     workers = {m["where"]["worker"] for m in marks(there)}
     assert len(workers) == 2 and all(w.startswith("tcp://") for w in workers)
     assert {m["where"]["worker"] for m in marks(here)} == {"in-process"}
-    units: dict[tuple, set] = {}
-    for m in marks(there):  # a unit's runs ran in one worker: no ratio mixes two
-        units.setdefault((m["scenario"], m["settings"]), set()).add(m["where"]["worker"])
-    assert all(len(w) == 1 for w in units.values())
+    groups: dict[tuple, set] = {}
+    for m in marks(there):  # a group's runs ran in one worker: no ratio mixes two
+        groups.setdefault((m["scenario"], m["settings"]), set()).add(m["where"]["worker"])
+    assert all(len(w) == 1 for w in groups.values())
     meta = json.loads((there / "run.json").read_text())
     assert meta["invocations"][-1]["engine"] == "local:2"
     assert [m["index"] for m in marks(here)] == [m["index"] for m in marks(there)]
@@ -214,7 +214,7 @@ def check_report_hosts(folder: Path) -> None:
     """One host: one line naming it. Two hosts of two CPU models: times per host, and saying so."""
     one = build(ResultsFolder(folder).read(), "now").markdown
     assert one.count("Host: every run on") == 1 and "**Hosts.**" not in one
-    for f in sorted((folder / "runs").glob("*.json"))[:4]:  # two units on another machine
+    for f in sorted((folder / "runs").glob("*.json"))[:4]:  # two groups on another machine
         mark = json.loads(f.read_text())
         mark["where"] = {"host": "elsewhere", "cpu": "Other CPU", "worker": "tcp://10.0.0.2:1"}
         f.write_text(json.dumps(mark))
@@ -225,8 +225,8 @@ def check_report_hosts(folder: Path) -> None:
 
 
 def _die_on_second_run(marker: str) -> None:
-    """In one worker: the second closed loop it starts kills the process (mid-unit)."""
-    import benchmarks.harness.units as ex
+    """In one worker: the second closed loop it starts kills the process (mid-group)."""
+    import benchmarks.harness.groups as ex
 
     inner, calls = ex.Loop, []
 
@@ -241,7 +241,7 @@ def _die_on_second_run(marker: str) -> None:
     ex.Loop = Dying
 
 
-def test_a_worker_killed_mid_unit_loses_only_that_unit(scheduler, tmp_path):
+def test_a_worker_killed_mid_unit_loses_only_that_group(scheduler, tmp_path):
     cluster, client = scheduler
     victim = min(client.scheduler_info()["workers"])
     marker = tmp_path / "killed.json"
@@ -306,13 +306,13 @@ def test_a_worker_of_another_version_is_refused(scheduler, tmp_path, capsys):
 
 
 def _fail_eight_constrained(on: bool) -> None:
-    import benchmarks.harness.units as ex
+    import benchmarks.harness.groups as ex
     from benchmarks.harness.closed_loop import Loop
 
     class Failing(Loop):
         def __init__(self, sc, *a, **k):
             if sc.name == "eight_constrained":
-                raise RuntimeError("this unit cannot run")
+                raise RuntimeError("this group cannot run")
             super().__init__(sc, *a, **k)
 
     ex.Loop = Failing if on else Loop
@@ -333,7 +333,7 @@ def test_a_unit_failing_every_try_becomes_failed_runs(scheduler, tmp_path, capsy
     assert len(summary) == RUNS and json.loads((out / "run.json").read_text())["complete"]
     failed = summary[summary["scenario"] == "eight_constrained"]
     assert (failed["steps"] == 0).all() and failed["time_median_s"].map(math.isnan).all()
-    assert "RuntimeError: this unit cannot run" in capsys.readouterr().err
+    assert "RuntimeError: this group cannot run" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

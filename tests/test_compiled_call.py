@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from scenarios.scenario import load
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
 
 
@@ -63,7 +63,7 @@ def test_the_entry_is_what_solve_returns_and_outlives_its_backend(case, solver) 
 
 
 def test_a_buffer_the_entry_cannot_view_is_refused() -> None:
-    from solvers.rcprop_kernel import buffer_table
+    from solvers.compiled.ccall import buffer_table
 
     for bad in (np.zeros(4, dtype=np.float32), np.zeros((4, 4))[:, 0], np.zeros((2, 2, 2))):
         with pytest.raises(ValueError, match="C-contiguous float64"):

@@ -6,7 +6,7 @@ import pytest
 from scenarios import load
 from solvers.base import SolveResult, Status
 from solvers.errors import ConfigError
-from solvers.problem import OCP, ProblemSpec
+from solvers.problem.ocp import OCP, ProblemSpec
 from solvers.registry import available_solvers, make_solver, resolve_options
 
 SOLVERS = available_solvers()

@@ -7,7 +7,7 @@ from sampling import sampled_steps
 
 from scenarios import load
 from solvers.base import Status
-from solvers.problem import OCP, ProblemSpec
+from solvers.problem.ocp import OCP, ProblemSpec
 from solvers.registry import make_solver
 
 TIGHT = {"tol": 1e-10}

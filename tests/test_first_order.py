@@ -15,12 +15,12 @@ from sampling import sampled_steps
 from scenarios import load
 from solvers.base import Status
 from solvers.errors import ConfigError
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver, resolve_options
 
 TIGHT = {"tol": 1e-10, "max_iter": 5000}
-C1 = 1e-4  # solvers.first_order_.C1
-CMP_EPS = 10.0 * np.finfo(np.float64).eps  # solvers.first_order_kernel.CMP_EPS
+C1 = 1e-4  # solvers.compiled.first_order.C1
+CMP_EPS = 10.0 * np.finfo(np.float64).eps  # solvers.compiled.first_order_kernel.CMP_EPS
 
 FG = ctypes.CFUNCTYPE(
     ctypes.c_double,
@@ -57,7 +57,7 @@ def test_every_gradient_step_meets_armijo(name):
     """Re-evaluating the cost and gradient with CasADi: iterate ``i`` is ``x_{i-1} - t_i g(x_{i-1})``
     with the ``t_i`` the trace reports, it lowers the cost by at least ``c1 t_i |g|^2`` (to the
     kernel's ``10 eps |J|``), and where a trial was rejected the step twice as long fails the test."""
-    from solvers.first_order_kernel import O_MAX_ITER, fo_solve
+    from solvers.compiled.first_order_kernel import O_MAX_ITER, fo_solve
 
     sc = load(name)
     ocp = OCP(sc.problem())
@@ -136,7 +136,7 @@ def _recording_quadratic(scale):
 
 
 def _run_kernel(kernel, scale, w0, I_max, o=None):
-    from solvers.rcprop_kernel import function_address
+    from solvers.compiled.ccall import function_address
 
     o = {
         "eta_plus": 1.6,
@@ -170,7 +170,7 @@ def test_irprop_minus_by_hand():
     """J = 1/2 (w1^2 + w2^2) from (0.25, 1), Delta_0 = 0.1, eta = 1.6 / 0.5. Coordinate 1 changes
     sign at the second evaluation: iRprop- halves its step and leaves it where it is; plain RPROP
     halves it and puts it back to 0.15. Coordinate 2 never changes sign and moves alike in both."""
-    from solvers.rcprop_kernel import irprop_minus_solve, rprop_solve
+    from solvers.compiled.rcprop_kernel import irprop_minus_solve, rprop_solve
 
     _, seen, trace = _run_kernel(irprop_minus_solve, [1.0, 1.0], [0.25, 1.0], 4)
     expected = [
@@ -215,7 +215,7 @@ def _reference(f, w0, o, variant):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_rprop_variants_match_their_numpy_twins_and_differ_after_a_sign_change(seed):
-    from solvers.rcprop_kernel import irprop_minus_solve, rprop_solve
+    from solvers.compiled.rcprop_kernel import irprop_minus_solve, rprop_solve
 
     rng = np.random.default_rng(seed)
     scale = rng.uniform(0.2, 5.0, size=2)

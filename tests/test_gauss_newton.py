@@ -9,7 +9,7 @@ from sampling import sampled_steps
 from scenarios import load, scenario_names
 from solvers.base import Status
 from solvers.errors import ConfigError
-from solvers.problem import OCP, ProblemSpec
+from solvers.problem.ocp import OCP, ProblemSpec
 from solvers.registry import make_solver, resolve_options
 
 TIGHT = {"tol": 1e-10, "max_iter": 200}
@@ -33,7 +33,7 @@ def _random_points(spec, n, seed, scale=1.0):
 
 @pytest.mark.parametrize("constraints", ["none", "penalty"])
 def test_c_residual_and_jacobian_equal_casadi(constraints):
-    from solvers.codegen import load_residual_jacobian, residual_jacobian_function
+    from solvers.compiled.codegen import load_residual_jacobian, residual_jacobian_function
 
     ocp = OCP(ProblemSpec(constraints=constraints))
     f = residual_jacobian_function(ocp)

@@ -5,9 +5,9 @@ import functools
 import numpy as np
 import pytest
 
-from solvers.adjoint import cost_grad, pack
-from solvers.model import euler_step
-from solvers.problem import OCP, Limits, ProblemSpec
+from solvers.problem.adjoint import cost_grad, pack
+from solvers.problem.model import euler_step
+from solvers.problem.ocp import OCP, Limits, ProblemSpec
 
 CASES = [
     {"constraints": "none"},
@@ -139,8 +139,8 @@ def test_generated_c_and_handwritten_pointers_agree(case):
     """The two function pointers RCPROP's loop can call compute the shared problem's J and g."""
     import ctypes
 
-    from solvers.adjoint import cost_grad_ptr, handwritten_param
-    from solvers.codegen import load_cost_grad
+    from solvers.compiled.codegen import load_cost_grad
+    from solvers.problem.adjoint import cost_grad_ptr, handwritten_param
 
     spec = ProblemSpec(**case)
     ocp = ocp_of(spec)

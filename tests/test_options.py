@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from scenarios import load
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
 
 #: (solver, options): each value of each option the README names, one at a time.

@@ -20,7 +20,7 @@ from benchmarks.cli import main
 import scenarios
 scenarios.load("eight_constrained")
 main(["list"])
-heavy = sorted(m for m in ("casadi", "numba", "llvmlite", "solvers.problem") if m in sys.modules)
+heavy = sorted(m for m in ("casadi", "numba", "llvmlite", "solvers.problem.ocp") if m in sys.modules)
 print("HEAVY", heavy)
 """
 

@@ -32,7 +32,7 @@ def _probe(cases: list, out) -> None:
     import numpy as np
 
     from scenarios import load
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
     sc = load("eight_constrained")
     ocp = OCP(sc.problem())

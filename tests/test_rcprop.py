@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from solvers.adjoint import cost_grad, pack
 from solvers.base import Status
-from solvers.problem import OCP, ProblemSpec
+from solvers.problem.adjoint import cost_grad, pack
+from solvers.problem.ocp import OCP, ProblemSpec
 from solvers.registry import make_solver
 
 OPTS = {

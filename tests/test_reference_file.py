@@ -10,7 +10,7 @@ from benchmarks.harness.closed_loop import run_closed_loop
 from scenarios import load
 from scenarios.references import eight
 from solvers.errors import ConfigError
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 
 
 def write_eight(path, dt=0.01, P=24.0):

@@ -12,14 +12,14 @@ import pytest
 
 from benchmarks.harness import replay
 from benchmarks.harness.closed_loop import call_cost, run_closed_loop
+from benchmarks.harness.optimum import Optimum
 from benchmarks.harness.plan import Precision, plan
-from benchmarks.harness.reference import Reference
 from benchmarks.store import RunKey
 from benchmarks.store.summary import add_ratios, summarize_run
 from scenarios import load
 from solvers.base import SolveResult, Status
 from solvers.errors import ConfigError
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 from solvers.registry import SOLVERS, register
 
 LOG: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]] = {}
@@ -109,7 +109,7 @@ def test_the_recording_is_the_source_closed_loop_at_its_defaults(recorders):
 def test_replayed_runs_share_one_reference(recorders, monkeypatch):
     sc = short(replay="ipopt")
     ocp = OCP(sc.problem())
-    ref = Reference(ocp)
+    ref = Optimum(ocp)
     calls = []
     real = ref.costs
     monkeypatch.setattr(ref, "costs", lambda *a: calls.append(1) or real(*a))

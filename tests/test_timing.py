@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 
 from benchmarks.cli import main
-from benchmarks.harness.timing import TimingPlan, UnitTiming, order
-from benchmarks.harness.units import UnitRunner, plan_units
+from benchmarks.harness.groups import GroupRunner, plan_groups
+from benchmarks.harness.timing import GroupTiming, TimingPlan, order
 from benchmarks.store.intervals import (
     BOOT_BLOCK,
     noise,
@@ -20,7 +20,7 @@ from benchmarks.store.intervals import (
 )
 from scenarios import load
 from solvers.base import Status
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
 
 SOLVERS = ["rcprop", "ipopt", "active_set", "gauss_newton", "rti"]
@@ -77,7 +77,7 @@ class _Probe:
 def test_a_unit_interleaves_blocks_in_every_round() -> None:
     log: list = []
     loops = [_Recorder(n, 100, log) for n in "abc"]
-    UnitTiming(loops, TimingPlan(rounds=3, block=40), _Probe()).finish()  # type: ignore[arg-type]
+    GroupTiming(loops, TimingPlan(rounds=3, block=40), _Probe()).finish()  # type: ignore[arg-type]
     # round 1: each block of every loop in turn, the order rotated per block
     assert [(e[0], e[2], e[3]) for e in log[:9]] == [
         ("a", 0, 40), ("b", 0, 40), ("c", 0, 40),
@@ -111,7 +111,7 @@ def test_a_block_that_never_ran_calm_runs_again_until_it_does() -> None:
             probe.arm, probe.slow = start == 0 and not extra, 1 if start == 0 else 0
 
     loops[0] = Slow("a", 80, log)
-    UnitTiming(loops, TimingPlan(rounds=3, block=40, max_rounds=9), probe).finish()  # type: ignore[arg-type]
+    GroupTiming(loops, TimingPlan(rounds=3, block=40, max_rounds=9), probe).finish()  # type: ignore[arg-type]
     extra = [e for e in log[4:] if e[0] == "a" and e[2] == 0]
     assert len(extra) == 3  # rounds 2 and 3, then one extra round, calm at last
     assert len([e for e in log[4:] if e[0] == "b"]) == 4  # b's two blocks in rounds 2 and 3
@@ -119,25 +119,25 @@ def test_a_block_that_never_ran_calm_runs_again_until_it_does() -> None:
     assert len(loops[0].resolved) == 3 and len(loops[1].resolved) == 2
 
 
-# -- a real unit -----------------------------------------------------------------------------------
+# -- a real group -----------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def unit_output():
+def group_output():
     from benchmarks.harness.plan import plan
 
     runs = plan(["eight_constrained"], SOLVERS, ["duration=1.5", "suboptimality=false"])
-    (unit,) = plan_units(runs, rotate=False)
-    return UnitRunner(timing=TimingPlan(rounds=3, block=10)).run(unit, reference=False, trace=False)
+    (group,) = plan_groups(runs, rotate=False)
+    return GroupRunner(timing=TimingPlan(rounds=3, block=10)).run(group, reference=False, trace=False)
 
 
-def test_every_resolve_returns_the_loops_input_bit_for_bit(unit_output) -> None:
-    for d in unit_output.runs:
+def test_every_resolve_returns_the_loops_input_bit_for_bit(group_output) -> None:
+    for d in group_output.runs:
         assert d.out.run_status == "done"
         assert d.out.resolve_max_du == 0.0, d.key
         assert d.timing["resolve_max_du"] == 0.0
 
 
-def test_a_steps_time_is_the_fastest_of_its_timed_solves(unit_output) -> None:
-    for d in unit_output.runs:
+def test_a_steps_time_is_the_fastest_of_its_timed_solves(group_output) -> None:
+    for d in group_output.runs:
         t = d.out.timings
         assert len(t) == 30 and 3 <= t.shape[1] <= 9 and np.all(t[:, :3] > 0)
         np.testing.assert_array_equal(d.out.steps["solve_time_s"], np.nanmin(t, axis=1) * 1e-9)
@@ -146,11 +146,11 @@ def test_a_steps_time_is_the_fastest_of_its_timed_solves(unit_output) -> None:
         assert 0 <= d.timing["disturbed_share"] <= 1
 
 
-def test_intervals_hold_the_point_figures(unit_output) -> None:
-    base = unit_output.runs[0]
+def test_intervals_hold_the_point_figures(group_output) -> None:
+    base = group_output.runs[0]
     assert base.key.solver == "rcprop"
     t0 = float(np.median(base.out.steps["solve_time_s"]))
-    for d in unit_output.runs:
+    for d in group_output.runs:
         f = d.timing
         t = float(np.median(d.out.steps["solve_time_s"]))
         assert f["time_median_lo_s"] <= t <= f["time_median_hi_s"]

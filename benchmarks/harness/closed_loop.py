@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.harness.reference import References
+from benchmarks.harness.optimum import Optima
 from benchmarks.harness.replay import recording, reference_costs
 from benchmarks.store.schema import (
     INPUT_COLUMNS,
@@ -40,8 +40,8 @@ from benchmarks.store.schema import (
 )
 from scenarios import Scenario
 from solvers.base import SolveResult
-from solvers.model import NU, NX, plant_step
-from solvers.problem import OCP
+from solvers.problem.model import NU, NX, plant_step
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
 
 #: The smallest reference cost a suboptimality is divided by: suboptimality = (J - J_ref) /
@@ -124,7 +124,7 @@ def run_closed_loop(
     solver_name: str,
     settings: str,
     ocp: OCP,
-    reference: References | None,
+    reference: Optima | None,
     *,
     on_step: Any = None,
     traced: bool = False,
@@ -147,7 +147,7 @@ def run_closed_loop(
             off for a replay's source loop, whose figures nobody reads.
 
     A sweep times its runs with :class:`Loop` and :mod:`benchmarks.harness.timing` instead: the
-    same loop, advanced a block at a time beside the other runs of its unit, then re-solved.
+    same loop, advanced a block at a time beside the other runs of its group, then re-solved.
     """
     loop = Loop(sc, solver_name, settings, ocp, on_step=on_step, traced=traced)
     loop.advance(loop.n)
@@ -278,7 +278,7 @@ class Loop:
         first = np.array([d[3] for d in self.done], dtype=float)
         return np.column_stack([first, *(r[: self.steps_done] for r in self.resolved)])
 
-    def finish(self, reference: References | None, *, call_cost_too: bool = True) -> RunOutput:
+    def finish(self, reference: Optima | None, *, call_cost_too: bool = True) -> RunOutput:
         """The run's tables, its per-call cost and its assessment, after its last timed solve.
         Each step's ``solve_time_s`` is the fastest of its timed solves
         (:mod:`benchmarks.harness.timing` says why)."""
@@ -409,7 +409,7 @@ def _assess(
     returned: list[np.ndarray],
     windows: list[np.ndarray],
     ocp: OCP,
-    reference: References | None,
+    reference: Optima | None,
     hard: bool,
     ref_cost: np.ndarray | None = None,
 ) -> None:

@@ -1,17 +1,17 @@
 """Sweeps on Dask workers: ``nmpcbench run --cluster local:N`` or ``--scheduler tcp://HOST:PORT``.
 
 Dask distributed is the engine (scheduling, worker restarts, retries); nmpcbench adds what keeps
-its guarantees. The unit of work is the executor's :class:`~benchmarks.harness.units.Unit`: one
+its guarantees. The run group is the executor's :class:`~benchmarks.harness.groups.RunGroup`: one
 scenario and base settings with all of its solvers, run back to back in one worker process by the
-same :class:`~benchmarks.harness.units.UnitRunner` as in-process (BLAS at one thread, one unit at
+same :class:`~benchmarks.harness.groups.GroupRunner` as in-process (BLAS at one thread, one group at
 a time per worker process whatever its thread count, the reference solves in that process after
-each timed loop), so a ratio never mixes two workers. A worker returns a unit whole; only the
-client writes the results folder, so a worker killed mid-unit loses that unit alone, which Dask
+each timed loop), so a ratio never mixes two workers. A worker returns a group whole; only the
+client writes the results folder, so a worker killed mid-group loses that group alone, which Dask
 runs again (``distributed.scheduler.allowed-failures`` deaths, :data:`UNIT_RETRIES` exceptions),
-and a unit that fails on every try becomes failed runs and the sweep goes on.
+and a group that fails on every try becomes failed runs and the sweep goes on.
 
 A worker whose nmpcbench commit or package versions differ from the client's is refused, named,
-before anything is written (and, if it joins later, when it takes its first unit). Dask is
+before anything is written (and, if it joins later, when it takes its first group). Dask is
 imported here alone, and this module only when one of the two options is given: an in-process
 sweep needs no Dask.
 """
@@ -34,13 +34,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from benchmarks.harness.groups import GroupOutput, GroupRunner, RunGroup, failed_group
 from benchmarks.harness.timing import TimingPlan
-from benchmarks.harness.units import Unit, UnitOutput, UnitRunner, failed_unit
 from benchmarks.store.provenance import host_identity, invocation_fingerprint, worker_difference
 from solvers.errors import ConfigError, ResultsError
 
 SCHEDULER_ENV = "NMPCBENCH_SCHEDULER"  # the default of --scheduler
-UNIT_RETRIES = 2  # a unit whose code raises is tried this many more times (worker deaths: Dask's)
+UNIT_RETRIES = 2  # a group whose code raises is tried this many more times (worker deaths: Dask's)
 CONNECT_TIMEOUT_S = 10.0
 #: The most ``--cluster local:N`` workers per core: each is a process of its own that imports the
 #: solvers, and timing wants one per core; a larger N is taken for a typo (local:100000 would
@@ -112,7 +112,7 @@ def local_start_config() -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class Engine:
-    """Where a sweep's units run: ``local`` workers of a cluster started here, or ``scheduler``."""
+    """Where a sweep's groups run: ``local`` workers of a cluster started here, or ``scheduler``."""
 
     local: int = 0
     scheduler: str = ""
@@ -199,7 +199,7 @@ def _reachable(address: str, where: str) -> None:
 
 
 class Cluster:
-    """A Dask client (and the cluster it started, for ``local:N``) that runs units.
+    """A Dask client (and the cluster it started, for ``local:N``) that runs groups.
 
     Use :meth:`connect`; close it when done.
     """
@@ -238,7 +238,7 @@ class Cluster:
             raise
         if not self.workers:
             print(
-                f"nmpcbench: note: {engine.name} has no worker yet; the units wait for one",
+                f"nmpcbench: note: {engine.name} has no worker yet; the groups wait for one",
                 file=sys.stderr,
             )
         return self
@@ -288,17 +288,17 @@ class Cluster:
             if diff:
                 raise ConfigError(_refusal(address, where, diff))
 
-    def note(self, unit_times: list[float], wall_s: float) -> str:
-        """One line on what the engine cost: the sweep's wall time against the units' own time on
+    def note(self, group_times: list[float], wall_s: float) -> str:
+        """One line on what the engine cost: the sweep's wall time against the groups' own time on
         their workers (the rest: startup, scheduling, transfer, idle workers at the end)."""
-        n, busy = len(unit_times), sum(unit_times)
+        n, busy = len(group_times), sum(group_times)
         if not n:
-            return f"{self.name}: no unit ran ({wall_s:.1f} s)"
+            return f"{self.name}: no group ran ({wall_s:.1f} s)"
         over = (self.workers * wall_s - busy) / n if self.workers else math.nan
         return (
-            f"{self.name}: {n} units in {wall_s:.1f} s on {self.workers} workers; the units' own "
-            f"time {busy:.1f} s; engine overhead {over:.3f} worker-s per unit "
-            "(workers x wall - own time, over units)"
+            f"{self.name}: {n} groups in {wall_s:.1f} s on {self.workers} workers; the groups' own "
+            f"time {busy:.1f} s; engine overhead {over:.3f} worker-s per group "
+            "(workers x wall - own time, over groups)"
         )
 
     def close(self) -> None:
@@ -309,22 +309,22 @@ class Cluster:
                 self._owned.close(timeout=5)
 
     # -- the sweep -----------------------------------------------------------------------------
-    def run_units(
+    def run_groups(
         self,
-        units: list[Unit],
-        write: Callable[[UnitOutput], None],
+        groups: list[RunGroup],
+        write: Callable[[GroupOutput], None],
         *,
         reference: bool,
         trace: bool,
         progress: bool,
         timing: TimingPlan | None = None,
     ) -> list[float]:
-        """Run ``units`` on the workers, handing each to ``write`` as it ends (in this process,
-        in the order they end); returns each finished unit's own time on its worker.
+        """Run ``groups`` on the workers, handing each to ``write`` as it ends (in this process,
+        in the order they end); returns each finished group's own time on its worker.
 
         Raises:
             ResultsError: a worker that joined during the sweep runs another commit or other
-                package versions (the units written so far are kept).
+                package versions (the groups written so far are kept).
         """
         from distributed import as_completed
         from tqdm import tqdm
@@ -332,22 +332,22 @@ class Cluster:
         token = uuid.uuid4().hex[:8]
         futures = {
             self.client.submit(
-                _run_unit,
+                _run_group,
                 u,
                 reference,
                 trace,
                 self.shared,
                 timing,
-                key=f"nmpcbench-unit-{u.index}-{token}",
+                key=f"nmpcbench-group-{u.index}-{token}",
                 pure=False,
                 retries=UNIT_RETRIES,
             ): u
-            for u in units
+            for u in groups
         }
         bar = tqdm(
-            total=len(units),
-            unit="unit",
-            disable=not progress or not units,
+            total=len(groups),
+            group="group",
+            disable=not progress or not groups,
             file=sys.stderr,
             dynamic_ncols=True,
             mininterval=0.5,
@@ -359,8 +359,8 @@ class Cluster:
         try:
             while not pending.is_empty():
                 for fut in pending.next_batch(block=False) if pending.has_ready() else []:
-                    unit = futures[fut]
-                    out = self._collect(fut, unit)
+                    group = futures[fut]
+                    out = self._collect(fut, group)
                     if out.failed:
                         failed += 1
                     else:
@@ -380,18 +380,18 @@ class Cluster:
             bar.close()
         return times
 
-    def _collect(self, fut: Any, unit: Unit) -> UnitOutput:
-        """The output of a finished future; a unit that failed on every try as failed runs."""
+    def _collect(self, fut: Any, group: RunGroup) -> GroupOutput:
+        """The output of a finished future; a group that failed on every try as failed runs."""
         if fut.status == "error":
             exc = fut.exception()
             why = f"on every try ({type(exc).__name__}: {exc})"
-            return failed_unit(unit, why)
+            return failed_group(group, why)
         result = fut.result()
         if isinstance(result, Refused):
             raise ResultsError(_refusal(result.worker, result.where, result.difference))
         return result
 
-    def _running(self, futures: dict[Any, Unit]) -> int:
+    def _running(self, futures: dict[Any, RunGroup]) -> int:
         try:
             keys = {k for ks in self.client.processing().values() for k in ks}
         except Exception:  # noqa: BLE001 -- a progress figure, never a reason to stop
@@ -409,16 +409,16 @@ def _refusal(address: str, where: dict[str, str], diff: str) -> str:
 # -- on the worker ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Refused:
-    """What a worker returns instead of running a unit when it differs from the client."""
+    """What a worker returns instead of running a group when it differs from the client."""
 
     worker: str
     where: dict[str, str]
     difference: str
 
 
-_RUNNER: UnitRunner | None = None
+_RUNNER: GroupRunner | None = None
 _MINE: dict[str, Any] | None = None
-_ONE_AT_A_TIME = threading.Lock()  # a worker with several threads still runs one unit at a time
+_ONE_AT_A_TIME = threading.Lock()  # a worker with several threads still runs one group at a time
 
 
 def _worker_address() -> str:
@@ -440,14 +440,14 @@ def _identity(dask_worker: Any = None) -> tuple[dict[str, str], dict[str, Any]]:
     return host_identity(address), _fingerprint()
 
 
-def _run_unit(
-    unit: Unit,
+def _run_group(
+    group: RunGroup,
     reference: bool,
     trace: bool,
     client: dict[str, Any],
     timing: TimingPlan | None = None,
-) -> UnitOutput | Refused:
-    """Run one unit in this worker process (a Dask task)."""
+) -> GroupOutput | Refused:
+    """Run one group in this worker process (a Dask task)."""
     global _RUNNER
     from threadpoolctl import threadpool_limits
 
@@ -457,6 +457,6 @@ def _run_unit(
         return Refused(address, host_identity(address), diff)
     with _ONE_AT_A_TIME, threadpool_limits(limits=1):
         if _RUNNER is None:
-            _RUNNER = UnitRunner(worker=address)
+            _RUNNER = GroupRunner(worker=address)
         _RUNNER.timing = timing if timing is not None else TimingPlan()
-        return _RUNNER.run(unit, reference=reference, trace=trace)
+        return _RUNNER.run(group, reference=reference, trace=trace)

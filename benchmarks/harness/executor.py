@@ -1,17 +1,17 @@
-"""The one executor of a sweep: every run of a plan, unit by unit, into one results folder.
+"""The one executor of a sweep: every run of a plan, group by group, into one results folder.
 
-``nmpcbench run`` and ``nmpcbench measure`` both come here. The plan is cut into units
-(:class:`~benchmarks.harness.units.Unit`): one scenario and base settings with all of its solver
+``nmpcbench run`` and ``nmpcbench measure`` both come here. The plan is cut into groups
+(:class:`~benchmarks.harness.groups.RunGroup`): one scenario and base settings with all of its solver
 runs, timed side by side in one process, so that a ratio never mixes two processes or machines.
-The :class:`~benchmarks.harness.units.UnitRunner` builds (once per problem) the shared CasADi
-problem and the tight reference, times the unit's closed loops and re-solves
-(:mod:`benchmarks.harness.timing`; in this process, units take turns round by round) and
-optionally runs a ``--trace`` pass; when a unit has ended, the executor hands its finished runs to
-the results store (a unit killed half-way leaves nothing of itself). Units run
+The :class:`~benchmarks.harness.groups.GroupRunner` builds (once per problem) the shared CasADi
+problem and the tight reference, times the group's closed loops and re-solves
+(:mod:`benchmarks.harness.timing`; in this process, groups take turns round by round) and
+optionally runs a ``--trace`` pass; when a group has ended, the executor hands its finished runs to
+the results store (a group killed half-way leaves nothing of itself). Groups run
 in this process, or on Dask workers (:mod:`benchmarks.harness.cluster`, imported only then); in
 both cases only this process writes the folder. The executor is also the one writer of
 ``run.json`` and the one place that records machine, versions and the paper's open points.
-BLAS/OpenMP pools are held at one thread for the whole sweep (on each worker, for each unit).
+BLAS/OpenMP pools are held at one thread for the whole sweep (on each worker, for each group).
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 from benchmarks.harness.choices import CHOICES, TIMING
+from benchmarks.harness.groups import IN_PROCESS, GroupOutput, GroupRunner, RunGroup, plan_groups
+from benchmarks.harness.optimum import OptimumPool, wants_workers
 from benchmarks.harness.plan import RunSpec
-from benchmarks.harness.reference import ReferencePool, wants_workers
 from benchmarks.harness.timing import TimingPlan
-from benchmarks.harness.units import IN_PROCESS, Unit, UnitOutput, UnitRunner, plan_units
 from benchmarks.store import Results, ResultsFolder, RunKey, RunMeta, RunRecord
 from benchmarks.store.provenance import (
     blas_info,
@@ -130,14 +130,14 @@ class Executor:
             with ``suboptimality = false``).
         jobs: worker processes for the reference solves in this process (1: in this process;
             None: one per core if the plan holds a problem whose reference solves take
-            milliseconds, :func:`~benchmarks.harness.reference.wants_workers`, else 1; on a
-            cluster each worker solves its units' references itself).
+            milliseconds, :func:`~benchmarks.harness.optimum.wants_workers`, else 1; on a
+            cluster each worker solves its groups' references itself).
         trace: after each run, a separate pass that times every solver iteration.
         progress: draw a progress bar on stderr.
-        rotate: unit ``i`` lists its solvers starting at the ``i mod n``-th (:func:`plan_units`),
+        rotate: group ``i`` lists its solvers starting at the ``i mod n``-th (:func:`plan_groups`),
             the order its blocks rotate from (:mod:`benchmarks.harness.timing`).
-        cluster: run the units on these Dask workers (None: in this process).
-        timing: how each unit's runs are timed (rounds, block; default :class:`TimingPlan`).
+        cluster: run the groups on these Dask workers (None: in this process).
+        timing: how each group's runs are timed (rounds, block; default :class:`TimingPlan`).
     """
 
     def __init__(
@@ -155,9 +155,9 @@ class Executor:
         self.rotate, self.cluster = rotate, cluster
         self.timing = timing if timing is not None else TimingPlan()
         self._use_reference = reference
-        self._runner = UnitRunner(timing=self.timing)
+        self._runner = GroupRunner(timing=self.timing)
         self.summary: Any = None  # summary.csv of the last folder run, as written
-        self.unit_times: list[float] = []  # each unit's own time, where it ran (last folder run)
+        self.group_times: list[float] = []  # each group's own time, where it ran (last folder run)
 
     def __enter__(self) -> Executor:
         return self
@@ -255,11 +255,11 @@ class Executor:
         meta = self._meta(meta, runs, command, records, fps, shared)
         folder.write_meta(meta)
         done = set(meta.done)
-        # a unit is what is left of it: all of it, or (the command killed while it wrote the unit's
+        # a group is what is left of it: all of it, or (the command killed while it wrote the group's
         # runs) the runs whose marks it had not written yet
         todo = [
-            Unit(u.index, left)
-            for u in plan_units(runs, rotate=self.rotate)
+            RunGroup(u.index, left)
+            for u in plan_groups(runs, rotate=self.rotate)
             if (left := tuple(r for r in u.runs if r.key not in done))
         ]
         position = {r.key: i for i, r in enumerate(runs)}  # a mark's index: its place in the plan
@@ -294,18 +294,18 @@ class Executor:
 
     def _run_all(
         self,
-        todo: list[Unit],
+        todo: list[RunGroup],
         folder: ResultsFolder,
         records: list[RunRecord],
         fps: dict[RunKey, dict[str, Any]],
         natives: dict[RunKey, dict[str, Any]],
         position: dict[RunKey, int],
     ) -> None:
-        """Run the units ``todo``, writing each one's runs as it ends (a unit killed half-way
+        """Run the groups ``todo``, writing each one's runs as it ends (a group killed half-way
         leaves nothing of itself), appending their marks to ``records``."""
         from tqdm import tqdm
 
-        def write(out: UnitOutput) -> None:
+        def write(out: GroupOutput) -> None:
             for done in sorted(out.runs, key=lambda d: position[d.key]):  # base RCPROP run first
                 o = done.out
                 natives[done.key] = o.native_options
@@ -330,7 +330,7 @@ class Executor:
                 )
 
         if self.cluster is not None:
-            self.unit_times = self.cluster.run_units(
+            self.group_times = self.cluster.run_groups(
                 todo,
                 write,
                 reference=self._use_reference,
@@ -345,19 +345,19 @@ class Executor:
             slow = any(wants_workers(r.scenario.problem(r.solver)) for r in referenced)
             jobs = (os.cpu_count() or 1) if slow else 1
         if jobs > 1 and self._use_reference and self._runner.pool is None and referenced:
-            self._runner.pool = ReferencePool(jobs)  # before the first timed step
+            self._runner.pool = OptimumPool(jobs)  # before the first timed step
         total = sum(r.scenario.n_steps for u in todo for r in u.runs) * self.timing.rounds
         bar = tqdm(
             total=total,
-            unit="step",
+            group="step",
             disable=not self.progress or total == 0,
             file=sys.stderr,
             dynamic_ncols=True,
             mininterval=0.5,
         )
-        self.unit_times = []
+        self.group_times = []
         try:
-            outs = self._runner.run_units(
+            outs = self._runner.run_groups(
                 todo,
                 reference=self._use_reference,
                 trace=self.trace,
@@ -365,8 +365,8 @@ class Executor:
                 describe=bar.set_description,
             )
             for k, out in enumerate(outs):
-                bar.set_postfix_str(f"unit {k + 1}/{len(todo)} done", refresh=False)
-                self.unit_times.append(out.elapsed_s)
+                bar.set_postfix_str(f"group {k + 1}/{len(todo)} done", refresh=False)
+                self.group_times.append(out.elapsed_s)
                 write(out)
         finally:
             bar.close()

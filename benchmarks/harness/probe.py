@@ -6,7 +6,7 @@ loop) takes up to about twice as long and a CasADi call less so: the caches this
 with other guests of the host are being used by them. A pointer chase through a :data:`PROBE_BYTES` array (one
 dependent load after the other, each a likely miss in the first-level cache) slows down by the
 same factor in the same spells, while arithmetic alone does not; a reading takes microseconds. :class:`Probe` reads it before and after every block
-(:class:`~benchmarks.harness.timing.UnitTiming`), and a block between two readings within
+(:class:`~benchmarks.harness.timing.GroupTiming`), and a block between two readings within
 :data:`DISTURBED_ABOVE` of the fastest reading so far counts as undisturbed.
 """
 

@@ -26,9 +26,9 @@ import numpy as np
 from benchmarks.store.schema import MEAS_COLUMNS, STATE_COLUMNS
 
 if TYPE_CHECKING:
-    from benchmarks.harness.reference import References
+    from benchmarks.harness.optimum import Optima
     from scenarios import Scenario
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ def _key(sc: Scenario) -> str:
 def recording(sc: Scenario) -> Recording:
     """The source closed loop of ``sc`` (``sc.replay`` names the source), recorded once."""
     from benchmarks.harness.closed_loop import run_closed_loop
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
     key = _key(sc)
     if key in _RECORDINGS:
@@ -100,7 +100,7 @@ def recording(sc: Scenario) -> Recording:
 
 
 def reference_costs(
-    sc: Scenario, rec: Recording, ocp: OCP, windows: list, reference: References
+    sc: Scenario, rec: Recording, ocp: OCP, windows: list, reference: Optima
 ) -> np.ndarray:
     """The tight reference cost of every replayed step of ``ocp``'s problem, solved once."""
     key = (_key(sc), ocp.spec)

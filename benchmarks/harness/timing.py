@@ -1,7 +1,7 @@
-"""The measurement of a unit's runs: interleaved blocks, rotated orders, repeated rounds.
+"""The measurement of a group's runs: interleaved blocks, rotated orders, repeated rounds.
 
-A unit's runs (one scenario and base settings, every solver and rung of it,
-:class:`~benchmarks.harness.units.Unit`) are timed side by side, so that a drift of the machine's
+A group's runs (one scenario and base settings, every solver and rung of it,
+:class:`~benchmarks.harness.groups.RunGroup`) are timed side by side, so that a drift of the machine's
 speed falls on all of them alike and a ratio compares solves made close together:
 
 - **block**: :attr:`TimingPlan.block` consecutive steps of one run, solved back to back: a solver's
@@ -10,7 +10,7 @@ speed falls on all of them alike and a ratio compares solves made close together
 - **round**: every block of every run once. In round 1 the closed loops themselves advance block
   by block, each timing its steps inline; later rounds solve every recorded step again from the
   inputs it had in the loop (measured state, reference window, warm start), with the same timer;
-- **order**: in round ``r`` at block ``b`` the runs go in the unit's order rotated by ``r + b``,
+- **order**: in round ``r`` at block ``b`` the runs go in the group's order rotated by ``r + b``,
   reversed in every other round (ABBA), so that no run always follows the same one or always
   runs first after a switch;
 - **disturbed blocks**: a short probe of the machine (:mod:`benchmarks.harness.probe`) is read
@@ -86,7 +86,7 @@ def pin_cpu(cpu: int) -> None:
 
 @dataclass(frozen=True)
 class TimingPlan:
-    """How a unit's runs are timed (:mod:`benchmarks.harness.timing`): ``rounds`` timed solves of
+    """How a group's runs are timed (:mod:`benchmarks.harness.timing`): ``rounds`` timed solves of
     every step, in blocks of ``block`` steps, and up to ``max_rounds`` for a block until one of its
     rounds ran undisturbed."""
 
@@ -101,7 +101,7 @@ class TimingPlan:
             f"then re-solves of the recorded step from the inputs it had; a block without a solve "
             f"between two undisturbed probe readings is solved again, up to {self.max_rounds} "
             "times; a step's time is the fastest of its solves (the least disturbed by the machine)",
-            "block": f"a unit's runs (one scenario and settings, every solver and rung) take "
+            "block": f"a group's runs (one scenario and settings, every solver and rung) take "
             f"turns in blocks of {self.block} consecutive steps, in an order rotated at every "
             "block and reversed in every other round (ABBA)",
             "probe": "before and after every block, a pointer chase through 256 KB (the faster of "
@@ -124,15 +124,15 @@ def order(n_runs: int, round_: int, block: int) -> list[int]:
     return runs[::-1] if round_ % 2 else runs
 
 
-class UnitTiming:
-    """One unit's measurement in progress: its loops, the next round to run and, per run and
+class GroupTiming:
+    """One group's measurement in progress: its loops, the next round to run and, per run and
     block, whether a solve of it ran between two calm probe readings.
 
     :meth:`run_round` runs the next of the first :attr:`TimingPlan.rounds` rounds (the first one
     advances the loops themselves), :meth:`finish` the extra rounds of the blocks that never ran
     undisturbed, then leaves each loop its timings and, per step, ``undisturbed``. A sweep may run
-    the rounds of several units in turn (:meth:`~benchmarks.harness.units.UnitRunner.run_units`),
-    so that a unit's rounds lie further apart than its own duration.
+    the rounds of several groups in turn (:meth:`~benchmarks.harness.groups.GroupRunner.run_groups`),
+    so that a group's rounds lie further apart than its own duration.
     """
 
     def __init__(self, loops: list[Loop], plan: TimingPlan, probe: Any) -> None:

@@ -42,10 +42,11 @@ from numba import njit
 from benchmarks.harness.closed_loop import run_closed_loop
 from scenarios import Scenario, load
 from solvers.base import SolveResult, Status
-from solvers.model import plant_step
-from solvers.nlpsol_ import quiet_stdout
-from solvers.problem import OCP
-from solvers.rcprop_kernel import call_fg, rprop_solve
+from solvers.compiled.ccall import call_fg
+from solvers.compiled.rcprop_kernel import rprop_solve
+from solvers.nlpsol.backend import quiet_stdout
+from solvers.problem.model import plant_step
+from solvers.problem.ocp import OCP
 from solvers.registry import SOLVERS, make_solver, register
 
 AIM_PEER = 1.3  # harness / the bare call with the same readout, every call path

@@ -14,8 +14,8 @@ from functools import cache
 import numpy as np
 
 from scenarios import Scenario, load
-from solvers.model import plant_step
-from solvers.problem import OCP
+from solvers.problem.model import plant_step
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
 
 SCENARIOS = ("eight", "eight_constrained")

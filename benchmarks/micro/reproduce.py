@@ -1,8 +1,8 @@
 """How far one measurement's ratios move when it is made again, and whether its intervals say so.
 
 ``python -m benchmarks.micro.reproduce [--repeats K] [--rounds R] [SCENARIO ...]`` measures each
-scenario's unit (RCPROP, IPOPT, the active set, Gauss-Newton, RTI; the suboptimality reference off)
-K times in this process, each time with new solver instances, as ``nmpcbench run`` times a unit
+scenario's group (RCPROP, IPOPT, the active set, Gauss-Newton, RTI; the suboptimality reference off)
+K times in this process, each time with new solver instances, as ``nmpcbench run`` times a group
 (:mod:`benchmarks.harness.timing`). For every (scenario, solver) it prints the K median ratios to
 RCPROP, their spread (largest over smallest), and how many of the K within-run intervals hold the
 K measurements' median: with the bootstrap alone (:func:`~benchmarks.store.intervals.ratio_interval`
@@ -21,9 +21,9 @@ import time
 
 import numpy as np
 
+from benchmarks.harness.groups import GroupRunner, plan_groups
 from benchmarks.harness.plan import plan
 from benchmarks.harness.timing import BLOCK, ROUNDS, timing_plan
-from benchmarks.harness.units import UnitRunner, plan_units
 from benchmarks.store.intervals import RUN_TO_RUN, ratio_interval, resampled_medians
 
 SOLVERS = ["rcprop", "ipopt", "active_set", "gauss_newton", "rti"]
@@ -32,18 +32,18 @@ SOLVERS = ["rcprop", "ipopt", "active_set", "gauss_newton", "rti"]
 def measure(
     scenarios: list[str], repeats: int, rounds: int, max_rounds: int | None = None
 ) -> dict[str, list[dict]]:
-    """Per scenario, ``repeats`` measurements of its unit: per solver, its timings (s)."""
+    """Per scenario, ``repeats`` measurements of its group: per solver, its timings (s)."""
     from threadpoolctl import threadpool_limits
 
     out: dict[str, list[dict]] = {}
-    runner = UnitRunner(timing=timing_plan(rounds, BLOCK, max_rounds))  # one probe, as in a sweep
+    runner = GroupRunner(timing=timing_plan(rounds, BLOCK, max_rounds))  # one probe, as in a sweep
     with threadpool_limits(limits=1):
         for k in range(repeats):
             for scen in scenarios:
                 runs = plan([scen], SOLVERS, ["suboptimality=false"])
-                (unit,) = plan_units(runs, rotate=True)
+                (group,) = plan_groups(runs, rotate=True)
                 t0 = time.perf_counter()
-                o = runner.run(unit, reference=False, trace=False)
+                o = runner.run(group, reference=False, trace=False)
                 out.setdefault(scen, []).append(
                     {d.key.solver: d.out.timings * 1e-9 for d in o.runs}
                 )

@@ -6,8 +6,9 @@ import pytest
 from numba import njit
 
 from benchmarks.micro.points import SCENARIOS, SOLVERS, point, problem
-from solvers import adjoint, rcprop_kernel
-from solvers.problem import OCP
+from solvers.compiled import rcprop_kernel
+from solvers.problem import adjoint
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
 
 

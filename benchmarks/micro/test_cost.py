@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from benchmarks.micro.points import SCENARIOS, point
-from solvers.adjoint import cost_grad, pack
+from solvers.problem.adjoint import cost_grad, pack
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)

@@ -12,7 +12,7 @@ import pytest
 from benchmarks.micro import direct
 from benchmarks.micro.points import SCENARIOS
 from scenarios import load
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 
 PAIRS = [
     ("ipopt", "direct+readout"),

@@ -6,7 +6,7 @@ the check's scenarios with its solvers, the tight reference on (the deterministi
 counts, success and convergence counts, RMS, suboptimality), and every step timed in interleaved
 rounds (:mod:`benchmarks.harness.timing`: ``--repeats`` timed solves of every step, the solvers of
 a scenario taking turns in blocks, a step's time the fastest of its solves). The reference solves
-run after a unit's timed rounds, never between two timed solves.
+run after a group's timed rounds, never between two timed solves.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""The report's hosts: where the runs ran (each run's mark records its unit's host, CPU and worker).
+"""The report's hosts: where the runs ran (each run's mark records its group's host, CPU and worker).
 
-A unit (a scenario and settings with all of its solvers) runs in one process on one machine, so
+A group (a scenario and settings with all of its solvers) runs in one process on one machine, so
 every ratio is taken on one host; absolute times are not comparable across hosts. With one host
 (in-process, or a local cluster) this is one line naming it. With several it is a table of
 absolute times per host, a statement that only ratios are pooled across hosts, and a warning when
@@ -28,7 +28,7 @@ def _workers(workers: set[str]) -> str:
 
 def section_hosts(run: Run) -> list[str]:
     """One line naming the host; or, for runs on several hosts, times per host (Markdown)."""
-    where = {r.key: r.where for r in run.results.records if r.where}  # failed units: no where
+    where = {r.key: r.where for r in run.results.records if r.where}  # failed groups: no where
     if not where:  # a folder written before marks recorded where they ran
         return []
     hosts: dict[str, dict[str, set[str]]] = {}
@@ -45,7 +45,7 @@ def section_hosts(run: Run) -> list[str]:
         "**Hosts.**",
         "",
         (
-            f"The runs ran on {len(hosts)} hosts. Each ratio is taken within one unit (a scenario "
+            f"The runs ran on {len(hosts)} hosts. Each ratio is taken within one group (a scenario "
             "and settings with all of its solvers, in one worker process), so ratios are pooled "
             "across hosts; absolute times are not, and the absolute times in the other tables of "
             "this report mix hosts: read them from the table below."

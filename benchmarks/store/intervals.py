@@ -13,7 +13,7 @@ blocks for both runs (paired: round ``r`` and block ``b`` of each were timed at 
 moments). The interval is the spread of the resampled medians or ratios, centred on the run's
 own figure (:func:`ratio_interval`), and a ratio's is widened by what one run cannot see of the
 next (:data:`RUN_TO_RUN`). The resampling is done here rather than by ``scipy.stats.bootstrap`` because one draw serves every run
-of a unit: each run's medians are computed once, and every ratio of two runs is paired by
+of a group: each run's medians are computed once, and every ratio of two runs is paired by
 construction.
 """
 
@@ -109,7 +109,7 @@ def resampled_medians(
 
 def _weighted_median(values: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Per row (each row's values sorted): the weighted median, the mean of the two middle values
-    where the weights split evenly (``np.median`` for unit weights, so that an interval and its
+    where the weights split evenly (``np.median`` for group weights, so that an interval and its
     point figure are the same statistic)."""
     c = np.cumsum(weights, axis=1)
     half = c[:, -1:] / 2.0

@@ -113,7 +113,7 @@ class RunRecord:
     native_options: dict[str, Any] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
     fingerprint: dict[str, Any] = field(default_factory=dict)  # schema.RUN_FINGERPRINT_KEYS
-    #: where its unit ran: ``host``, ``cpu`` (model) and ``worker`` (``in-process`` or a Dask
+    #: where its group ran: ``host``, ``cpu`` (model) and ``worker`` (``in-process`` or a Dask
     #: worker's address); empty in a mark written before the field existed (read as unknown)
     where: dict[str, str] = field(default_factory=dict)
     #: the measurement's figures of the run (schema.TIMING_COLUMNS): intervals, rounds, noise

@@ -211,7 +211,7 @@ def worker_difference(client: dict[str, Any], worker: dict[str, Any]) -> str | N
 
 
 def host_identity(worker: str) -> dict[str, str]:
-    """Where a unit of a sweep runs: this host's name, its CPU model, and ``worker`` (a Dask
+    """Where a group of a sweep runs: this host's name, its CPU model, and ``worker`` (a Dask
     worker's address, or ``in-process``); a run mark's ``where``."""
     return {"host": platform.node() or "unknown", "cpu": cpu_model(), "worker": worker}
 

@@ -1,8 +1,8 @@
 """The tight reference's two methods side by side: Newton against IPOPT, per solve, by horizon.
 
-``python -m benchmarks.micro.reference`` solves the same perturbed states of ``eight`` (the
-reference trajectory plus Gaussian noise, cold start) with :class:`~benchmarks.harness.reference.
-Reference` by each method, ``Np:Nc`` = 6:3, 20:10, 50:25 and 100:50, and prints the median time
+``python -m benchmarks.micro.optimum`` solves the same perturbed states of ``eight`` (the
+reference trajectory plus Gaussian noise, cold start) with :class:`~benchmarks.harness.optimum.
+Optimum` by each method, ``Np:Nc`` = 6:3, 20:10, 50:25 and 100:50, and prints the median time
 per step of each (over ``--repeats`` passes, after one warm-up pass), their ratio, the largest
 relative difference of the costs, and how many steps Newton left to IPOPT (fallbacks).
 """
@@ -15,9 +15,9 @@ import time
 
 import numpy as np
 
-from benchmarks.harness.reference import Reference
+from benchmarks.harness.optimum import Optimum
 from scenarios import load
-from solvers.problem import OCP
+from solvers.problem.ocp import OCP
 
 HORIZONS = ((6, 3), (20, 10), (50, 25), (100, 50))
 NOISE = (0.05, 0.05, 0.05, 0.2, 0.2, 0.2)  # m, m, rad, m/s, m/s, rad/s
@@ -31,7 +31,7 @@ def _states(sc, Np: int, n: int) -> tuple[np.ndarray, list[np.ndarray]]:
     return states, [refs[j : j + Np + 1] for j in at]
 
 
-def _per_step(ref: Reference, states, windows, repeats: int) -> tuple[float, np.ndarray]:
+def _per_step(ref: Optimum, states, windows, repeats: int) -> tuple[float, np.ndarray]:
     none = [None] * len(states)
     costs = ref.costs(states, windows, none)  # warm-up: numba, CasADi, IPOPT's first call
     times = []
@@ -52,9 +52,9 @@ def main(argv: list[str] | None = None) -> int:
     for Np, Nc in HORIZONS:
         ocp = OCP(dataclasses.replace(sc.spec, Np=Np, Nc=Nc))
         states, windows = _states(sc, Np, args.steps)
-        newton = Reference(ocp, "newton")
+        newton = Optimum(ocp, "newton")
         t_n, a = _per_step(newton, states, windows, args.repeats)
-        t_i, b = _per_step(Reference(ocp, "ipopt"), states, windows, args.repeats)
+        t_i, b = _per_step(Optimum(ocp, "ipopt"), states, windows, args.repeats)
         rel = float(np.max(np.abs(a - b) / np.abs(b)))
         print(
             f"{Np:<3d} {Nc:<3d} {t_n * 1e3:9.3f}  {t_i * 1e3:8.3f}  {t_i / t_n:12.1f}  "

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from solvers.base import Status
-from solvers.nlpsol_ import NlpsolBackend, jit_options
+from solvers.nlpsol.backend import NlpsolBackend, jit_options
 from solvers.registry import require
 
 
@@ -70,7 +70,7 @@ class Ipopt(NlpsolBackend):
         if o["linear_solver"] != "mumps":
             opts["ipopt.linear_solver"] = o["linear_solver"]
         if o["hessian"] == "gauss_newton":
-            from solvers.problem import OCP
+            from solvers.problem.ocp import OCP
 
             opts["hess_lag"] = OCP.gauss_newton_hessian(nlp, upper=True)
         elif o["hessian"] == "limited-memory":

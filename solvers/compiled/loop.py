@@ -11,7 +11,7 @@ import numpy as np
 
 from solvers.base import SolveResult
 from solvers.errors import ConfigError
-from solvers.model import NX
+from solvers.problem.model import NX
 
 
 class CompiledLoop:
@@ -22,7 +22,7 @@ class CompiledLoop:
 
     A subclass's ``__init__`` sets ``ocp``, ``_solve`` (the kernel), ``_entry`` (the same loop
     called as ``entry(table, warm, state, window)``, which writes the parameter vector first, see
-    :func:`solvers.rcprop_kernel.rprop_entry`: what :meth:`solve` calls), ``_status`` (exit code
+    :func:`solvers.compiled.rcprop_kernel.rprop_entry`: what :meth:`solve` calls), ``_status`` (exit code
     -> Status), ``_fg`` (the function's address), ``_p`` (the parameter buffer, the state and
     window from ``_p0`` on), ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration
     cap), ``_buffers`` (work arrays the kernel fills, if any) and ``_trace``, then calls
@@ -45,7 +45,7 @@ class CompiledLoop:
         """The zero warm start, and one solve from it at rest through each entry (the kernel on a
         packed parameter vector, and ``_entry``): numba compiles them now (or loads them from its
         cache), so that build time is not charged to step 1."""
-        from solvers.rcprop_kernel import buffer_table
+        from solvers.compiled.ccall import buffer_table
 
         n_u, o = self.ocp.spec.n_u, self._p0
         self._zeros = np.zeros(n_u)

@@ -1,7 +1,7 @@
 """The numbers of the optimal-control problem (eq. 4 and 16): horizons, weights, limits, ``T``.
 
 Light on purpose (no CasADi): scenarios are loaded and checked, and results are read, without
-building anything. :class:`solvers.problem.OCP` builds the symbolic problem from a
+building anything. :class:`solvers.problem.ocp.OCP` builds the symbolic problem from a
 :class:`ProblemSpec`; the defaults written here are the only ones (a scenario's problem part comes
 from these fields).
 """
@@ -14,7 +14,7 @@ from typing import Literal, get_args
 import numpy as np
 
 from solvers.checks import checked
-from solvers.model import NU, NX
+from solvers.problem.model import NU, NX
 
 #: The largest weight (entries of Q, Q0, R, and mu): beyond it the cost's squares overflow double
 #: precision long before a weight could mean anything.

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from sampling import sampled_steps
 
-from benchmarks.harness.reference import REFERENCE_TOL, Reference, wants_workers
+from benchmarks.harness.optimum import REFERENCE_TOL, Optimum, wants_workers
 from scenarios.scenario import load, scenario_names
-from solvers.newton_kernel import EXIT_CONVERGED, O_MAX_ITER, newton_solve
-from solvers.problem import OCP
+from solvers.compiled.newton_kernel import EXIT_CONVERGED, O_MAX_ITER, newton_solve
+from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
 
 
@@ -34,7 +34,7 @@ def test_newton_and_ipopt_give_the_same_reference(name: str) -> None:
     """The two methods, each best of the same warm and cold start, agree to the resolution of the
     cost (a few 1e-16 absolute: the last bits of a sum of squares)."""
     ocp, steps = _steps(name)
-    newton, ipopt = Reference(ocp, "newton"), Reference(ocp, "ipopt")
+    newton, ipopt = Optimum(ocp, "newton"), Optimum(ocp, "ipopt")
     assert newton.newton is not None and ipopt.newton is None
     states = np.array([s[0] for s in steps])
     windows = [s[1] for s in steps]
@@ -51,7 +51,7 @@ def test_newton_stops_on_the_exact_gradient() -> None:
     calls) is within the tolerance, from zeros and from a perturbed state."""
     sc = load("eight_constrained")
     ocp = OCP(sc.problem())
-    ref = Reference(ocp)
+    ref = Optimum(ocp)
     refs = sc.reference_trajectory(200)
     rng = np.random.default_rng(0)
     for j in (0, 40, 120):
@@ -69,9 +69,9 @@ def test_newton_stops_on_the_exact_gradient() -> None:
 def test_where_newton_does_not_converge_ipopt_solves_the_step() -> None:
     sc = load("eight")
     ocp = OCP(sc.problem())
-    capped = Reference(ocp)
+    capped = Optimum(ocp)
     capped.newton._opt[O_MAX_ITER] = 0  # no step at all: converged only if started at the optimum
-    ipopt = Reference(ocp, "ipopt")
+    ipopt = Optimum(ocp, "ipopt")
     q, window = np.array(sc.q0), sc.reference_trajectory(sc.spec.Np + 1)
     states = np.array([q, q])
     got = capped.costs(states, [window, window], [None, None])
@@ -82,14 +82,14 @@ def test_where_newton_does_not_converge_ipopt_solves_the_step() -> None:
 def test_hard_limits_are_solved_by_ipopt_in_workers() -> None:
     sc = load("eight_constrained")
     hard = dataclasses.replace(sc.problem(), constraints="hard")
-    assert Reference(OCP(hard)).newton is None
+    assert Optimum(OCP(hard)).newton is None
     assert wants_workers(hard) and not wants_workers(sc.problem())
     assert wants_workers(dataclasses.replace(sc.problem(), Np=50, Nc=25))
 
 
 def test_an_unknown_method_is_refused() -> None:
     with pytest.raises(ValueError, match="reference method must be one of"):
-        Reference(OCP(load("eight").problem()), "bfgs")
+        Optimum(OCP(load("eight").problem()), "bfgs")
 
 
 def test_the_exact_hessian_and_the_differenced_one_reach_the_same_optimum() -> None:
@@ -98,7 +98,7 @@ def test_the_exact_hessian_and_the_differenced_one_reach_the_same_optimum() -> N
     steps with limits active; the exact one in no more iterations."""
     sc = load("eight_constrained")
     ocp = OCP(sc.problem())
-    nw = Reference(ocp).newton
+    nw = Optimum(ocp).newton
     assert nw._fh != 0  # Np = 6: the Hessian's C is small enough
     refs = sc.reference_trajectory(200)
     rng = np.random.default_rng(1)
@@ -116,7 +116,7 @@ def test_the_exact_hessian_and_the_differenced_one_reach_the_same_optimum() -> N
 
 def test_long_horizons_take_the_hessian_by_differences() -> None:
     """Above the bound on its size the Hessian's C is not built (gcc would take minutes)."""
-    from solvers.codegen import hessian_function
+    from solvers.compiled.codegen import hessian_function
 
     spec = load("eight").problem()
     assert hessian_function(OCP(spec)) is not None
@@ -131,7 +131,7 @@ def test_the_generated_hessian_is_the_gradient_s_derivative() -> None:
 
     sc = load("eight_constrained")
     ocp = OCP(sc.problem())
-    nw = Reference(ocp).newton
+    nw = Optimum(ocp).newton
     refs = sc.reference_trajectory(100)
     q = refs[40] + np.array([0.1, -0.1, 0.05, 0.6, -0.5, 0.4])
     p = ocp.param(q, refs[40 : 40 + sc.spec.Np + 1])

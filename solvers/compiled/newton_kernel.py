@@ -3,12 +3,12 @@ backend).
 
 It minimises the shared single-shooting cost ``J(w)`` of a problem without hard constraints (eq. 4,
 or eq. 16 with its exterior penalties) and calls the same generated C of the cost and its exact
-gradient as RCPROP (``double fg(w, p, g)``, :func:`solvers.codegen.load_cost_grad`) through a
+gradient as RCPROP (``double fg(w, p, g)``, :func:`solvers.compiled.codegen.load_cost_grad`) through a
 function pointer, in a numba loop. Each iteration:
 
 1. the Hessian: exact, from the generated C of the cost's Hessian (``double fh(w, p, g, H)``,
-   :func:`solvers.codegen.load_cost_grad_hess`) where the problem is small enough for it
-   (:func:`solvers.codegen.hessian_function`; ``fh = 0`` otherwise), else by central differences
+   :func:`solvers.compiled.codegen.load_cost_grad_hess`) where the problem is small enough for it
+   (:func:`solvers.compiled.codegen.hessian_function`; ``fh = 0`` otherwise), else by central differences
    of the exact gradient (``2 n`` more gradient evaluations, column ``j`` from the steps
    ``+-h_j``, ``h_j = eps^(1/3) max(1, |w_j|)``); symmetrised. Where an exterior penalty is at its
    kink, the exact Hessian is that of one side;
@@ -21,7 +21,7 @@ function pointer, in a numba loop. Each iteration:
 It stops when ``max|g| <= tol`` on the exact gradient of ``fg`` (CONVERGED) and nowhere else: the
 Hessian (exact or by differences) only sets the steps, it never moves the point where the loop
 stops. Out of line-search trials or iterations, the answer is a failure, and the reference falls
-back to IPOPT for that step (:mod:`benchmarks.harness.reference`).
+back to IPOPT for that step (:mod:`benchmarks.harness.optimum`).
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from solvers.gn_kernel import _cholesky, call_frj, newton_step
-from solvers.rcprop_kernel import _absmax, call_fg
+from solvers.compiled.ccall import absmax, call_fg, call_frj
+from solvers.compiled.gn_kernel import cholesky, newton_step
 
 # Layout of the packed option vector.
 O_MAX_ITER, O_TOL, O_C1, O_MAX_LS = range(4)
@@ -72,7 +72,7 @@ def newton_solve(fg, fh, w0, p, opt):
     H = np.empty((n, n))
     L = np.empty((n, n))
     J = call_fg(fg, w.ctypes.data, p.ctypes.data, g.ctypes.data)
-    gmax = _absmax(g)
+    gmax = absmax(g)
     if not (np.isfinite(J) and np.isfinite(gmax)):
         return w, J, gmax, 0, EXIT_NONFINITE
     for it in range(imax + 1):
@@ -113,7 +113,7 @@ def newton_solve(fg, fh, w0, p, opt):
                 for b in range(a + 1):
                     L[a, b] = H[a, b]
                 L[a, a] += tau
-            if _cholesky(L, inv, n):
+            if cholesky(L, inv, n):
                 break
             tau = max(10.0 * tau, beta)
             if not tau < 1e300:
@@ -132,7 +132,7 @@ def newton_solve(fg, fh, w0, p, opt):
                 accepted = True
                 break
             # at the cost's rounding noise: a step that shrinks the exact gradient is progress
-            if Jt - J <= NOISE_EPS * abs(J) and _absmax(gt) < gmax:
+            if Jt - J <= NOISE_EPS * abs(J) and absmax(gt) < gmax:
                 accepted = True
                 break
             t *= 0.5
@@ -141,7 +141,7 @@ def newton_solve(fg, fh, w0, p, opt):
         w[:] = wt
         g[:] = gt
         J = Jt
-        gmax = _absmax(g)
+        gmax = absmax(g)
         if not np.isfinite(gmax):
             return w, J, gmax, it + 1, EXIT_NONFINITE
     return w, J, gmax, imax, EXIT_BUDGET

@@ -1,7 +1,7 @@
 """The cost and its costate gradient (paper eq. 9-11, 17-18), hand-written and compiled with numba.
 
 This is the gradient RCPROP's compiled loop uses. It computes the same function as the shared CasADi
-problem (:class:`solvers.problem.OCP`); ``tests/test_gradient.py`` holds the two equal to rounding
+problem (:class:`solvers.problem.ocp.OCP`); ``tests/test_gradient.py`` holds the two equal to rounding
 and checks both against central differences.
 
 Costates, backwards from ``lambda_N = Q0 e_N``::
@@ -18,7 +18,7 @@ import numpy as np
 from numba import carray, cfunc, njit
 from numba import types as nb_types
 
-from solvers.spec import ProblemSpec
+from solvers.problem.spec import ProblemSpec
 
 # Layout of the packed parameter vector handed to the compiled code (one array: numba's call
 # overhead grows with the number of arguments).
@@ -182,7 +182,7 @@ def cost_grad(w, q0, ref, prm, grad):
 
 # -- the same function behind a C function pointer ------------------------------------------------
 # RCPROP's compiled loop calls its cost-and-gradient through a pointer ``double f(w, p, g)`` so that
-# this hand-written version and the CasADi-generated C (solvers.codegen) are interchangeable. Here
+# this hand-written version and the CasADi-generated C (solvers.compiled.codegen) are interchangeable. Here
 # ``p`` is ``[pack(spec), q0, ref window]``: the packed problem numbers first, then CasADi's ``p``.
 
 _VOIDP3 = nb_types.float64(nb_types.voidptr, nb_types.voidptr, nb_types.voidptr)

@@ -1,7 +1,7 @@
 """Active set (the paper's NMPCAS): the ``sqp`` backend's preset with the active-set QP solver qpOASES.
 
 The paper used MATLAB ``fmincon``'s active-set SQP. Here: CasADi ``sqpmethod`` with qpOASES and the
-Gauss-Newton Hessian (see :mod:`solvers.sqp_`, which also gives the status mapping). qpOASES prints
+Gauss-Newton Hessian (see :mod:`solvers.nlpsol.sqp`, which also gives the status mapping). qpOASES prints
 a licence banner once per instance from C; it is swallowed while building. For another QP solver
 use ``sqp`` and its ``qpsol`` option.
 """
@@ -11,9 +11,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+from solvers.nlpsol.sqp import Sqp
 from solvers.plugins import Plugin
 from solvers.registry import require
-from solvers.sqp_ import Sqp
 
 
 class ActiveSet(Sqp):

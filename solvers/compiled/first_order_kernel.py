@@ -1,15 +1,15 @@
 """The compiled first-order loop (numba): gradient descent or Nesterov's accelerated gradient, Armijo.
 
-The machinery of :mod:`solvers.rcprop_kernel`: the loop receives the address of the shared
+The machinery of :mod:`solvers.compiled.rcprop_kernel`: the loop receives the address of the shared
 problem's C function ``double fg(const double* w, const double* p, double* g)`` (CasADi-generated,
-:func:`solvers.codegen.load_cost_grad`) as an integer and calls it through
-:func:`solvers.rcprop_kernel.call_fg`. One cached compilation serves every problem. Imported only
-when a :mod:`solvers.first_order_` backend is built.
+:func:`solvers.compiled.codegen.load_cost_grad`) as an integer and calls it through
+:func:`solvers.compiled.ccall.call_fg`. One cached compilation serves every problem. Imported only
+when a :mod:`solvers.compiled.first_order` backend is built.
 
 One iteration: from the base point ``y`` (gradient descent: the current iterate ``x``; Nesterov:
 ``x + beta (x - x_prev)``), the trial ``y - t g(y)`` is accepted if it meets Armijo's
 ``J(y - t g) <= J(y) - c1 t |g|^2``; else ``t`` is halved, at most ``max_ls`` times. Near the optimum
-the decrease falls below the cost's resolution: as :mod:`solvers.gn_kernel` does, a trial within
+the decrease falls below the cost's resolution: as :mod:`solvers.compiled.gn_kernel` does, a trial within
 ``10 eps |J|`` of the test passes, but (a gradient step, unlike a Gauss-Newton one, can overshoot
 there unseen) only if it also lowers ``max|g|``; otherwise a step a little too long for the
 largest curvature is taken again and again and ``max|g|`` stalls at about 1e-7 on ``eight``. An
@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from solvers.rcprop_kernel import _absmax, call_fg, p_opt_trace
+from solvers.compiled.ccall import absmax, call_fg, p_opt_trace
 
 # Layout of the packed option vector.
 O_MAX_ITER, O_TOL, O_T0, O_MAX_LS, O_C1, O_NESTEROV = range(6)
@@ -34,7 +34,7 @@ EXIT_CONVERGED, EXIT_BUDGET, EXIT_STALLED, EXIT_NONFINITE = range(4)
 # Trace columns: cost and max|g| at the iterate, rejected trials before the step taken, the step
 # length t taken, momentum restart (1 where the iterate cost more than the previous one, Nesterov).
 TRACE_COLS = 5
-# As solvers.gn_kernel.CMP_EPS: a difference within 10 machine epsilons of |J| is no difference.
+# As solvers.compiled.gn_kernel.CMP_EPS: a difference within 10 machine epsilons of |J| is no difference.
 CMP_EPS = 10.0 * np.finfo(np.float64).eps
 # Halving of a rejected trial step, and growth of the next iteration's first trial.
 SHRINK = 0.5
@@ -46,7 +46,7 @@ def fo_solve(fg, w0, p, opt, trace):
     """Gradient descent (``opt[O_NESTEROV] = 0``) or Nesterov's accelerated gradient (``1``), each
     step by Armijo backtracking, from the warm start ``w0``.
 
-    ``fg`` is the address of ``double fg(w, p, g)`` (see :func:`solvers.rcprop_kernel.
+    ``fg`` is the address of ``double fg(w, p, g)`` (see :func:`solvers.compiled.rcprop_kernel.
     function_address`), ``p`` its parameters. Returns ``(w, J, max|g| at w, iterations, rejected
     trials, exit code)`` and fills ``trace`` row ``i`` with the iterate after iteration ``i`` (row
     0: the warm start; at a STALLED exit the last row is the trial rejected).
@@ -67,7 +67,7 @@ def fo_solve(fg, w0, p, opt, trace):
     x = w0.copy()
     g = np.empty(n)
     J = call_fg(fg, x.ctypes.data, p.ctypes.data, g.ctypes.data)
-    gmax = _absmax(g)
+    gmax = absmax(g)
     _trace_row(trace, 0, J, gmax, 0.0, 0.0, 0.0)
     if not (np.isfinite(J) and np.isfinite(gmax)):
         return x, J, gmax, 0, 0, EXIT_NONFINITE
@@ -98,7 +98,7 @@ def fo_solve(fg, w0, p, opt, trace):
             excess = Jt - Jy + c1 * t * gg
             if excess <= 0.0:
                 break
-            if excess <= CMP_EPS * abs(Jy) and _absmax(gt) < _absmax(gy):
+            if excess <= CMP_EPS * abs(Jy) and absmax(gt) < absmax(gy):
                 break  # equal cost to rounding, and a smaller gradient
             if trials >= max_ls:
                 _trace_row(trace, it, Jt, np.nan, trials, t, 0.0)
@@ -106,7 +106,7 @@ def fo_solve(fg, w0, p, opt, trace):
             trials += 1
             t *= SHRINK
         rejected += trials
-        gmax = _absmax(gt)
+        gmax = absmax(gt)
         restart = 0.0
         if nesterov and Jt > J:
             k = 0
@@ -131,7 +131,7 @@ def fo_solve(fg, w0, p, opt, trace):
             for i in range(n):
                 y[i] = x[i] + beta * (x[i] - xp[i])
             Jy = call_fg(fg, y.ctypes.data, p.ctypes.data, gy.ctypes.data)
-            if np.isfinite(Jy) and np.isfinite(_absmax(gy)):
+            if np.isfinite(Jy) and np.isfinite(absmax(gy)):
                 continue
             k = 0  # a non-finite extrapolated point: restart from the iterate
         y[:] = x
@@ -142,7 +142,7 @@ def fo_solve(fg, w0, p, opt, trace):
 
 @njit(cache=True)
 def fo_entry(table, w0, state, window):
-    """:func:`fo_solve` as :func:`solvers.rcprop_kernel.rprop_entry` runs RCPROP's loop."""
+    """:func:`fo_solve` as :func:`solvers.compiled.rcprop_kernel.rprop_entry` runs RCPROP's loop."""
     return fo_solve(table[0], w0, *p_opt_trace(table, state, window))
 
 

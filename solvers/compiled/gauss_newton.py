@@ -1,8 +1,8 @@
 """Gauss-Newton SQP on the shared residual vector, compiled; ``rti``: its one-step preset.
 
 A compiled peer of RCPROP in RCPROP's own call path: the same CasADi-generated C of the shared
-problem (here its residual vector ``r(w, p)`` and dense Jacobian, :func:`solvers.codegen.
-load_residual_jacobian`), the same numba loop machinery (:mod:`solvers.gn_kernel`, calling the C
+problem (here its residual vector ``r(w, p)`` and dense Jacobian, :func:`solvers.compiled.codegen.
+load_residual_jacobian`), the same numba loop machinery (:mod:`solvers.compiled.gn_kernel`, calling the C
 through a function pointer), the same timer. The cost is ``J = 1/2 ||r||^2``, its gradient
 ``g = J_r' r``. Each iteration first tries the Gauss-Newton step ``d``,
 ``(J_r' J_r + reg I) d = -g`` by Cholesky (with no constraints, or penalties only, the solution of
@@ -44,11 +44,11 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import Status
-from solvers.compiled import CompiledLoop, exit_statuses
+from solvers.compiled.loop import CompiledLoop, exit_statuses
 from solvers.registry import require
 
 if TYPE_CHECKING:
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
 #: Armijo's sufficient-decrease constant.
 C1 = 1e-4
@@ -56,7 +56,7 @@ C1 = 1e-4
 
 def exit_status() -> dict[int, Status]:
     """The kernel's exit codes as the project's statuses (a singular normal matrix: FAILED)."""
-    from solvers import gn_kernel as k
+    from solvers.compiled import gn_kernel as k
 
     return {**exit_statuses(k), k.EXIT_SINGULAR: Status.FAILED}
 
@@ -112,12 +112,12 @@ class GaussNewton(CompiledLoop):
         require(o["lm"] >= 0.0, f"{p}.lm must be >= 0, got {o['lm']}")
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
-        from solvers.compiled import require_penalties
+        from solvers.compiled.loop import require_penalties
 
         require_penalties(self.name, ocp)
-        from solvers.codegen import load_residual_jacobian, residual_jacobian_function
-        from solvers.gn_kernel import O_MAX_ITER, TRACE_COLS, gn_entry, gn_solve
-        from solvers.rcprop_kernel import function_address
+        from solvers.compiled.ccall import function_address
+        from solvers.compiled.codegen import load_residual_jacobian, residual_jacobian_function
+        from solvers.compiled.gn_kernel import O_MAX_ITER, TRACE_COLS, gn_entry, gn_solve
 
         self._solve, self._entry = gn_solve, gn_entry
         self._status = exit_status()

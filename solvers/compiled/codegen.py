@@ -4,10 +4,10 @@ RCPROP's compiled loop calls the result through a function pointer ``double f(w,
 ``J``, writes ``dJ/dw`` into ``g``), so with ``rcprop.gradient = "codegen"`` it evaluates exactly the
 CasADi expression IPOPT and the SQP solver evaluate, with no Python between iterations.
 
-The Gauss-Newton backends (:mod:`solvers.gauss_newton_`) call ``double fr(w, p, r, J)`` instead
+The Gauss-Newton backends (:mod:`solvers.compiled.gauss_newton`) call ``double fr(w, p, r, J)`` instead
 (:func:`load_residual_jacobian`): returns ``J = 1/2 ||r||^2``, writes the residual vector ``r`` and
 its dense Jacobian ``dr/dw`` (``n_r x n_u``, column-major: ``J[i + j n_r] = dr_i/dw_j``, CasADi's
-own layout). The harness's Newton reference (:mod:`solvers.newton_kernel`) calls
+own layout). The harness's Newton reference (:mod:`solvers.compiled.newton_kernel`) calls
 ``double fh(w, p, g, H)`` (:func:`load_cost_grad_hess`): the cost, its gradient and its dense
 Hessian, where the Hessian's C is small enough to compile in moments (:func:`hessian_function`).
 

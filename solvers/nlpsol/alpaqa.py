@@ -31,7 +31,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from solvers.base import Status
-from solvers.nlpsol_ import NlpsolBackend, jit_options
+from solvers.nlpsol.backend import NlpsolBackend, jit_options
 from solvers.registry import require
 
 

@@ -3,8 +3,8 @@
 The whole iteration loop is one numba function that calls the cost and gradient through a C function
 pointer: no Python interpreter runs between iterations, so a timed solve measures the algorithm, not
 CPython. Two interchangeable gradients (option ``gradient``): the shared CasADi problem's own cost
-and gradient as generated C (:mod:`solvers.codegen`, the default), or the hand-written costate
-recursion of :mod:`solvers.adjoint`, which ``tests/test_gradient.py`` proves equal to it.
+and gradient as generated C (:mod:`solvers.compiled.codegen`, the default), or the hand-written costate
+recursion of :mod:`solvers.problem.adjoint`, which ``tests/test_gradient.py`` proves equal to it.
 
 Choices where the paper is open (docs/paper.md#choices-where-the-paper-is-open), each an option:
 
@@ -16,7 +16,7 @@ Choices where the paper is open (docs/paper.md#choices-where-the-paper-is-open),
 Iterations: ``I_max`` steps, each followed by one cost-and-gradient evaluation, after one evaluation
 at the warm start (so at most ``I_max + 1`` evaluations).
 
-The compiled loop itself is :mod:`solvers.rcprop_kernel`, imported when a backend is built.
+The compiled loop itself is :mod:`solvers.compiled.rcprop_kernel`, imported when a backend is built.
 
 iRprop- (Igel and Hüsken 2000) is an option of the ``rprop`` backend, ``variant = "irprop-"``
 (default ``"rprop"``, so every existing figure stays the same), and the preset backend ``irprop``
@@ -24,7 +24,7 @@ iRprop- (Igel and Hüsken 2000) is an option of the ``rprop`` backend, ``variant
 ``rcprop`` without a sweep: it is RCPROP's nearest relative without a global cost test. On a sign
 change it shrinks that coordinate's step and zeroes its stored derivative (no step on it this
 iteration) instead of returning it to its previous value. It has a kernel function of its own
-(:func:`solvers.rcprop_kernel.irprop_minus_solve`); RCPROP's loop and options are untouched
+(:func:`solvers.compiled.rcprop_kernel.irprop_minus_solve`); RCPROP's loop and options are untouched
 (``rcprop`` has no ``variant`` option).
 
 Status mapping: exit 0 ``max|g| <= delta`` -> CONVERGED; exit 1 ``I_max`` reached ->
@@ -40,16 +40,16 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import Status
-from solvers.compiled import CompiledLoop, exit_statuses
+from solvers.compiled.loop import CompiledLoop, exit_statuses
 from solvers.registry import require
 
 if TYPE_CHECKING:
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
 
 def exit_status() -> dict[int, Status]:
     """The kernel's exit codes as the project's statuses."""
-    from solvers import rcprop_kernel as k
+    from solvers.compiled import rcprop_kernel as k
 
     return exit_statuses(k)
 
@@ -73,7 +73,7 @@ class Rprop(CompiledLoop):
         "I_max": 20,
         "Delta_0": 0.1,
         # codegen: the shared CasADi problem's cost and gradient as generated C (needs a C
-        # compiler); handwritten: the costate recursion of solvers.adjoint, tested equal to it
+        # compiler); handwritten: the costate recursion of solvers.problem.adjoint, tested equal to it
         "gradient": "codegen",
     }
     DEFAULTS: ClassVar[Mapping[str, Any]] = {
@@ -122,19 +122,19 @@ class Rprop(CompiledLoop):
             )
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
-        from solvers.compiled import require_penalties
+        from solvers.compiled.loop import require_penalties
 
         require_penalties(self.name, ocp)
-        from solvers.adjoint import cost_grad_ptr, handwritten_param, pack
-        from solvers.rcprop_kernel import (
+        from solvers.compiled.ccall import function_address
+        from solvers.compiled.rcprop_kernel import (
             O_IMAX,
             TRACE_COLS,
-            function_address,
             irprop_minus_entry,
             irprop_minus_solve,
             rprop_entry,
             rprop_solve,
         )
+        from solvers.problem.adjoint import cost_grad_ptr, handwritten_param, pack
 
         self.ocp = ocp
         self.options = dict(options)
@@ -146,7 +146,7 @@ class Rprop(CompiledLoop):
         )
         self._status = exit_status()
         if o["gradient"] == "codegen":
-            from solvers.codegen import load_cost_grad
+            from solvers.compiled.codegen import load_cost_grad
 
             self._lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with self
             self._prm = None

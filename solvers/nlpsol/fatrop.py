@@ -4,10 +4,10 @@ fatrop (CasADi nlpsol plugin ``'fatrop'``, shipped with the casadi wheel) factor
 stage by stage (a Riccati recursion) when it knows the problem's stage structure. ``shooting``
 chooses what it is given:
 
-- ``"stagewise"`` (default): :meth:`~solvers.problem.OCP.nlp_stagewise`, the shared problem written
+- ``"stagewise"`` (default): :meth:`~solvers.problem.ocp.OCP.nlp_stagewise`, the shared problem written
   stage by stage (``q_0`` a pinned variable, the held input carried as a state after ``Nc``), with
   ``structure_detection = "auto"`` and the ``equality`` flags, so that fatrop finds the stages itself.
-  Move blocking as :meth:`~solvers.problem.OCP.nlp_multiple` writes it breaks that detection
+  Move blocking as :meth:`~solvers.problem.ocp.OCP.nlp_multiple` writes it breaks that detection
   ("constraint found depending on a state of the previous interval").
 - ``"single"``: the paper's single-shooting problem as one dense stage (no structure to exploit).
 
@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from solvers.base import Status
-from solvers.nlpsol_ import NlpsolBackend, jit_options
+from solvers.nlpsol.backend import NlpsolBackend, jit_options
 from solvers.registry import require
 
 #: fatrop's ``IpSolverReturnFlag`` (fatrop/ip_algorithm/ip_algorithm.hpp), by value.

@@ -4,7 +4,7 @@ worker processes.
 Each step's problem is solved again to ``max|g| <= 1e-10`` from the answer under test (warm) and
 from zeros (cold), and the lower cost is the reference. Without hard constraints (eq. 4, or eq. 16
 with penalties) the solver is a compiled Newton method on the shared cost, its exact gradient and
-(at short horizons) its exact Hessian (:mod:`solvers.newton_kernel`), every step of a closed loop
+(at short horizons) its exact Hessian (:mod:`solvers.compiled.newton_kernel`), every step of a closed loop
 in one compiled call; a step where it converges from neither start, and every step of a problem
 with hard limits, is solved by IPOPT at tolerance 1e-10 from the same two starts instead
 (``method = "ipopt"`` always uses IPOPT). Both give the same reference costs (the test suite
@@ -25,7 +25,7 @@ from typing import Protocol
 import numpy as np
 
 from benchmarks.workers import spawn_pool
-from solvers.problem import OCP, ProblemSpec
+from solvers.problem.ocp import OCP, ProblemSpec
 from solvers.registry import make_solver
 
 REFERENCE_TOL = 1e-10  # the reference's tolerance: max|g| (Newton), IPOPT's tol
@@ -36,7 +36,7 @@ METHODS = ("newton", "ipopt")
 NEWTON_MAX_LS = 60  # Armijo halvings per Newton iteration
 C1 = 1e-4  # Armijo's constant
 #: Above this horizon a Newton reference solve takes milliseconds (about 2.6 ms at Np = 50, 16 ms
-#: at 100, against 0.03 ms at the paper's Np = 6: ``python -m benchmarks.micro.reference``): worth
+#: at 100, against 0.03 ms at the paper's Np = 6: ``python -m benchmarks.micro.optimum``): worth
 #: worker processes, which cost seconds to start.
 WORKERS_FROM_NP = 20
 
@@ -47,18 +47,18 @@ def wants_workers(spec: ProblemSpec) -> bool:
     return spec.constraints == "hard" or spec.Np > WORKERS_FROM_NP
 
 
-class References(Protocol):
+class Optima(Protocol):
     """What the runner needs: the reference cost of many steps of one problem."""
 
     def costs(self, states: np.ndarray, windows: list, candidates: list) -> np.ndarray: ...
 
 
 class Newton:
-    """The compiled Newton method of :mod:`solvers.newton_kernel` on one problem's cost."""
+    """The compiled Newton method of :mod:`solvers.compiled.newton_kernel` on one problem's cost."""
 
     def __init__(self, ocp: OCP) -> None:
-        from solvers.codegen import hessian_function, load_cost_grad, load_cost_grad_hess
-        from solvers.rcprop_kernel import function_address
+        from solvers.compiled.ccall import function_address
+        from solvers.compiled.codegen import hessian_function, load_cost_grad, load_cost_grad_hess
 
         self.ocp = ocp
         self._lib, fn = load_cost_grad(ocp.cost_grad)  # RCPROP's C: compiled once, cached
@@ -77,7 +77,7 @@ class Newton:
         from zeros, in one compiled call: ``(W, converged)``, ``W[i, k]`` the point reached from
         the warm (``k = 0``) or cold (``k = 1``) start, NaN where that start was not run or the
         cost is not finite there; ``converged[i, k]`` whether it met the tolerance."""
-        from solvers.newton_kernel import EXIT_CONVERGED, newton_batch
+        from solvers.compiled.newton_kernel import EXIT_CONVERGED, newton_batch
 
         W, codes = newton_batch(self._fg, self._fh, P, W0, warm, self._opt)
         return W, codes == EXIT_CONVERGED
@@ -94,7 +94,7 @@ class Newton:
         return np.asarray(J, float).ravel()
 
 
-class Reference:
+class Optimum:
     """The reference of one problem, solved in this process (see the module docstring)."""
 
     def __init__(self, ocp: OCP, method: str = "newton") -> None:
@@ -124,7 +124,7 @@ class Reference:
         return [candidate, None] if cls._usable(candidate) else [None]
 
     def _params(self, states: np.ndarray, windows: list) -> np.ndarray:
-        """Every step's parameter vector (:meth:`~solvers.problem.OCP.param`), one row each."""
+        """Every step's parameter vector (:meth:`~solvers.problem.ocp.OCP.param`), one row each."""
         n = len(states)
         rows = [np.asarray(states, float).reshape(n, -1), np.asarray(windows, float).reshape(n, -1)]
         return np.ascontiguousarray(np.hstack(rows))
@@ -168,7 +168,7 @@ class Reference:
 
 
 # -- worker processes ---------------------------------------------------------------------------
-_WORKER_REFS: dict[ProblemSpec, Reference] = {}
+_WORKER_REFS: dict[ProblemSpec, Optimum] = {}
 
 
 def _ready() -> bool:
@@ -177,12 +177,12 @@ def _ready() -> bool:
 
 def _worker_costs(spec: ProblemSpec, states, windows, candidates) -> np.ndarray:
     if spec not in _WORKER_REFS:
-        _WORKER_REFS[spec] = Reference(OCP(spec))
+        _WORKER_REFS[spec] = Optimum(OCP(spec))
     return _WORKER_REFS[spec].costs(states, windows, candidates)
 
 
-class ReferencePool:
-    """References of any problem, computed in ``jobs`` worker processes (spawned, so that nothing
+class OptimumPool:
+    """Optima of any problem, computed in ``jobs`` worker processes (spawned, so that nothing
     of the parent's CasADi or numba state is forked)."""
 
     def __init__(self, jobs: int) -> None:
@@ -192,17 +192,17 @@ class ReferencePool:
         for f in [self._pool.submit(_ready) for _ in range(jobs)]:
             f.result()
 
-    def reference(self, spec: ProblemSpec) -> _PooledReference:
-        return _PooledReference(self, spec)
+    def reference(self, spec: ProblemSpec) -> _PooledOptimum:
+        return _PooledOptimum(self, spec)
 
     def close(self) -> None:
         self._pool.shutdown(cancel_futures=True)
 
 
-class _PooledReference:
-    """The :class:`Reference` interface (``costs``) of one problem, served by a pool."""
+class _PooledOptimum:
+    """The :class:`Optimum` interface (``costs``) of one problem, served by a pool."""
 
-    def __init__(self, pool: ReferencePool, spec: ProblemSpec) -> None:
+    def __init__(self, pool: OptimumPool, spec: ProblemSpec) -> None:
         self.pool, self.spec = pool, spec
 
     def costs(self, states: np.ndarray, windows: list, candidates: list) -> np.ndarray:

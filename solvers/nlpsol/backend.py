@@ -23,7 +23,7 @@ from solvers.plugins import Plugin
 from solvers.registry import require
 
 if TYPE_CHECKING:
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
 
 @contextmanager
@@ -125,7 +125,7 @@ class NlpsolBackend:
         raise NotImplementedError
 
     def transcription(self) -> dict:
-        """The NLP of the ``shooting`` option, from :class:`~solvers.problem.OCP`."""
+        """The NLP of the ``shooting`` option, from :class:`~solvers.problem.ocp.OCP`."""
         return self.ocp.nlp_multiple() if self._multiple else self.ocp.nlp_single()
 
     def start(self, w0: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ One backend, not one class per plugin: ``qpsol`` is a checked choice among the Q
 on this problem here (:data:`QPSOLS`); each plugin's own output is silenced by :data:`QUIET`. The
 Hessian defaults to Gauss-Newton (``lam_f J_r' J_r`` through a custom ``hess_lag``: sqpmethod has no
 switch for it; with the exact Hessian sqpmethod diverged from ``Np = 20`` in prototypes,
-docs/paper.md#prototype-measurements-behind-the-choices). ``active_set`` (:mod:`solvers.active_set_`)
+docs/paper.md#prototype-measurements-behind-the-choices). ``active_set`` (:mod:`solvers.nlpsol.active_set`)
 is this backend's preset with qpOASES, the paper's NMPCAS.
 
 QP plugins of the casadi wheel left out, each declared in :data:`QP_PLUGINS` with its reason and
@@ -26,7 +26,7 @@ from collections.abc import Mapping
 from typing import Any, ClassVar
 
 from solvers.base import Status
-from solvers.nlpsol_ import NlpsolBackend, jit_options
+from solvers.nlpsol.backend import NlpsolBackend, jit_options
 from solvers.plugins import Plugin
 from solvers.registry import require
 
@@ -126,7 +126,7 @@ class Sqp(NlpsolBackend):
         if o["qpsol"] in QUIET:
             opts["qpsol_options"] = dict(QUIET[o["qpsol"]])
         if o["hessian"] == "gauss_newton":
-            from solvers.problem import OCP
+            from solvers.problem.ocp import OCP
 
             opts["hess_lag"] = OCP.gauss_newton_hessian(nlp)
         for key, default in (("max_iter", 50), ("tol_pr", 1e-6), ("tol_du", 1e-6)):

@@ -1,10 +1,10 @@
-"""The unit of work of a sweep: one scenario and base settings with all of its solver runs.
+"""A run group of a sweep: one scenario and base settings with all of its solver runs.
 
-A unit's runs are timed side by side in one process (in-process, or one Dask worker:
+A group's runs are timed side by side in one process (in-process, or one Dask worker:
 :mod:`benchmarks.harness.timing`), so a ratio never mixes two processes or machines.
-:class:`UnitRunner` is the one engine of a unit, used by the executor in-process and by
+:class:`GroupRunner` is the one engine of a group, used by the executor in-process and by
 :mod:`benchmarks.harness.cluster` on each worker; each run's fixed per-call cost is measured there
-too, after the unit's timed rounds.
+too, after the group's timed rounds.
 """
 
 from __future__ import annotations
@@ -19,33 +19,33 @@ import numpy as np
 import pandas as pd
 
 from benchmarks.harness.closed_loop import Loop, RunOutput, merge_trace, run_closed_loop
+from benchmarks.harness.optimum import Optima, Optimum, OptimumPool
 from benchmarks.harness.plan import RunSpec
-from benchmarks.harness.reference import Reference, ReferencePool, References
-from benchmarks.harness.timing import TimingPlan, UnitTiming, new_probe
+from benchmarks.harness.timing import GroupTiming, TimingPlan, new_probe
 from benchmarks.store import RunKey
 from benchmarks.store.intervals import noise, ratio_interval, resampled_medians
 from benchmarks.store.keys import base_settings
 from benchmarks.store.provenance import host_identity
 from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS
 from benchmarks.store.summary import RATIO_BASE
-from solvers.problem import OCP, ProblemSpec
+from solvers.problem.ocp import OCP, ProblemSpec
 
 nan = math.nan
 IN_PROCESS = "in-process"  # the ``worker`` of a run that ran in the command's own process
 
 
-# -- the unit of work: one (scenario, base settings) with all of its solvers -----------------------
+# -- the run group: one (scenario, base settings) with all of its solvers -----------------------
 @dataclass(frozen=True)
-class Unit:
-    """One scenario and base settings with every solver run of them, the unit of work of a sweep.
+class RunGroup:
+    """One scenario and base settings with every solver run of them, the piece of work a sweep is cut into.
 
-    A unit's runs are timed side by side in one process (in-process, or one Dask worker), their
+    A group's runs are timed side by side in one process (in-process, or one Dask worker), their
     blocks in an order rotated from ``runs`` order, so every ratio (a run's time over its base RCPROP run,
     :func:`~benchmarks.store.keys.base_settings`) is taken within one process on one machine. A
-    sweep of one solver's options (``rcprop.I_max=10,20``) is one unit with its base run.
+    sweep of one solver's options (``rcprop.I_max=10,20``) is one group with its base run.
     """
 
-    index: int  # its position among the plan's units (which rotation it runs in)
+    index: int  # its position among the plan's groups (which rotation it runs in)
     runs: tuple[RunSpec, ...]  # in the order they execute
 
     @property
@@ -60,19 +60,19 @@ def rotated(items: list[Any], k: int) -> list[Any]:
     return items[k:] + items[:k]
 
 
-def plan_units(runs: list[RunSpec], *, rotate: bool) -> list[Unit]:
-    """The plan's units, in the order of their first run in the plan. With ``rotate``, unit ``i``
+def plan_groups(runs: list[RunSpec], *, rotate: bool) -> list[RunGroup]:
+    """The plan's groups, in the order of their first run in the plan. With ``rotate``, group ``i``
     starts at its ``i mod n``-th solver (n: its runs), so that no solver always runs first on a
     cold cache or last on a warm machine; without, its runs keep the plan's order."""
     groups: dict[tuple[str, str], list[RunSpec]] = {}
     for r in runs:
         groups.setdefault((r.scenario.name, base_settings(r.settings)), []).append(r)
-    return [Unit(i, tuple(rotated(g, i) if rotate else g)) for i, g in enumerate(groups.values())]
+    return [RunGroup(i, tuple(rotated(g, i) if rotate else g)) for i, g in enumerate(groups.values())]
 
 
 @dataclass
 class RunDone:
-    """One run of a unit, as it ended (not yet written); ``timing``: its measurement's figures
+    """One run of a group, as it ended (not yet written); ``timing``: its measurement's figures
     (:func:`timing_figures`)."""
 
     key: RunKey
@@ -83,18 +83,18 @@ class RunDone:
 
 @dataclass
 class _Open:
-    """A unit being timed: its runs as built (run, problem spec, OCP, problem build time, loop)."""
+    """A group being timed: its runs as built (run, problem spec, OCP, problem build time, loop)."""
 
-    unit: Unit
+    group: RunGroup
     built: list[tuple[Any, ...]]
-    timing: UnitTiming
+    timing: GroupTiming
     started: float
 
 
 @dataclass
-class UnitOutput:
-    """A unit's runs as they ended, where they ran (:func:`host_identity`) and how long the unit
-    took there, from its build to its end (in-process, the other units' rounds of its turns
+class GroupOutput:
+    """A group's runs as they ended, where they ran (:func:`host_identity`) and how long the group
+    took there, from its build to its end (in-process, the other groups' rounds of its turns
     included); ``failed``: it failed on every try, its runs are failed runs without steps."""
 
     index: int
@@ -104,8 +104,8 @@ class UnitOutput:
     failed: bool = False
 
 
-def failed_unit(unit: Unit, why: str) -> UnitOutput:
-    """A unit that failed on every try: each of its runs a failed run without steps (the way a
+def failed_group(group: RunGroup, why: str) -> GroupOutput:
+    """A group that failed on every try: each of its runs a failed run without steps (the way a
     solver that cannot be built is recorded), so the sweep goes on and resume skips it."""
     empty = [
         RunDone(
@@ -119,14 +119,14 @@ def failed_unit(unit: Unit, why: str) -> UnitOutput:
             ),
             math.nan,
         )
-        for r in unit.runs
+        for r in group.runs
     ]
-    return UnitOutput(unit.index, empty, {}, failed=True)
+    return GroupOutput(group.index, empty, {}, failed=True)
 
 
-class UnitRunner:
-    """Runs units in this process, sharing built problems and references between them; the one
-    engine of a unit, in-process and on each Dask worker.
+class GroupRunner:
+    """Runs groups in this process, sharing built problems and references between them; the one
+    engine of a group, in-process and on each Dask worker.
 
     Args:
         worker: the ``worker`` this process records in its runs' marks.
@@ -136,13 +136,13 @@ class UnitRunner:
     def __init__(
         self,
         worker: str = IN_PROCESS,
-        pool: ReferencePool | None = None,
+        pool: OptimumPool | None = None,
         timing: TimingPlan | None = None,
     ) -> None:
         self.worker, self.pool = worker, pool
         self.timing = timing if timing is not None else TimingPlan()
         self._ocps: dict[ProblemSpec, tuple[OCP, float]] = {}
-        self._refs: dict[ProblemSpec, References] = {}
+        self._refs: dict[ProblemSpec, Optima] = {}
         self._probe: Any = None
 
     def close(self) -> None:
@@ -152,72 +152,72 @@ class UnitRunner:
 
     def run(
         self,
-        unit: Unit,
+        group: RunGroup,
         *,
         reference: bool,
         trace: bool,
         on_step: Callable[..., Any] | None = None,
         describe: Callable[[str], Any] | None = None,
-    ) -> UnitOutput:
-        """Every run of ``unit``: all of them built, then timed side by side, its rounds back to
-        back (:class:`~benchmarks.harness.timing.UnitTiming`), then, outside any timed loop, each
+    ) -> GroupOutput:
+        """Every run of ``group``: all of them built, then timed side by side, its rounds back to
+        back (:class:`~benchmarks.harness.timing.GroupTiming`), then, outside any timed loop, each
         one's reference solves and, with ``trace``, its traced pass."""
-        (out,) = self.run_units(
-            [unit], reference=reference, trace=trace, on_step=on_step, describe=describe
+        (out,) = self.run_groups(
+            [group], reference=reference, trace=trace, on_step=on_step, describe=describe
         )
         return out
 
-    def run_units(
+    def run_groups(
         self,
-        units: list[Unit],
+        groups: list[RunGroup],
         *,
         reference: bool,
         trace: bool,
         on_step: Callable[..., Any] | None = None,
         describe: Callable[[str], Any] | None = None,
-    ) -> Iterator[UnitOutput]:
-        """Every unit of ``units``, each handed back as soon as it is finished, in their order.
+    ) -> Iterator[GroupOutput]:
+        """Every group of ``groups``, each handed back as soon as it is finished, in their order.
 
-        The units' rounds are staggered: unit ``k`` runs its first round (its closed loops) in
-        turn ``k``, and every later turn runs the next round of each unit still open, so that a
-        unit's rounds are spread over the next ones' turns (a slow spell of the machine lasting as
-        long as one unit cannot cover every solve of its steps). At most
-        :attr:`TimingPlan.rounds` units are open at a time; a unit whose first rounds are done
-        runs its extra rounds (:meth:`~benchmarks.harness.timing.UnitTiming.finish`), then its
+        The groups' rounds are staggered: group ``k`` runs its first round (its closed loops) in
+        turn ``k``, and every later turn runs the next round of each group still open, so that a
+        group's rounds are spread over the next ones' turns (a slow spell of the machine lasting as
+        long as one group cannot cover every solve of its steps). At most
+        :attr:`TimingPlan.rounds` groups are open at a time; a group whose first rounds are done
+        runs its extra rounds (:meth:`~benchmarks.harness.timing.GroupTiming.finish`), then its
         reference solves and traced pass, and is handed back.
         """
-        if self._probe is None:  # one probe per process: its fastest reading spans every unit
+        if self._probe is None:  # one probe per process: its fastest reading spans every group
             self._probe = new_probe()
         open_: list[_Open] = []
-        pending = list(units)
+        pending = list(groups)
         while pending or open_:
             if pending:
                 open_.append(self._build(pending.pop(0), on_step, describe))
             for o in open_:
                 if not o.timing.rounds_done:
                     if describe is not None:
-                        describe(f"{o.unit.label} (round {o.timing.next_round + 1})")
+                        describe(f"{o.group.label} (round {o.timing.next_round + 1})")
                     o.timing.run_round()
             while open_ and open_[0].timing.rounds_done:
                 yield self._finish(open_.pop(0), reference, trace, describe)
 
     def _build(
         self,
-        unit: Unit,
+        group: RunGroup,
         on_step: Callable[..., Any] | None,
         describe: Callable[[str], Any] | None,
     ) -> _Open:
         t0 = time.perf_counter()
         built = []
-        for r in unit.runs:
+        for r in group.runs:
             if describe is not None:
                 describe(f"{r.scenario.name} {r.settings} {r.solver} (build)")
             spec = r.scenario.problem(r.solver)
             ocp, problem_build_s = self._problem(spec)
             loop = Loop(r.scenario, r.solver, r.settings, ocp, on_step=on_step)
             built.append((r, spec, ocp, problem_build_s, loop))
-        timing = UnitTiming([b[4] for b in built], self.timing, self._probe)
-        return _Open(unit, built, timing, t0)
+        timing = GroupTiming([b[4] for b in built], self.timing, self._probe)
+        return _Open(group, built, timing, t0)
 
     def _finish(
         self,
@@ -225,7 +225,7 @@ class UnitRunner:
         reference: bool,
         trace: bool,
         describe: Callable[[str], Any] | None,
-    ) -> UnitOutput:
+    ) -> GroupOutput:
         o.timing.finish()
         done = []
         for r, spec, ocp, problem_build_s, loop in o.built:
@@ -241,7 +241,7 @@ class UnitRunner:
         for d, figures in zip(done, timing_figures(done), strict=True):
             d.timing = figures
         elapsed = time.perf_counter() - o.started
-        return UnitOutput(o.unit.index, done, host_identity(self.worker), elapsed)
+        return GroupOutput(o.group.index, done, host_identity(self.worker), elapsed)
 
     def _problem(self, spec: ProblemSpec) -> tuple[OCP, float]:
         if spec not in self._ocps:
@@ -249,16 +249,16 @@ class UnitRunner:
             self._ocps[spec] = (OCP(spec), time.perf_counter() - t0)
         return self._ocps[spec]
 
-    def _reference(self, r: RunSpec, spec: ProblemSpec, ocp: OCP) -> References | None:
+    def _reference(self, r: RunSpec, spec: ProblemSpec, ocp: OCP) -> Optima | None:
         if not r.scenario.suboptimality:
             return None
         if spec not in self._refs:
-            self._refs[spec] = self.pool.reference(spec) if self.pool else Reference(ocp)
+            self._refs[spec] = self.pool.reference(spec) if self.pool else Optimum(ocp)
         return self._refs[spec]
 
 
 def timing_figures(done: list[RunDone]) -> list[dict[str, float]]:
-    """Per run of one unit: the intervals of its median step time and of its ratio to its base
+    """Per run of one group: the intervals of its median step time and of its ratio to its base
     RCPROP run (:func:`~benchmarks.store.keys.base_settings`; paired block bootstrap,
     :mod:`benchmarks.store.intervals`), its rounds, noise and ``resolve_max_du``."""
     series = [d.out.timings * 1e-9 if d.out.timings is not None else np.empty((0, 1)) for d in done]

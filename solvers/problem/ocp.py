@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from solvers.model import NU, NX, euler_step
-from solvers.spec import Blocking, Constraints, Limits, ProblemSpec
+from solvers.problem.model import NU, NX, euler_step
+from solvers.problem.spec import Blocking, Constraints, Limits, ProblemSpec
 
 __all__ = ["OCP", "Blocking", "Constraints", "Limits", "ProblemSpec", "StageLayout"]
 

@@ -1,8 +1,8 @@
 """Gradient descent with Armijo backtracking (``gd``) and Nesterov's accelerated gradient (``nesterov``).
 
 A first-order baseline in RCPROP's own call path: the shared CasADi problem's cost and gradient as
-generated C (:func:`solvers.codegen.load_cost_grad`, the same library RCPROP calls), a numba loop
-calling it through a function pointer (:mod:`solvers.first_order_kernel`), the same timer. It asks
+generated C (:func:`solvers.compiled.codegen.load_cost_grad`, the same library RCPROP calls), a numba loop
+calling it through a function pointer (:mod:`solvers.compiled.first_order_kernel`), the same timer. It asks
 what RCPROP's sign-based steps buy over the plainest gradient method with a line search: each
 iteration steps ``-t g`` from the iterate (``accel = "none"``) or from Nesterov's extrapolated point
 (``accel = "nesterov"``, with function-value restart), ``t`` found by Armijo backtracking
@@ -10,7 +10,7 @@ iteration steps ``-t g`` from the iterate (``accel = "none"``) or from Nesterov'
 twice that step). Penalties only (``HARD_CONSTRAINTS = False``), as RCPROP. One set of defaults for
 every scenario. With a tight ``tol`` a solve can end STALLED at the optimum: below ``max|g|`` of
 about 1e-8 on ``eight`` the cost no longer resolves a gradient step (see
-:mod:`solvers.first_order_kernel`).
+:mod:`solvers.compiled.first_order_kernel`).
 
 Iterations: one accepted step each, each trial costing one cost-and-gradient evaluation, after one
 evaluation at the warm start (Nesterov: one more per iteration, at the extrapolated point). The
@@ -30,13 +30,13 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from solvers.base import Status
-from solvers.compiled import CompiledLoop, exit_statuses
+from solvers.compiled.loop import CompiledLoop, exit_statuses
 from solvers.registry import require
 
 if TYPE_CHECKING:
-    from solvers.problem import OCP
+    from solvers.problem.ocp import OCP
 
-#: Armijo's sufficient-decrease constant (as solvers.gauss_newton_).
+#: Armijo's sufficient-decrease constant (as solvers.compiled.gauss_newton).
 C1 = 1e-4
 #: The values of the ``accel`` option.
 ACCELS = ("none", "nesterov")
@@ -44,7 +44,7 @@ ACCELS = ("none", "nesterov")
 
 def exit_status() -> dict[int, Status]:
     """The kernel's exit codes as the project's statuses."""
-    from solvers import first_order_kernel as k
+    from solvers.compiled import first_order_kernel as k
 
     return exit_statuses(k)
 
@@ -90,12 +90,12 @@ class GradientDescent(CompiledLoop):
         )
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
-        from solvers.compiled import require_penalties
+        from solvers.compiled.loop import require_penalties
 
         require_penalties(self.name, ocp)
-        from solvers.codegen import load_cost_grad
-        from solvers.first_order_kernel import O_MAX_ITER, TRACE_COLS, fo_entry, fo_solve
-        from solvers.rcprop_kernel import function_address
+        from solvers.compiled.ccall import function_address
+        from solvers.compiled.codegen import load_cost_grad
+        from solvers.compiled.first_order_kernel import O_MAX_ITER, TRACE_COLS, fo_entry, fo_solve
 
         self._solve, self._entry = fo_solve, fo_entry
         self._status = exit_status()
