@@ -5,12 +5,13 @@ The figures of a measurement folder (``nmpcbench measure``) or of one results fo
 is the fastest of its timed solves (the solvers interleaved in blocks, :mod:`benchmarks.harness.timing`),
 then the median and 95th percentile over the steps, over RCPROP's. ``check`` exits 0 when
 every figure is inside its band and 1 otherwise, printing one line per figure out of band (the
-figure, baseline value, new value, allowed band). A figure of the baseline that the results lack
-counts as out of band; figures the baseline lacks are ignored.
+figure, baseline value, new value, allowed band; :func:`evaluate` makes the lines). A figure of
+the baseline that the results lack counts as out of band; figures the baseline lacks are ignored.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -144,3 +145,45 @@ def machine_notes(baseline: Mapping[str, Any], measured: Measured) -> list[str]:
         if k != "nmpcbench" and bp[k] != npk[k]:
             notes.append(f"{k}: baseline {bp[k]}, new {npk[k]}")
     return notes
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What ``nmpcbench check`` found: the figures out of band, and the lines it prints."""
+
+    out_of_band: list[OutOfBand]
+    lines: list[str]
+
+    @property
+    def exit_status(self) -> int:
+        """1 when a figure is out of band, else 0."""
+        return 1 if self.out_of_band else 0
+
+
+def evaluate(
+    baseline: Mapping[str, Any], measured: Measured, source: str, *, show_all: bool = False
+) -> Outcome:
+    """Compare ``measured`` with ``baseline`` (read from ``source``, named in the last line): the
+    machine notes, with ``show_all`` each figure within its band, one line per figure out of
+    band, then the count."""
+    bad = compare(baseline, measured.values)
+    lines = [f"note: {note}" for note in machine_notes(baseline, measured)]
+    if show_all:
+        flagged = {b.key for b in bad}
+        for entry in baseline["figures"]:
+            key = (entry["scenario"], entry["settings"], entry["solver"], entry["figure"])
+            if key not in flagged:
+                new = measured.values.get(key, math.nan)
+                lines.append(
+                    f"ok: {' '.join(key)}: baseline {_num(entry['value']):.6g}, new {new:.6g}"
+                )
+    lines += [f"REGRESSED {b.line()}" for b in bad]
+    n = len(baseline["figures"])
+    if bad:
+        lines.append(
+            f"check: {len(bad)} of {n} figures out of band (baseline {source}); "
+            "see docs/timing-check.md"
+        )
+    else:
+        lines.append(f"check: all {n} figures within their bands (baseline {source})")
+    return Outcome(bad, lines)
