@@ -281,7 +281,7 @@ def test_a_killed_client_resumes(scheduler, tmp_path):
 
 
 def _pretend_numpy(version: str | None) -> None:
-    import benchmarks.harness.cluster as c
+    import benchmarks.harness.cluster_worker as c
     from benchmarks.store.provenance import invocation_fingerprint
 
     fp = invocation_fingerprint()

@@ -11,9 +11,10 @@ runs again (``distributed.scheduler.allowed-failures`` deaths, :data:`UNIT_RETRI
 and a group that fails on every try becomes failed runs and the sweep goes on.
 
 A worker whose nmpcbench commit or package versions differ from the client's is refused, named,
-before anything is written (and, if it joins later, when it takes its first group). Dask is
-imported here alone, and this module only when one of the two options is given: an in-process
-sweep needs no Dask.
+before anything is written (and, if it joins later, when it takes its first group). This module
+is the client; what runs in each worker process, and the settings its workers start with, are
+:mod:`benchmarks.harness.cluster_worker`. Dask is imported by these two alone, and they only when
+one of the two options is given: an in-process sweep needs no Dask.
 """
 
 from __future__ import annotations
@@ -23,10 +24,8 @@ import logging
 import math
 import os
 import re
-import signal
 import socket
 import sys
-import threading
 import time
 import uuid
 import warnings
@@ -34,9 +33,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from benchmarks.harness.groups import GroupOutput, GroupRunner, RunGroup, failed_group
+from benchmarks.harness.cluster_worker import (
+    WORKER_CONFIG,
+    Refused,
+    identity,
+    local_start_config,
+    run_group,
+)
+from benchmarks.harness.groups import GroupOutput, RunGroup, failed_group
 from benchmarks.harness.timing import TimingPlan
-from benchmarks.store.provenance import host_identity, invocation_fingerprint, worker_difference
+from benchmarks.store.provenance import invocation_fingerprint, worker_difference
 from solvers.errors import ConfigError, ResultsError
 
 SCHEDULER_ENV = "NMPCBENCH_SCHEDULER"  # the default of --scheduler
@@ -57,57 +63,6 @@ _ADDRESS = re.compile(
 #: Dask server sends it at once, unasked; a server of another kind, an HTTP one, waits for a
 #: request, and Dask's own connect would then wait past its timeout).
 HANDSHAKE_TIMEOUT_S = 3.0
-#: What a worker of ours changes from Dask's defaults: its profiler samples every thread's stack
-#: every 10 ms, which would interrupt the timed loops; and a nanny starts its worker with
-#: MALLOC_TRIM_THRESHOLD_=65536, which made IPOPT's steps 17% slower here (glibc then returns
-#: memory to the system at every free of a large block). Both off (README: a worker by hand).
-WORKER_CONFIG = {
-    "distributed.worker.profile.enabled": False,
-    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-}
-
-
-#: What the server process that forks ``--cluster local:N`` workers imports once, before it forks
-#: any (Dask's ``forkserver`` start method, on Linux): each worker, and the one a nanny starts
-#: again after a worker died, is still a process of its own, started without the 1-2 s of imports
-#: a fresh interpreter spends. Nothing in it starts a thread or opens a solver.
-FORKSERVER_PRELOAD = (
-    "distributed",
-    "pandas",
-    "casadi",
-    "numba",
-    "benchmarks.harness.cluster",
-    "solvers.registry",
-)
-
-
-def dask_setup(worker: Any = None) -> None:
-    """Run by each ``--cluster local:N`` worker process as it starts (this module is its Dask
-    preload, :func:`local_start_config`): Ctrl-C in the terminal reaches every process of its
-    group, and the client alone answers it (it closes the workers and prints one line); a worker
-    would only print a traceback."""
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def local_start_config() -> dict[str, Any]:
-    """The Dask settings of local workers: each runs :func:`dask_setup` as it starts, and on Linux
-    starts from a forkserver that imported :data:`FORKSERVER_PRELOAD` (set here, once per process;
-    not where this Dask lacks the means: the workers then import everything themselves)."""
-    import dask
-
-    preload = {"distributed.worker.preload": [__name__]}
-    if not sys.platform.startswith("linux"):  # macOS's system libraries: not safe in a fork
-        return preload
-    config = {**preload, "distributed.worker.multiprocessing-method": "forkserver"}
-    try:  # Dask's own module; it sets a preload of its own on its first call, replaced here
-        from distributed.utils import get_mp_context
-
-        with dask.config.set(config):
-            get_mp_context().set_forkserver_preload(list(FORKSERVER_PRELOAD))
-    except (ImportError, AttributeError):
-        return preload
-    return config
 
 
 @dataclass(frozen=True)
@@ -281,7 +236,7 @@ class Cluster:
 
     def check_workers(self) -> None:
         """Refuse the sweep if a connected worker runs another commit or other package versions."""
-        identities = self.client.run(_identity)
+        identities = self.client.run(identity)
         self.workers = len(identities)
         for address, (where, theirs) in sorted(identities.items()):
             diff = worker_difference(self.shared, theirs)
@@ -332,7 +287,7 @@ class Cluster:
         token = uuid.uuid4().hex[:8]
         futures = {
             self.client.submit(
-                _run_group,
+                run_group,
                 u,
                 reference,
                 trace,
@@ -404,59 +359,3 @@ def _refusal(address: str, where: dict[str, str], diff: str) -> str:
         f"worker {address} on {where.get('host') or 'an unknown host'} refused: {diff}; start it "
         "from the client's commit and package versions"
     )
-
-
-# -- on the worker ---------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Refused:
-    """What a worker returns instead of running a group when it differs from the client."""
-
-    worker: str
-    where: dict[str, str]
-    difference: str
-
-
-_RUNNER: GroupRunner | None = None
-_MINE: dict[str, Any] | None = None
-_ONE_AT_A_TIME = threading.Lock()  # a worker with several threads still runs one group at a time
-
-
-def _worker_address() -> str:
-    from distributed import get_worker
-
-    return str(get_worker().address)
-
-
-def _fingerprint() -> dict[str, Any]:
-    global _MINE
-    if _MINE is None:
-        _MINE = invocation_fingerprint()
-    return _MINE
-
-
-def _identity(dask_worker: Any = None) -> tuple[dict[str, str], dict[str, Any]]:
-    """This worker's place and fingerprint (``client.run`` passes ``dask_worker``)."""
-    address = str(dask_worker.address) if dask_worker is not None else _worker_address()
-    return host_identity(address), _fingerprint()
-
-
-def _run_group(
-    group: RunGroup,
-    reference: bool,
-    trace: bool,
-    client: dict[str, Any],
-    timing: TimingPlan | None = None,
-) -> GroupOutput | Refused:
-    """Run one group in this worker process (a Dask task)."""
-    global _RUNNER
-    from threadpoolctl import threadpool_limits
-
-    address = _worker_address()
-    diff = worker_difference(client, _fingerprint())
-    if diff:
-        return Refused(address, host_identity(address), diff)
-    with _ONE_AT_A_TIME, threadpool_limits(limits=1):
-        if _RUNNER is None:
-            _RUNNER = GroupRunner(worker=address)
-        _RUNNER.timing = timing if timing is not None else TimingPlan()
-        return _RUNNER.run(group, reference=reference, trace=trace)

@@ -3,8 +3,8 @@
 A group's runs are timed side by side in one process (in-process, or one Dask worker:
 :mod:`benchmarks.harness.timing`), so a ratio never mixes two processes or machines.
 :class:`GroupRunner` is the one engine of a group, used by the executor in-process and by
-:mod:`benchmarks.harness.cluster` on each worker; each run's fixed per-call cost is measured there
-too, after the group's timed rounds.
+:mod:`benchmarks.harness.cluster_worker` on each worker; each run's fixed per-call cost is measured
+there too, after the group's timed rounds.
 """
 
 from __future__ import annotations
