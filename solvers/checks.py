@@ -1,16 +1,19 @@
 """Validation declared once per field: a :class:`Check` in a dataclass field's metadata.
 
-The problem's numbers (:mod:`solvers.problem.spec`) and a scenario's own keys (:mod:`scenarios.scenario`)
-declare, beside each default, what a value must be; :func:`check_value` reads the type from the
-default and the range from the field's :class:`Check`. Every number must be finite. Messages are
-one line, ``KEY must be ..., got VALUE``, with long values cut.
+The problem's numbers (:mod:`solvers.problem.spec`), a scenario's own keys
+(:mod:`scenarios.scenario`) and every backend's options (the options dataclass of its
+:class:`~solvers.base.SolverInfo`) declare, beside each default, what a value must be;
+:func:`check_value` reads the type from the default and the range from the field's :class:`Check`,
+:func:`check_relations` the bounds one field puts on another. Every number must be finite.
+Messages are one line, ``KEY must be ..., got VALUE``, with long values cut.
 """
 
 from __future__ import annotations
 
 import math
 import unicodedata
-from dataclasses import Field, dataclass, field
+from collections.abc import Mapping
+from dataclasses import MISSING, Field, dataclass, field
 from typing import Any
 
 from solvers.errors import ConfigError
@@ -32,15 +35,19 @@ def show(value: Any) -> str:
 class Check:
     """What a field's value must be, beyond the type of its default.
 
-    ``gt``/``ge``/``le``: bounds (on every entry of a vector); ``choices``: allowed strings;
-    ``size``: the length of a vector field; ``note``: said after the bound in a message.
+    ``gt``/``ge``/``lt``/``le``: bounds (on every entry of a vector); ``choices``: the allowed
+    strings of a text field, the allowed keys of a table field; ``size``: the length of a vector
+    field; ``at_least``: the name of another field of the same dataclass this one must be ``>=``
+    (:func:`check_relations`); ``note``: said after the bound or the choices in a message.
     """
 
     gt: float | None = None
     ge: float | None = None
+    lt: float | None = None
     le: float | None = None
     choices: tuple[str, ...] = ()
     size: int = 0
+    at_least: str = ""
     note: str = ""
 
 
@@ -60,8 +67,20 @@ def _is_num(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def default_of(f: Field) -> Any:
+    """The default of field ``f`` (a new one from its ``default_factory`` where it has one)."""
+    return f.default_factory() if f.default is MISSING else f.default  # type: ignore[misc]
+
+
+def _listing(words: tuple[str, ...]) -> str:
+    """``a, b and c``."""
+    return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} and {words[-1]}"
+
+
 def _bound_message(c: Check) -> str:
-    if c.gt is not None:
+    if c.gt is not None and c.lt is not None:
+        text = f"in ({c.gt:g}, {c.lt:g})"
+    elif c.gt is not None:
         text = f"> {c.gt:g}"
     elif c.ge == 0 and c.size and c.le is None:
         return "non-negative"
@@ -71,6 +90,8 @@ def _bound_message(c: Check) -> str:
         text = f"in {c.ge:g}..{c.le:g}"
     elif c.ge is not None:
         text = f">= {c.ge:g}"
+    elif c.lt is not None:
+        text = f"< {c.lt:g}"
     else:
         text = f"<= {c.le:g}"
     return text + (f" ({c.note})" if c.note else "")
@@ -80,6 +101,7 @@ def _in_range(c: Check, v: float) -> bool:
     return not (
         (c.gt is not None and not v > c.gt)
         or (c.ge is not None and not v >= c.ge)
+        or (c.lt is not None and not v < c.lt)
         or (c.le is not None and not v <= c.le)
     )
 
@@ -91,7 +113,7 @@ def check_value(key: str, value: Any, f: Field) -> Any:
         ConfigError: ``KEY must be ..., got VALUE`` (the caller adds where).
     """
     c: Check = f.metadata.get("check", Check())
-    default = f.default
+    default = default_of(f)
     got = f", got {show(value)}"
     if c.size:
         if not (
@@ -126,10 +148,30 @@ def check_value(key: str, value: Any, f: Field) -> Any:
             # line, a NUL or a terminal escape in it would break or fake their lines
             raise ConfigError(f"{key} must hold no control character (new line, tab, NUL){got}")
         if c.choices and value not in c.choices:
-            raise ConfigError(f"{key} must be {' | '.join(c.choices)}{got}")
+            note = f" ({c.note})" if c.note else ""
+            raise ConfigError(f"{key} must be {' | '.join(c.choices)}{note}{got}")
         return value
+    elif isinstance(default, dict):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{key} must be a table{got}")
+        bad = sorted(set(value) - set(c.choices)) if c.choices else []
+        if bad:
+            raise ConfigError(f"{key} takes {_listing(c.choices)} tables only, got {bad}")
+        return dict(value)
     else:  # pragma: no cover -- every declared field has one of the types above
         raise TypeError(f"field {key} has no checkable default")
     if not _in_range(c, out):
         raise ConfigError(f"{key} must be {_bound_message(c)}, got {out}")
     return out
+
+
+def check_relations(prefix: str, values: Mapping[str, Any], fields: tuple[Field, ...]) -> None:
+    """The bounds one field puts on another (``Check.at_least``), on checked ``values``.
+
+    Raises:
+        ConfigError: ``PREFIX.KEY must be >= OTHER, got VALUE``.
+    """
+    for f in fields:
+        other = f.metadata.get("check", Check()).at_least
+        if other and not values[f.name] >= values[other]:
+            raise ConfigError(f"{prefix}{f.name} must be >= {other}, got {values[f.name]}")

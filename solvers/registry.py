@@ -6,18 +6,22 @@ one the same way, without editing nmpcbench::
     [project.entry-points."nmpcbench.solvers"]
     mine = "my_package.my_module:MySolver"
 
-A backend's options are declared in its class (``DEFAULTS``, checked by ``check_options``);
-:func:`resolve_options` fills and checks them, :func:`make_solver` builds one.
+A backend is a :class:`~solvers.base.Solver` subclass whose ``info`` declares its options (a
+dataclass of checked fields, :mod:`solvers.checks`); a class that is not one, or leaves a required
+member undefined, is refused with one line when it is loaded. :func:`resolve_options` fills and
+checks a backend's options, :func:`make_solver` builds one.
 """
 
 from __future__ import annotations
 
 import importlib.metadata
-import math
+import inspect
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
-from solvers.checks import show
+from solvers import plugins
+from solvers.base import Solver
+from solvers.checks import check_relations, check_value
 from solvers.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -30,13 +34,38 @@ ENTRY_POINT_GROUP = "nmpcbench.solvers"
 
 #: Backends registered in this process with :func:`register` (tests, notebooks); they win over
 #: entry points of the same name.
-SOLVERS: dict[str, type] = {}
-_LOADED: dict[str, type] = {}
+SOLVERS: dict[str, type[Solver]] = {}
+_LOADED: dict[str, type[Solver]] = {}
 
 
-def register(cls: type) -> type:
-    """Class decorator: add a backend to this process's registry under ``cls.name``."""
-    SOLVERS[cls.name] = cls
+def register(cls: type[Solver]) -> type[Solver]:
+    """Class decorator: add a backend to this process's registry under ``cls.info.name``.
+
+    Raises:
+        ConfigError: ``cls`` is not a complete backend (:func:`backend`).
+    """
+    where = f"{cls.__module__}.{cls.__qualname__}" if isinstance(cls, type) else repr(cls)
+    checked = backend(None, where, cls)
+    SOLVERS[checked.info.name] = checked
+    return checked
+
+
+def backend(name: str | None, where: str, cls: Any) -> type[Solver]:
+    """``cls`` (loaded from ``where``) if it is a complete backend registered as ``name`` (None:
+    under its own name).
+
+    Raises:
+        ConfigError: one line: ``cls`` is no :class:`~solvers.base.Solver` subclass, leaves a
+            required member undefined (``info``, ``solve``), or its ``info`` names it otherwise.
+    """
+    who = f"solver {name!r}: {where}" if name is not None else where
+    if not (isinstance(cls, type) and issubclass(cls, Solver)):
+        raise ConfigError(f"{who} is not a subclass of solvers.base.Solver")
+    if inspect.isabstract(cls):
+        missing = ", ".join(sorted(cls.__abstractmethods__))
+        raise ConfigError(f"{who} does not define {missing} (solvers.base.Solver)")
+    if name is not None and cls.info.name != name:
+        raise ConfigError(f"{who} declares the name {cls.info.name!r}")
     return cls
 
 
@@ -50,14 +79,15 @@ def available_solvers() -> list[str]:
     return names + [n for n in SOLVERS if n not in names]
 
 
-def solver_class(name: str) -> type:
+def solver_class(name: str) -> type[Solver]:
     """The backend class of ``name``, loading its entry point on first use.
 
     A backend's module imports nothing heavy at module level (CasADi and numba load when it is
-    built), so asking for its options, defaults and notes costs nothing.
+    built), so asking for its declaration (``info``) costs nothing.
 
     Raises:
-        ConfigError: no such solver, or its entry point cannot be loaded.
+        ConfigError: no such solver, its entry point cannot be loaded, or what it names is not a
+            complete backend.
     """
     if name in SOLVERS:
         return SOLVERS[name]
@@ -73,69 +103,41 @@ def solver_class(name: str) -> type:
         raise ConfigError(
             f"solver {name!r}: cannot load {eps[name].value} ({type(e).__name__}: {e})"
         ) from None
-    _LOADED[name] = cls
-    return cls
+    _LOADED[name] = backend(name, eps[name].value, cls)
+    return _LOADED[name]
 
 
 def resolve_options(name: str, given: Mapping[str, Any]) -> dict[str, Any]:
-    """The backend's defaults updated by ``given``, type-checked and range-checked.
+    """The backend's defaults updated by ``given``, each value checked by its option's field.
+
+    In order: unknown options (naming the valid ones); the CasADi plugins the options need (a
+    plugin that does not work here says why, :func:`solvers.plugins.check`); each value's type and
+    range (:func:`~solvers.checks.check_value`, ``NAME.OPTION must be ...``); the bounds options put
+    on each other (:func:`~solvers.checks.check_relations`).
 
     Raises:
-        ConfigError: an unknown option (naming the valid ones), a wrong type, or a value the backend's
-            ``check_options`` rejects.
+        ConfigError: one line naming the option.
     """
-    cls = solver_class(name)
-    opts = dict(cls.DEFAULTS)
+    info = solver_class(name).info
+    fields = {f.name: f for f in info.fields}
+    for key in given:
+        if key not in fields:
+            raise ConfigError(f"unknown option {name}.{key}; valid: {', '.join(sorted(fields))}")
+    opts = info.defaults
+    plugins.check(info, {**opts, **given})
     for key, value in given.items():
-        if key not in cls.DEFAULTS:
-            raise ConfigError(
-                f"unknown option {name}.{key}; valid: {', '.join(sorted(cls.DEFAULTS))}"
-            )
-        opts[key] = _coerce(f"{name}.{key}", value, cls.DEFAULTS[key])
-    check = getattr(cls, "check_options", None)
-    if check is not None:
-        check(opts)
+        opts[key] = check_value(f"{name}.{key}", value, fields[key])
+    check_relations(f"{name}.", opts, info.fields)
     return opts
 
 
-def _coerce(where: str, value: Any, default: Any) -> Any:
-    """``value`` in the type of ``default`` (ints are accepted as floats, never the reverse)."""
-    kind = type(default)
-    if kind is bool:
-        if isinstance(value, bool):
-            return value
-    elif kind is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif kind is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if not math.isfinite(value):
-                raise ConfigError(f"{where} must be a finite number, got {value!r}")
-            return float(value)
-    elif kind is str:
-        if isinstance(value, str):
-            return value
-    elif kind is dict:
-        if isinstance(value, dict):
-            return dict(value)
-    else:
-        return value
-    raise ConfigError(f"{where} must be {kind.__name__}, got {show(value)}")
-
-
-def require(cond: bool, message: str) -> None:
-    """Raise :class:`ConfigError` with ``message`` unless ``cond``."""
-    if not cond:
-        raise ConfigError(message)
-
-
-def make_solver(name: str, ocp: OCP, options: Mapping[str, Any] | None = None) -> Any:
-    """Build backend ``name`` for ``ocp`` with ``options`` (validated against its defaults)."""
+def make_solver(name: str, ocp: OCP, options: Mapping[str, Any] | None = None) -> Solver:
+    """Build backend ``name`` for ``ocp`` with ``options`` (checked against its declaration)."""
     opts = resolve_options(name, options or {})
     return solver_class(name)(ocp, opts)
 
 
 def non_default(name: str, options: Mapping[str, Any]) -> dict[str, Any]:
-    """The options of backend ``name`` that differ from its ``DEFAULTS``."""
-    cls = solver_class(name)
-    return {k: v for k, v in options.items() if cls.DEFAULTS.get(k, object()) != v}
+    """The options of backend ``name`` that differ from its defaults."""
+    defaults = solver_class(name).info.defaults
+    return {k: v for k, v in options.items() if defaults.get(k, object()) != v}

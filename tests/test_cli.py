@@ -76,7 +76,7 @@ def _main(argv):
         ("T = [", "malformed TOML"),
         ("T = 0.05\nfoo = 1\n", "unknown key 'foo'"),
         ("[solvers.nosuch]\nx = 1\n", "solvers.nosuch"),
-        ("[solvers.rcprop]\nI_max = 0.5\n", "rcprop.I_max must be int"),
+        ("[solvers.rcprop]\nI_max = 0.5\n", "rcprop.I_max must be an integer"),
         ("Np = true\n", "Np must be an integer"),
     ],
 )

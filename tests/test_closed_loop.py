@@ -9,7 +9,7 @@ import pytest
 from benchmarks.harness.closed_loop import run_closed_loop
 from benchmarks.harness.optimum import Optimum
 from scenarios import load
-from solvers.base import SolveResult, Status
+from solvers.base import NoOptions, Solver, SolveResult, SolverInfo, Status
 from solvers.problem.ocp import OCP
 from solvers.registry import SOLVERS, register
 
@@ -126,17 +126,13 @@ def test_suboptimality_against_the_reference():
     assert np.isfinite(rc["reference_cost"]).all()
 
 
-class Flaky:
+class Flaky(Solver):
     """A test solver: NaN at step 2, an exception at step 4, zeros otherwise."""
 
-    name: ClassVar[str] = "flaky"
-    DEFAULTS: ClassVar[dict] = {}
-    NOTES: ClassVar[str] = "test double"
+    info: ClassVar[SolverInfo] = SolverInfo("flaky", "test double", NoOptions)
 
     def __init__(self, ocp, options):
         self.n, self.k, self.options = ocp.spec.n_u, 0, {}
-
-    native_options: ClassVar[dict] = {}
 
     def solve(self, state, ref_window, warm):
         self.k += 1
@@ -145,9 +141,6 @@ class Flaky:
         if self.k == 5:
             raise RuntimeError("boom")
         return SolveResult(np.zeros(self.n), 0.0, Status.CONVERGED, 1)
-
-    def trace(self):
-        return []
 
 
 @pytest.fixture
@@ -195,7 +188,7 @@ def test_pooled_reference_equals_the_in_process_one():
 
 
 class Unbuildable(Flaky):
-    name: ClassVar[str] = "unbuildable"
+    info: ClassVar[SolverInfo] = SolverInfo("unbuildable", "test double", NoOptions)
 
     def __init__(self, ocp, options):
         raise RuntimeError("no such library")

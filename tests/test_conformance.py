@@ -57,8 +57,8 @@ def test_defaults_are_valid_and_documented(solver):
     from solvers.registry import solver_class
 
     cls = solver_class(solver)
-    assert resolve_options(solver, {}) == dict(cls.DEFAULTS)
-    assert cls.NOTES and cls.__doc__
+    assert resolve_options(solver, {}) == cls.info.defaults
+    assert cls.info.notes and cls.info.description and cls.__doc__
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

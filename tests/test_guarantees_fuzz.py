@@ -86,7 +86,7 @@ def _backend_options() -> dict[str, object]:
 
     out: dict[str, object] = {}
     for name in available_solvers():
-        for option, default in solver_class(name).DEFAULTS.items():
+        for option, default in solver_class(name).info.defaults.items():
             if isinstance(default, bool):
                 near = st.booleans()
             elif isinstance(default, int):

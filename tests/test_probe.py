@@ -40,7 +40,7 @@ def _probe(cases: list, out) -> None:
     for name, options in cases:
         cls = solver_class(name)
         try:  # built directly: resolve_options would refuse a declared-failing plugin
-            r = cls(ocp, {**cls.DEFAULTS, **options}).solve(q0, ref, None)
+            r = cls(ocp, {**cls.info.defaults, **options}).solve(q0, ref, None)
             outcome = "converged" if r.converged else f"{r.status.value} {r.extras}"
         except Exception as e:  # noqa: BLE001 -- a build or solve error the declaration may claim
             outcome = f"raised {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
@@ -99,10 +99,10 @@ def _declared() -> tuple[list, list]:
     """``(working, failing)``: ``(backend, options, plugin)`` for every declared plugin."""
     working, failing = [], []
     for name in available_solvers():
-        cls = solver_class(name)
-        for p in getattr(cls, "PLUGINS", ()):
+        info = solver_class(name).info
+        for p in info.plugins:
             (working if p.works else failing).append((name, dict(p.probe), p))
-        for option, choices in getattr(cls, "CHOICES", {}).items():
+        for option, choices in info.choices.items():
             for p in choices:
                 (working if p.works else failing).append((name, {option: p.name, **p.probe}, p))
     return working, failing
@@ -154,10 +154,10 @@ def test_every_declared_plugin_behaves_as_declared_in_a_subprocess():
 def test_declared_plugins_are_installed_here():
     """A declaration is about this casadi: every declared plugin is in the installed wheel."""
     for name in available_solvers():
-        cls = solver_class(name)
-        for p in getattr(cls, "PLUGINS", ()):
+        info = solver_class(name).info
+        for p in info.plugins:
             assert plugins.installed(p), (name, p.name)
-        for choices in getattr(cls, "CHOICES", {}).values():
+        for choices in info.choices.values():
             for p in choices:
                 assert plugins.installed(p), (name, p.name)
 

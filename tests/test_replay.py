@@ -17,7 +17,7 @@ from benchmarks.harness.plan import Precision, plan
 from benchmarks.store import RunKey
 from benchmarks.store.summary import add_ratios, summarize_run
 from scenarios import load
-from solvers.base import SolveResult, Status
+from solvers.base import NoOptions, Solver, SolveResult, SolverInfo, Status
 from solvers.errors import ConfigError
 from solvers.problem.ocp import OCP
 from solvers.registry import SOLVERS, register
@@ -25,31 +25,25 @@ from solvers.registry import SOLVERS, register
 LOG: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]] = {}
 
 
-class Recorder:
+class Recorder(Solver):
     """A test solver that logs what it is given and answers with a fixed plan."""
 
-    name: ClassVar[str] = "recorder_a"
-    DEFAULTS: ClassVar[dict] = {}
-    NOTES: ClassVar[str] = "test double"
-    native_options: ClassVar[dict] = {}
+    info: ClassVar[SolverInfo] = SolverInfo("recorder_a", "test double", NoOptions)
     ANSWER: ClassVar[float] = 0.1
 
     def __init__(self, ocp, options):
         self.n, self.options = ocp.spec.n_u, {}
-        LOG[self.name] = []
+        LOG[self.info.name] = []
 
     def solve(self, state, ref_window, warm):
-        LOG[self.name].append(
+        LOG[self.info.name].append(
             (state.copy(), ref_window.copy(), None if warm is None else warm.copy())
         )
         return SolveResult(np.full(self.n, self.ANSWER), 0.0, Status.CONVERGED, 1)
 
-    def trace(self):
-        return []
-
 
 class RecorderB(Recorder):
-    name: ClassVar[str] = "recorder_b"
+    info: ClassVar[SolverInfo] = SolverInfo("recorder_b", "test double", NoOptions)
     ANSWER: ClassVar[float] = -0.2  # another answer: its own closed loop would go elsewhere
 
 

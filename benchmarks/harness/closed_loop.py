@@ -39,7 +39,7 @@ from benchmarks.store.schema import (
     STEP_COLUMNS,
 )
 from scenarios import Scenario
-from solvers.base import SolveResult
+from solvers.base import Solver, SolveResult
 from solvers.problem.model import NU, NX, plant_step
 from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
@@ -72,7 +72,7 @@ CALL_COST_REPEATS = 51
 
 
 def timed_solve(
-    solver: Any, state: np.ndarray, window: np.ndarray, warm: np.ndarray | None, n_u: int
+    solver: Solver, state: np.ndarray, window: np.ndarray, warm: np.ndarray | None, n_u: int
 ) -> tuple[SolveResult, int]:
     """One timed solve: ``time.perf_counter_ns()`` around ``solver.solve(...)`` alone, the garbage
     collector off inside; a solve that raises is a failed result (:meth:`SolveResult.error`)
@@ -93,7 +93,7 @@ def timed_solve(
     return res, stop - start
 
 
-def call_cost(solver: Any, ocp: OCP, repeats: int = CALL_COST_REPEATS) -> float:
+def call_cost(solver: Solver, ocp: OCP, repeats: int = CALL_COST_REPEATS) -> float:
     """The fixed cost of one call of ``solver``'s path, in seconds: the median time of a trivial
     step, timed as every closed-loop step is (the robot at rest on a reference at rest, from a zero
     warm start: the optimum is the start itself, ``J = 0``, so a solver returns after its first
@@ -215,7 +215,6 @@ class Loop:
         self.inputs: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
         self.run_status = "done"
         self.ended = False  # the plant state became non-finite: no further step
-        self.snapshot = getattr(self.solver, "trace_snapshot", None)
 
     @property
     def steps_done(self) -> int:
@@ -244,9 +243,9 @@ class Loop:
             u_apply = plan[:NU]
             self.returned.append(res.u)
             self.inputs.append((meas, window, warm))
-            trace = self.snapshot() if self.snapshot is not None else solver.trace()
+            trace = solver.trace_snapshot()
             times = None
-            if self.traced and hasattr(solver, "iteration_times"):
+            if self.traced:  # None: the backend has no per-iteration clock
                 times = solver.iteration_times(meas, window, warm, res.iterations)
             self.done.append((q, meas, u_apply, ns, res, trace, times))
             if self.on_step is not None:
@@ -293,9 +292,7 @@ class Loop:
         sc, ocp, solver = self.sc, self.ocp, self.solver
         key = [sc.name, self.settings, self.solver_name]
         timings = self.timings()
-        steps, trace_rows = _rows(
-            self.done, self.refs, solver, self.snapshot is not None, sc, key, self.mode
-        )
+        steps, trace_rows = _rows(self.done, self.refs, solver, sc, key, self.mode)
         if len(steps):
             steps["solve_time_s"] = np.fmin.reduce(timings, axis=1) * 1e-9
         measured = call_cost_too and self.run_status == "done" and not self.traced
@@ -338,18 +335,18 @@ def input_distance(a: np.ndarray, b: np.ndarray) -> float:
 def _rows(
     done: list[tuple[Any, ...]],
     refs: np.ndarray,
-    solver: Any,
-    snapshots: bool,
+    solver: Solver,
     sc: Scenario,
     key: list[str],
     mode: str,
 ) -> tuple[pd.DataFrame, list[list[Any]]]:
     """The step table and the iteration rows of a finished loop, from what each step kept
-    (``key``: scenario, settings, solver). The step table is built column by column."""
+    (``key``: scenario, settings, solver; each step's trace snapshot turned into rows by
+    ``solver.trace_from``). The step table is built column by column."""
     trace_rows: list[list[Any]] = []
     kkts = np.empty(len(done))
     for j, (_q, _meas, _u, _ns, res, trace, times) in enumerate(done):
-        it_rows = solver.trace_from(trace) if snapshots else trace
+        it_rows = solver.trace_from(trace)
         if times is not None:
             if not it_rows:
                 it_rows = [{"iteration": i} for i in range(len(times))]

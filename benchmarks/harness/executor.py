@@ -96,13 +96,13 @@ def solvers_meta(runs: list[RunSpec], natives: dict[RunKey, dict[str, Any]]) -> 
     out: dict[str, Any] = {}
     first: set[str] = set()  # solvers whose first finished run gave ``native``
     for r in runs:
-        cls = solver_class(r.solver)
+        info = solver_class(r.solver).info
         entry = out.setdefault(
             r.solver,
             {
-                "defaults": dict(cls.DEFAULTS),
-                "notes": cls.NOTES,
-                "timed_region": getattr(cls, "TIMED_REGION", ""),
+                "defaults": info.defaults,
+                "notes": info.notes,
+                "timed_region": info.timed_region,
                 "options": {},
                 "non_default": {},
                 "native": {},

@@ -141,7 +141,8 @@ class Precision:
     """A work-precision study (``run --precision``): every solver swept over its accuracy ladder.
 
     ``source``: the solver whose closed loop is replayed. ``ladders``: ``{solver: {option:
-    values}}`` replacing the solvers' declared ladders (``LADDER`` of each backend) option by option.
+    values}}`` replacing the solvers' declared ladders (``info.ladder`` of each backend) option by
+    option.
     """
 
     source: str = "ipopt"
@@ -149,7 +150,7 @@ class Precision:
 
     def ladder(self, solver: str) -> dict[str, tuple[Any, ...]]:
         """``solver``'s accuracy ladder: its declared one, with this study's replacements."""
-        out = {k: tuple(v) for k, v in getattr(solver_class(solver), "LADDER", {}).items()}
+        out = {k: tuple(v) for k, v in solver_class(solver).info.ladder.items()}
         out.update(self.ladders.get(solver, {}))
         return out
 
@@ -294,7 +295,7 @@ def _check_precision(precision: Precision, names: list[str]) -> None:
                 f"({', '.join(names)})"
             )
         for option in ladder:
-            if option not in solver_class(solver).DEFAULTS:
+            if option not in solver_class(solver).info.defaults:
                 raise ConfigError(f"--ladder {solver}.{option}: {solver} has no option {option}")
 
 
@@ -326,8 +327,7 @@ def _where(name: str, settings: str) -> str:
 
 def _run(sc: Scenario, settings: str, solver: str) -> RunSpec:
     where = _where(sc.name, settings)
-    cls = solver_class(solver)
-    if sc.spec.constraints == "hard" and not getattr(cls, "HARD_CONSTRAINTS", True):
+    if sc.spec.constraints == "hard" and not solver_class(solver).info.hard_constraints:
         raise ConfigError(
             f'{where}: solver {solver} has no hard constraints (constraints = "hard"); '
             'use "penalty" or leave it out with --solver'
@@ -347,9 +347,7 @@ def _check_source(sc: Scenario, where: str) -> None:
     :mod:`benchmarks.harness.replay`)."""
     source = sc.replay
     how = "replay another solver (--replay-source SOLVER, or replay = SOLVER)"
-    if sc.spec.constraints == "hard" and not getattr(
-        solver_class(source), "HARD_CONSTRAINTS", True
-    ):
+    if sc.spec.constraints == "hard" and not solver_class(source).info.hard_constraints:
         raise ConfigError(
             f'{where}: the replay source {source} has no hard constraints (constraints = "hard"), '
             f"so there is no closed loop of it to replay; {how}"

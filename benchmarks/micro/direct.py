@@ -41,7 +41,7 @@ from numba import njit
 
 from benchmarks.harness.closed_loop import run_closed_loop
 from scenarios import Scenario, load
-from solvers.base import SolveResult, Status
+from solvers.base import NoOptions, Solver, SolveResult, SolverInfo, Status
 from solvers.compiled.ccall import call_fg
 from solvers.compiled.rcprop_kernel import rprop_solve
 from solvers.nlpsol.backend import quiet_stdout
@@ -64,28 +64,26 @@ def cost_grad_n(fg, w, p, grad, n):
     return total
 
 
-class NullSolver:
+class NullSolver(Solver):
     """Returns the warm start unchanged: what the closed-loop runner costs around a solve."""
 
-    name: ClassVar[str] = "null"
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {}
-    NOTES: ClassVar[str] = "does nothing; measures the runner's own cost per step"
+    info: ClassVar[SolverInfo] = SolverInfo(
+        name="null",
+        description=(
+            "Returns the warm start unchanged: what the closed-loop runner costs around a solve."
+        ),
+        options=NoOptions,
+        notes="does nothing; measures the runner's own cost per step",
+    )
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
-        self.options = dict(options)
+        super().__init__(ocp, options)
         self._zeros = np.zeros(ocp.spec.n_u)
-
-    @property
-    def native_options(self) -> dict[str, Any]:
-        return {}
 
     def solve(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None
     ) -> SolveResult:
         return SolveResult(self._zeros if warm is None else warm, 0.0, Status.CONVERGED, 0)
-
-    def trace(self) -> list[dict[str, float]]:
-        return []
 
 
 @contextmanager
@@ -94,9 +92,9 @@ def null_solver_registered() -> Iterator[str]:
     it); yields its name."""
     register(NullSolver)
     try:
-        yield NullSolver.name
+        yield NullSolver.info.name
     finally:
-        SOLVERS.pop(NullSolver.name, None)
+        SOLVERS.pop(NullSolver.info.name, None)
 
 
 @dataclass

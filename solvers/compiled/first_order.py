@@ -7,7 +7,7 @@ what RCPROP's sign-based steps buy over the plainest gradient method with a line
 iteration steps ``-t g`` from the iterate (``accel = "none"``) or from Nesterov's extrapolated point
 (``accel = "nesterov"``, with function-value restart), ``t`` found by Armijo backtracking
 (``c1 = 1e-4``, halving; after an iteration whose first trial passed, the next one first tries
-twice that step). Penalties only (``HARD_CONSTRAINTS = False``), as RCPROP. One set of defaults for
+twice that step). Penalties only (``hard_constraints = False``), as RCPROP. One set of defaults for
 every scenario. With a tight ``tol`` a solve can end STALLED at the optimum: below ``max|g|`` of
 about 1e-8 on ``eight`` the cost no longer resolves a gradient step (see
 :mod:`solvers.compiled.first_order_kernel`).
@@ -24,17 +24,15 @@ non-finite cost or gradient at the warm start or at an accepted iterate -> NONFI
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, ClassVar
+import dataclasses
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from solvers.base import Status
-from solvers.compiled.loop import CompiledLoop, exit_statuses
-from solvers.registry import require
-
-if TYPE_CHECKING:
-    from solvers.problem.ocp import OCP
+from solvers.base import SolverInfo, Status
+from solvers.checks import checked
+from solvers.compiled.loop import TIMED_REGION, CompiledLoop, KernelSetup, exit_statuses
 
 #: Armijo's sufficient-decrease constant (as solvers.compiled.gauss_newton).
 C1 = 1e-4
@@ -49,63 +47,64 @@ def exit_status() -> dict[int, Status]:
     return exit_statuses(k)
 
 
+@dataclass(frozen=True)
+class GradientDescentOptions:
+    """The first-order loop's options (one set of defaults for every scenario)."""
+
+    max_iter: int = checked(20, ge=1)  # the iteration cap: RCPROP's I_max, a like-for-like budget
+    tol: float = checked(1e-6, ge=0)  # stop on max |g| <= tol: RCPROP's delta
+    # the first trial step of every solve (restarted each closed-loop step, like RCPROP's
+    # Delta_0): the unit step, about 1 / (largest Hessian eigenvalue, 0.55) of the
+    # unconstrained problem at its optimum; Armijo halves it where penalties are active
+    t0: float = checked(1.0, gt=0)
+    max_ls: int = checked(40, ge=0)  # halvings per iteration before STALLED (as gauss_newton)
+    # none | nesterov (Nesterov's momentum with function-value restart)
+    accel: str = checked("none", choices=ACCELS)
+
+
+@dataclass(frozen=True)
+class NesterovOptions(GradientDescentOptions):
+    """The ``nesterov`` preset: ``accel = "nesterov"``."""
+
+    accel: str = checked("nesterov", choices=ACCELS)
+
+
 class GradientDescent(CompiledLoop):
     """Gradient descent with Armijo backtracking (or Nesterov's accelerated gradient), compiled."""
 
-    name: ClassVar[str] = "gd"
-    HARD_CONSTRAINTS: ClassVar[bool] = False  # penalties only: asking for hard limits is an error
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {
-        "max_iter": 20,  # the iteration cap: RCPROP's I_max, a like-for-like budget
-        "tol": 1e-6,  # stop on max |g| <= tol: RCPROP's delta
-        # the first trial step of every solve (restarted each closed-loop step, like RCPROP's
-        # Delta_0): the unit step, about 1 / (largest Hessian eigenvalue, 0.55) of the
-        # unconstrained problem at its optimum; Armijo halves it where penalties are active
-        "t0": 1.0,
-        "max_ls": 40,  # halvings per iteration before STALLED (as gauss_newton)
-        "accel": "none",  # none | nesterov (Nesterov's momentum with function-value restart)
-    }
-    #: The accuracy knob a work-precision study sweeps (``run --precision``).
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"max_iter": (1, 2, 5, 10, 20, 50, 100, 200)}
+    info: ClassVar[SolverInfo] = SolverInfo(
+        name="gd",
+        description=(
+            "Gradient descent with Armijo backtracking (or Nesterov's accelerated gradient), "
+            "compiled."
+        ),
+        options=GradientDescentOptions,
+        notes=(
+            "numba-compiled gradient descent calling the shared problem's CasADi-generated cost "
+            "and gradient through a function pointer (RCPROP's call path); Armijo backtracking "
+            "(c1 = 1e-4, halving; a step taken at the first trial is doubled for the next "
+            "iteration's first trial); accel = nesterov: Nesterov's accelerated gradient with "
+            "function-value restart"
+        ),
+        timed_region=TIMED_REGION,
+        hard_constraints=False,  # penalties only: asking for hard limits is an error
+        ladder={"max_iter": (1, 2, 5, 10, 20, 50, 100, 200)},
+    )
     #: Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
     #: step taken), ``step`` (its length ``t``), ``restart`` (1 where Nesterov's momentum was reset).
     TRACE_FIELDS: ClassVar[tuple[str, ...]] = ("cost", "measure", "backtrack", "step", "restart")
-    NOTES: ClassVar[str] = (
-        "numba-compiled gradient descent calling the shared problem's CasADi-generated cost and "
-        "gradient through a function pointer (RCPROP's call path); Armijo backtracking (c1 = "
-        "1e-4, halving; a step taken at the first trial is doubled for the next iteration's "
-        "first trial); accel = nesterov: Nesterov's accelerated gradient with function-value "
-        "restart"
-    )
 
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        p = cls.name
-        require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
-        require(o["tol"] >= 0.0, f"{p}.tol must be >= 0, got {o['tol']}")
-        require(o["t0"] > 0.0, f"{p}.t0 must be > 0, got {o['t0']}")
-        require(o["max_ls"] >= 0, f"{p}.max_ls must be >= 0, got {o['max_ls']}")
-        require(
-            o["accel"] in ACCELS,
-            f"{p}.accel must be {' or '.join(ACCELS)}, got {o['accel']!r}",
-        )
-
-    def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+    def kernel_setup(self) -> KernelSetup:
         from solvers.compiled.loop import require_penalties
 
-        require_penalties(self.name, ocp)
+        ocp, o = self.ocp, self.options
+        require_penalties(self.info.name, ocp)
         from solvers.compiled.ccall import function_address
         from solvers.compiled.codegen import load_cost_grad
         from solvers.compiled.first_order_kernel import O_MAX_ITER, TRACE_COLS, fo_entry, fo_solve
 
-        self._solve, self._entry = fo_solve, fo_entry
-        self._status = exit_status()
-        self.ocp = ocp
-        self.options = dict(options)
-        o = self.options
-        self._lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with self
-        self._fg = function_address(fn)
-        self._p = np.zeros(ocp.spec.n_p)
-        self._opt = np.array(
+        lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with the backend
+        opt = np.array(
             [
                 o["max_iter"],
                 o["tol"],
@@ -115,18 +114,32 @@ class GradientDescent(CompiledLoop):
                 1.0 if o["accel"] == "nesterov" else 0.0,
             ]
         )
-        self._trace = np.full((o["max_iter"] + 1, TRACE_COLS), np.nan)
-        self._cap = O_MAX_ITER
-        self._load_kernel()
+        return KernelSetup(
+            fo_solve,
+            fo_entry,
+            exit_status(),
+            fn=function_address(fn),
+            p=np.zeros(ocp.spec.n_p),
+            opt=opt,
+            cap=O_MAX_ITER,
+            trace=np.full((o["max_iter"] + 1, TRACE_COLS), np.nan),
+            library=lib,
+        )
 
 
 class Nesterov(GradientDescent):
     """Nesterov's accelerated gradient with Armijo backtracking: gd with accel = nesterov."""
 
-    name: ClassVar[str] = "nesterov"
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {**GradientDescent.DEFAULTS, "accel": "nesterov"}
-    NOTES: ClassVar[str] = (
-        "Nesterov's accelerated gradient preset (gd with accel = nesterov): momentum "
-        "(k - 1)/(k + 2), restarted when the cost rises; Armijo backtracking at the extrapolated "
-        "point; same compiled loop and C as gd and rcprop"
+    info: ClassVar[SolverInfo] = dataclasses.replace(
+        GradientDescent.info,
+        name="nesterov",
+        description=(
+            "Nesterov's accelerated gradient with Armijo backtracking: gd with accel = nesterov."
+        ),
+        options=NesterovOptions,
+        notes=(
+            "Nesterov's accelerated gradient preset (gd with accel = nesterov): momentum "
+            "(k - 1)/(k + 2), restarted when the cost rises; Armijo backtracking at the "
+            "extrapolated point; same compiled loop and C as gd and rcprop"
+        ),
     )

@@ -38,17 +38,15 @@ like any other.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, ClassVar
+import dataclasses
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from solvers.base import Status
-from solvers.compiled.loop import CompiledLoop, exit_statuses
-from solvers.registry import require
-
-if TYPE_CHECKING:
-    from solvers.problem.ocp import OCP
+from solvers.base import SolverInfo, Status
+from solvers.checks import checked
+from solvers.compiled.loop import CompiledLoop, KernelSetup, exit_statuses
 
 #: Armijo's sufficient-decrease constant.
 C1 = 1e-4
@@ -61,77 +59,72 @@ def exit_status() -> dict[int, Status]:
     return {**exit_statuses(k), k.EXIT_SINGULAR: Status.FAILED}
 
 
+@dataclass(frozen=True)
+class GaussNewtonOptions:
+    """The Gauss-Newton loop's options (one set of defaults for every scenario)."""
+
+    max_iter: int = checked(20, ge=1)  # the iteration cap (RCPROP's I_max)
+    tol: float = checked(1e-6, ge=0)  # stop on max |g| <= tol (RCPROP's delta)
+    # armijo | none (the full Gauss-Newton step)
+    line_search: str = checked("armijo", choices=("armijo", "none"))
+    max_ls: int = checked(40, ge=0)  # rejected trials per iteration before STALLED
+    reg: float = checked(1e-10, ge=0)  # fixed regularisation added to the diagonal of J_r' J_r
+    # Levenberg-Marquardt damping of the first retry after a rejected Gauss-Newton step,
+    # doubled at each further retry; 0: halve the step instead
+    lm: float = checked(0.1, ge=0)
+
+
+@dataclass(frozen=True)
+class RtiOptions(GaussNewtonOptions):
+    """The ``rti`` preset: one Gauss-Newton step."""
+
+    max_iter: int = checked(1, ge=1)
+
+
 class GaussNewton(CompiledLoop):
     """Gauss-Newton SQP on the shared residuals: Cholesky of J_r'J_r + reg I, Armijo, LM damping."""
 
-    name: ClassVar[str] = "gauss_newton"
-    HARD_CONSTRAINTS: ClassVar[bool] = False  # penalties only: asking for hard limits is an error
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {
-        "max_iter": 20,  # the iteration cap (RCPROP's I_max)
-        "tol": 1e-6,  # stop on max |g| <= tol (RCPROP's delta)
-        "line_search": "armijo",  # armijo | none (the full Gauss-Newton step)
-        "max_ls": 40,  # rejected trials per iteration before STALLED
-        "reg": 1e-10,  # fixed regularisation added to the diagonal of J_r' J_r
-        # Levenberg-Marquardt damping of the first retry after a rejected Gauss-Newton step,
-        # doubled at each further retry; 0: halve the step instead
-        "lm": 0.1,
-    }
-    #: What the harness's timer holds for this call path (the report prints it per solver).
-    TIMED_REGION: ClassVar[str] = (
-        "one call of numba-compiled code that writes the state and reference window into the "
-        "parameter vector and runs the loop, which calls the generated C of the residuals and "
-        "their Jacobian through a function pointer and returns the input, cost, max|g|, iteration "
-        "count and exit code; the trace array is read after the timer"
+    info: ClassVar[SolverInfo] = SolverInfo(
+        name="gauss_newton",
+        description=(
+            "Gauss-Newton SQP on the shared residuals: Cholesky of J_r'J_r + reg I, Armijo, "
+            "LM damping."
+        ),
+        options=GaussNewtonOptions,
+        notes=(
+            "numba-compiled Gauss-Newton loop calling CasADi-generated C of the shared residual "
+            "vector and its Jacobian through a function pointer (RCPROP's call path); Cholesky "
+            "of J_r'J_r + reg I; Armijo (c1 = 1e-4) on the Gauss-Newton step, then on "
+            "Levenberg-Marquardt steps of growing damping (lm > 0) or halved steps (lm = 0); or "
+            "full steps"
+        ),
+        timed_region=(
+            "one call of numba-compiled code that writes the state and reference window into the "
+            "parameter vector and runs the loop, which calls the generated C of the residuals "
+            "and their Jacobian through a function pointer and returns the input, cost, max|g|, "
+            "iteration count and exit code; the trace array is read after the timer"
+        ),
+        hard_constraints=False,  # penalties only: asking for hard limits is an error
+        # max_iter = 1 is RTI
+        ladder={"max_iter": (1, 2, 3, 5, 10), "tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)},
     )
     #: Per iteration: ``cost``, ``measure`` (max|g|), ``backtrack`` (trials rejected before the
     #: step taken), ``step`` (its length ``t``), ``damping`` (its Levenberg-Marquardt ``lam``).
     TRACE_FIELDS: ClassVar[tuple[str, ...]] = ("cost", "measure", "backtrack", "step", "damping")
-    #: The accuracy knobs a work-precision study sweeps (``run --precision``): max_iter = 1 is RTI.
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {
-        "max_iter": (1, 2, 3, 5, 10),
-        "tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10),
-    }
-    NOTES: ClassVar[str] = (
-        "numba-compiled Gauss-Newton loop calling CasADi-generated C of the shared residual vector "
-        "and its Jacobian through a function pointer (RCPROP's call path); Cholesky of "
-        "J_r'J_r + reg I; Armijo (c1 = 1e-4) on the Gauss-Newton step, then on Levenberg-Marquardt "
-        "steps of growing damping (lm > 0) or halved steps (lm = 0); or full steps"
-    )
 
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        p = cls.name
-        require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
-        require(o["tol"] >= 0.0, f"{p}.tol must be >= 0, got {o['tol']}")
-        require(
-            o["line_search"] in ("armijo", "none"),
-            f"{p}.line_search must be armijo or none, got {o['line_search']!r}",
-        )
-        require(o["max_ls"] >= 0, f"{p}.max_ls must be >= 0, got {o['max_ls']}")
-        require(o["reg"] >= 0.0, f"{p}.reg must be >= 0, got {o['reg']}")
-        require(o["lm"] >= 0.0, f"{p}.lm must be >= 0, got {o['lm']}")
-
-    def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+    def kernel_setup(self) -> KernelSetup:
         from solvers.compiled.loop import require_penalties
 
-        require_penalties(self.name, ocp)
+        ocp, o = self.ocp, self.options
+        require_penalties(self.info.name, ocp)
         from solvers.compiled.ccall import function_address
         from solvers.compiled.codegen import load_residual_jacobian, residual_jacobian_function
         from solvers.compiled.gn_kernel import O_MAX_ITER, TRACE_COLS, gn_entry, gn_solve
 
-        self._solve, self._entry = gn_solve, gn_entry
-        self._status = exit_status()
-        self.ocp = ocp
-        self.options = dict(options)
-        o = self.options
         f = residual_jacobian_function(ocp)
-        self._lib, fn = load_residual_jacobian(f)  # the library stays loaded with self
-        self._fg = function_address(fn)
+        lib, fn = load_residual_jacobian(f)  # the library stays loaded with the backend
         n_r, n_u = f.nnz_out(0), ocp.spec.n_u
-        self._r = np.empty(n_r)
-        self._jac = np.empty(n_r * n_u)  # column-major n_r x n_u
-        self._p = np.zeros(ocp.spec.n_p)
-        self._opt = np.array(
+        opt = np.array(
             [
                 o["max_iter"],
                 o["tol"],
@@ -142,10 +135,19 @@ class GaussNewton(CompiledLoop):
                 C1,
             ]
         )
-        self._trace = np.full((o["max_iter"] + 1, TRACE_COLS), np.nan)
-        self._buffers = (self._r, self._jac)
-        self._cap = O_MAX_ITER
-        self._load_kernel()
+        return KernelSetup(
+            gn_solve,
+            gn_entry,
+            exit_status(),
+            fn=function_address(fn),
+            p=np.zeros(ocp.spec.n_p),
+            opt=opt,
+            cap=O_MAX_ITER,
+            trace=np.full((o["max_iter"] + 1, TRACE_COLS), np.nan),
+            # the residuals and their Jacobian (column-major n_r x n_u)
+            buffers=(np.empty(n_r), np.empty(n_r * n_u)),
+            library=lib,
+        )
 
 
 class Rti(GaussNewton):
@@ -155,10 +157,16 @@ class Rti(GaussNewton):
     Armijo line search, regularisation and tolerance as ``gauss_newton``'s defaults.
     """
 
-    name: ClassVar[str] = "rti"
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {**GaussNewton.DEFAULTS, "max_iter": 1}
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {}  # one point: gauss_newton's max_iter = 1
-    NOTES: ClassVar[str] = (
-        "real-time iteration preset: gauss_newton with max_iter = 1 (one Gauss-Newton step from "
-        "the shifted previous solution each step), same compiled loop and C"
+    info: ClassVar[SolverInfo] = dataclasses.replace(
+        GaussNewton.info,
+        name="rti",
+        description=(
+            "The real-time iteration (RTI) preset of fast NMPC: gauss_newton with max_iter = 1."
+        ),
+        options=RtiOptions,
+        notes=(
+            "real-time iteration preset: gauss_newton with max_iter = 1 (one Gauss-Newton step "
+            "from the shifted previous solution each step), same compiled loop and C"
+        ),
+        ladder={},  # one point: gauss_newton's max_iter = 1
     )

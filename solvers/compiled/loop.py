@@ -1,45 +1,93 @@
 """What the compiled backends (RCPROP's, the first-order and Gauss-Newton numba loops) share outside
-the loop; :class:`CompiledLoop`, the backend around such a loop."""
+the loop; :class:`CompiledLoop`, the backend around such a loop, and :class:`KernelSetup`, what a
+backend hands it."""
 
 from __future__ import annotations
 
+import abc
 import time
-from collections.abc import Callable
-from typing import Any, ClassVar
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from solvers.base import SolveResult
+from solvers.base import Solver, SolveResult, Status, required
 from solvers.errors import ConfigError
 from solvers.problem.model import NX
 
+if TYPE_CHECKING:
+    from solvers.problem.ocp import OCP
 
-class CompiledLoop:
-    """The backend around a numba-compiled loop ``kernel(fn, warm, p, opt, *buffers, trace) -> (u,
-    J, max|g|, iterations, backtracks, exit code)`` that calls the shared problem's generated C
-    through the function pointer ``fn``: the cost and gradient (RPROP, RCPROP, iRprop-, gradient
-    descent, Nesterov) or the residuals and their Jacobian (Gauss-Newton, RTI).
+#: What the harness's timer holds for a compiled loop on the cost and gradient (the report prints
+#: it per solver).
+TIMED_REGION = (
+    "one call of numba-compiled code that writes the state and reference window into the "
+    "parameter vector and runs the loop, which calls the generated C of the cost and gradient "
+    "through a function pointer and returns the input, cost, max|g|, iteration count and exit "
+    "code; the trace array is read after the timer"
+)
 
-    A subclass's ``__init__`` sets ``ocp``, ``_solve`` (the kernel), ``_entry`` (the same loop
-    called as ``entry(table, warm, state, window)``, which writes the parameter vector first, see
-    :func:`solvers.compiled.rcprop_kernel.rprop_entry`: what :meth:`solve` calls), ``_status`` (exit code
-    -> Status), ``_fg`` (the function's address), ``_p`` (the parameter buffer, the state and
-    window from ``_p0`` on), ``_opt`` (the kernel's options vector, ``_opt[_cap]`` its iteration
-    cap), ``_buffers`` (work arrays the kernel fills, if any) and ``_trace``, then calls
-    :meth:`_load_kernel`; and declares ``TRACE_FIELDS`` (the trace array's columns).
+
+@dataclass(frozen=True)
+class KernelSetup:
+    """Everything :class:`CompiledLoop` needs to run a backend's compiled loop.
+
+    Attributes:
+        solve: the loop, ``solve(fn, warm, p, opt, *buffers, trace) -> (u, J, max|g|, iterations,
+            backtracks, exit code)`` on a packed parameter vector.
+        entry: the same loop called as ``entry(table, warm, state, window)``, which writes the
+            parameter vector first (see :func:`solvers.compiled.rcprop_kernel.rprop_entry`): what
+            :meth:`CompiledLoop.solve` calls.
+        statuses: exit code -> the project's status.
+        fn: the address of the generated (or hand-written) C function the loop calls.
+        p: the parameter buffer; the state and window are written into it from ``p0`` on.
+        opt: the loop's options vector.
+        cap: where ``opt`` holds the iteration cap (a ``--trace`` pass lowers it).
+        trace: the trace array the loop fills, one row per iteration, ``TRACE_FIELDS`` columns.
+        buffers: work arrays the loop fills, passed between ``opt`` and ``trace``.
+        p0: where the state starts in ``p`` (after the packed problem of a hand-written gradient).
+        library: what ``fn`` lives in (a loaded shared library), kept alive with the backend.
     """
 
-    TRACE_FIELDS: ClassVar[tuple[str, ...]] = ()
-    #: What the harness's timer holds for this call path (the report prints it per solver).
-    TIMED_REGION: ClassVar[str] = (
-        "one call of numba-compiled code that writes the state and reference window into the "
-        "parameter vector and runs the loop, which calls the generated C of the cost and gradient "
-        "through a function pointer and returns the input, cost, max|g|, iteration count and exit "
-        "code; the trace array is read after the timer"
-    )
+    solve: Callable[..., tuple[Any, ...]]
+    entry: Callable[..., tuple[Any, ...]]
+    statuses: Mapping[int, Status]
+    fn: int
+    p: np.ndarray
+    opt: np.ndarray
+    cap: int
+    trace: np.ndarray
+    buffers: tuple[np.ndarray, ...] = ()
+    p0: int = 0
+    library: Any = None
+
+
+class CompiledLoop(Solver):
+    """The backend around a numba-compiled loop that calls the shared problem's generated C
+    through a function pointer: the cost and gradient (RPROP, RCPROP, iRprop-, gradient descent,
+    Nesterov) or the residuals and their Jacobian (Gauss-Newton, RTI).
+
+    A subclass declares ``info`` and ``TRACE_FIELDS`` and writes :meth:`kernel_setup`; the
+    constructor calls it, then compiles the loop (or loads it from numba's cache) by solving once.
+    """
+
+    #: The trace array's columns, in order (each iteration's row of :meth:`trace`).
+    TRACE_FIELDS: ClassVar[tuple[str, ...]] = required("the trace array's columns")
     _last: KernelResult | None = None
-    _p0 = 0  # where the state starts in the parameter vector
-    _buffers: tuple[np.ndarray, ...] = ()
+
+    def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+        super().__init__(ocp, options)
+        k = self.kernel_setup()
+        self._solve, self._entry, self._status = k.solve, k.entry, dict(k.statuses)
+        self._fg, self._p, self._opt, self._cap = k.fn, k.p, k.opt, k.cap
+        self._trace, self._buffers, self._p0, self._lib = k.trace, k.buffers, k.p0, k.library
+        self._load_kernel()
+
+    @abc.abstractmethod
+    def kernel_setup(self) -> KernelSetup:
+        """The compiled loop for ``self.ocp`` and ``self.options``, with its buffers (build time:
+        code generation and loading happen here)."""
 
     def _load_kernel(self) -> None:
         """The zero warm start, and one solve from it at rest through each entry (the kernel on a
@@ -56,10 +104,6 @@ class CompiledLoop:
         # the fixed inputs of _entry in one int64 array, which keeps the arrays it points to
         self._table = buffer_table(self._fg, o, self._p, self._opt, *self._buffers, self._trace)
         self._entry(self._table, self._zeros, np.zeros(NX), np.zeros(self._p_ref.shape))
-
-    @property
-    def native_options(self) -> dict[str, Any]:
-        return {}
 
     def _param(self, state: np.ndarray, ref_window: np.ndarray) -> np.ndarray:
         """The parameter vector, written into one reused buffer (no allocation)."""
@@ -213,6 +257,6 @@ def trace_rows(trace, iterations: int, columns: tuple[str, ...]) -> list[dict[st
 
 def require_penalties(name: str, ocp: Any) -> None:
     """A compiled loop minimises the penalised cost only: hard constraints are a ConfigError (the
-    planner refuses them earlier through the backend's ``HARD_CONSTRAINTS = False``)."""
+    planner refuses them earlier through the backend's ``info.hard_constraints = False``)."""
     if ocp.spec.constraints == "hard":
         raise ConfigError(f'{name} has no hard constraints: use constraints = "penalty" or "none"')

@@ -34,17 +34,15 @@ non-finite cost or gradient -> NONFINITE.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any, ClassVar
+import dataclasses
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from solvers.base import Status
-from solvers.compiled.loop import CompiledLoop, exit_statuses
-from solvers.registry import require
-
-if TYPE_CHECKING:
-    from solvers.problem.ocp import OCP
+from solvers.base import SolverInfo, Status
+from solvers.checks import checked
+from solvers.compiled.loop import TIMED_REGION, CompiledLoop, KernelSetup, exit_statuses
 
 
 def exit_status() -> dict[int, Status]:
@@ -58,32 +56,58 @@ def exit_status() -> dict[int, Status]:
 VARIANTS = ("rprop", "irprop-")
 
 
+@dataclass(frozen=True)
+class RcpropOptions:
+    """The paper's options (Algorithm 1, eq. 19-20), shared by every RPROP backend."""
+
+    eta_plus: float = checked(1.6, gt=1)
+    eta_minus: float = checked(0.5, gt=0, lt=1)
+    Delta_min: float = checked(1e-10, gt=0)
+    Delta_max: float = checked(15.0, at_least="Delta_min")
+    delta: float = checked(1e-6, ge=0)
+    I_max: int = checked(20, ge=1)
+    Delta_0: float = checked(0.1, gt=0)
+    # codegen: the shared CasADi problem's cost and gradient as generated C (needs a C
+    # compiler); handwritten: the costate recursion of solvers.problem.adjoint, tested equal to it
+    gradient: str = checked("codegen", choices=("codegen", "handwritten"))
+
+
+@dataclass(frozen=True)
+class RpropOptions(RcpropOptions):
+    """RCPROP's options and the variant."""
+
+    # rprop: eq. 20's weight-backtracking on a sign change; irprop-: Igel and Hüsken's
+    # iRprop-, no step on that coordinate instead
+    variant: str = checked("rprop", choices=VARIANTS)
+
+
+@dataclass(frozen=True)
+class IrpropOptions(RpropOptions):
+    """The ``irprop`` preset: ``variant = "irprop-"``."""
+
+    variant: str = checked("irprop-", choices=VARIANTS)
+
+
 class Rprop(CompiledLoop):
     """Plain RPROP (eq. 19-20): per-coordinate sign test, no global backtracking (or iRprop-)."""
 
-    name: ClassVar[str] = "rprop"
+    info: ClassVar[SolverInfo] = SolverInfo(
+        name="rprop",
+        description=(
+            "Plain RPROP (eq. 19-20): per-coordinate sign test, no global backtracking "
+            "(or iRprop-)."
+        ),
+        options=RpropOptions,
+        notes=(
+            "plain RPROP (eq. 19-20) in the same compiled loop as rcprop (variant = irprop-: "
+            "iRprop-, Igel and Hüsken 2000); returns the lowest-cost point it evaluated"
+        ),
+        timed_region=TIMED_REGION,
+        hard_constraints=False,  # penalties only: asking for hard limits is an error
+        ladder={"I_max": (1, 2, 5, 10, 20, 50, 100, 200)},
+    )
+    #: Global backtracking (RCPROP) or none (RPROP, iRprop-).
     ROBUST: ClassVar[bool] = False
-    HARD_CONSTRAINTS: ClassVar[bool] = False  # penalties only: asking for hard limits is an error
-    _COMMON: ClassVar[Mapping[str, Any]] = {
-        "eta_plus": 1.6,
-        "eta_minus": 0.5,
-        "Delta_min": 1e-10,
-        "Delta_max": 15.0,
-        "delta": 1e-6,
-        "I_max": 20,
-        "Delta_0": 0.1,
-        # codegen: the shared CasADi problem's cost and gradient as generated C (needs a C
-        # compiler); handwritten: the costate recursion of solvers.problem.adjoint, tested equal to it
-        "gradient": "codegen",
-    }
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {
-        **_COMMON,
-        # rprop: eq. 20's weight-backtracking on a sign change; irprop-: Igel and Hüsken's
-        # iRprop-, no step on that coordinate instead
-        "variant": "rprop",
-    }
-    #: The accuracy knob a work-precision study sweeps (``run --precision``).
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"I_max": (1, 2, 5, 10, 20, 50, 100, 200)}
     TRACE_FIELDS: ClassVar[tuple[str, ...]] = (
         "cost",
         "measure",
@@ -91,40 +115,12 @@ class Rprop(CompiledLoop):
         "delta_max",
         "backtrack",
     )
-    NOTES: ClassVar[str] = (
-        "plain RPROP (eq. 19-20) in the same compiled loop as rcprop (variant = irprop-: "
-        "iRprop-, Igel and Hüsken 2000); returns the lowest-cost point it evaluated"
-    )
 
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        p = cls.name
-        require(o["eta_plus"] > 1.0, f"{p}.eta_plus must be > 1, got {o['eta_plus']}")
-        require(
-            0.0 < o["eta_minus"] < 1.0, f"{p}.eta_minus must be in (0, 1), got {o['eta_minus']}"
-        )
-        require(o["Delta_min"] > 0.0, f"{p}.Delta_min must be > 0, got {o['Delta_min']}")
-        require(
-            o["Delta_max"] >= o["Delta_min"],
-            f"{p}.Delta_max must be >= Delta_min, got {o['Delta_max']}",
-        )
-        require(o["Delta_0"] > 0.0, f"{p}.Delta_0 must be > 0, got {o['Delta_0']}")
-        require(o["delta"] >= 0.0, f"{p}.delta must be >= 0, got {o['delta']}")
-        require(o["I_max"] >= 1, f"{p}.I_max must be >= 1, got {o['I_max']}")
-        require(
-            o["gradient"] in ("codegen", "handwritten"),
-            f"{p}.gradient must be codegen or handwritten, got {o['gradient']!r}",
-        )
-        if "variant" in cls.DEFAULTS:  # rcprop has none
-            require(
-                o["variant"] in VARIANTS,
-                f"{p}.variant must be {' or '.join(VARIANTS)}, got {o['variant']!r}",
-            )
-
-    def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
+    def kernel_setup(self) -> KernelSetup:
         from solvers.compiled.loop import require_penalties
 
-        require_penalties(self.name, ocp)
+        ocp, o = self.ocp, self.options
+        require_penalties(self.info.name, ocp)
         from solvers.compiled.ccall import function_address
         from solvers.compiled.rcprop_kernel import (
             O_IMAX,
@@ -136,31 +132,20 @@ class Rprop(CompiledLoop):
         )
         from solvers.problem.adjoint import cost_grad_ptr, handwritten_param, pack
 
-        self.ocp = ocp
-        self.options = dict(options)
-        o = self.options
-        self._solve, self._entry = (
+        solve, entry = (
             (irprop_minus_solve, irprop_minus_entry)
             if o.get("variant") == "irprop-"
             else (rprop_solve, rprop_entry)
         )
-        self._status = exit_status()
         if o["gradient"] == "codegen":
             from solvers.compiled.codegen import load_cost_grad
 
-            self._lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with self
-            self._prm = None
+            lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with the backend
+            prm = None
         else:
-            self._lib, fn = None, cost_grad_ptr.ctypes
-            self._prm = pack(ocp.spec)
-        self._fg = function_address(fn)
-        self._p0 = 0 if self._prm is None else self._prm.size
-        self._p = (
-            handwritten_param(self._prm, np.zeros(ocp.spec.n_p))
-            if self._prm is not None
-            else np.zeros(ocp.spec.n_p)
-        )
-        self._opt = np.array(
+            lib, fn = None, cost_grad_ptr.ctypes
+            prm = pack(ocp.spec)
+        opt = np.array(
             [
                 o["eta_plus"],
                 o["eta_minus"],
@@ -172,33 +157,60 @@ class Rprop(CompiledLoop):
                 1.0 if self.ROBUST else 0.0,
             ]
         )
-        self._trace = np.full((o["I_max"] + 1, TRACE_COLS), np.nan)
-        self._cap = O_IMAX
-        self._load_kernel()
+        return KernelSetup(
+            solve,
+            entry,
+            exit_status(),
+            fn=function_address(fn),
+            p=(
+                handwritten_param(prm, np.zeros(ocp.spec.n_p))
+                if prm is not None
+                else np.zeros(ocp.spec.n_p)
+            ),
+            opt=opt,
+            cap=O_IMAX,
+            trace=np.full((o["I_max"] + 1, TRACE_COLS), np.nan),
+            p0=0 if prm is None else prm.size,
+            library=lib,
+        )
 
 
 class Irprop(Rprop):
     """iRprop- (Igel and Hüsken 2000): rprop with variant = irprop-, no weight-backtracking."""
 
-    name: ClassVar[str] = "irprop"
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {**Rprop.DEFAULTS, "variant": "irprop-"}
-    NOTES: ClassVar[str] = (
-        "iRprop- preset (rprop with variant = irprop-): on a sign change the step of that "
-        "coordinate shrinks and its stored derivative is zeroed (no step on it that iteration); "
-        "same compiled loop machinery, C and stop rule as rprop; returns the lowest-cost point "
-        "it evaluated"
+    info: ClassVar[SolverInfo] = dataclasses.replace(
+        Rprop.info,
+        name="irprop",
+        description=(
+            "iRprop- (Igel and Hüsken 2000): rprop with variant = irprop-, no "
+            "weight-backtracking."
+        ),
+        options=IrpropOptions,
+        notes=(
+            "iRprop- preset (rprop with variant = irprop-): on a sign change the step of that "
+            "coordinate shrinks and its stored derivative is zeroed (no step on it that "
+            "iteration); same compiled loop machinery, C and stop rule as rprop; returns the "
+            "lowest-cost point it evaluated"
+        ),
     )
 
 
 class Rcprop(Rprop):
     """RCPROP, Algorithm 1: sign-based steps with global backtracking (docs/paper.md#rcprop-algorithm-1)."""
 
-    name: ClassVar[str] = "rcprop"
-    ROBUST: ClassVar[bool] = True
-    DEFAULTS: ClassVar[Mapping[str, Any]] = dict(Rprop._COMMON)  # the paper's options, no variant
-    NOTES: ClassVar[str] = (
-        "numba-compiled Algorithm 1 loop calling the cost and gradient through a C function "
-        "pointer: CasADi-generated C of the shared problem (gradient = codegen, default) or the "
-        "hand-written costate recursion, eq. 9-11/17-18 (gradient = handwritten); Delta_0 restarts "
-        "every closed-loop step"
+    info: ClassVar[SolverInfo] = dataclasses.replace(
+        Rprop.info,
+        name="rcprop",
+        description=(
+            "RCPROP, Algorithm 1: sign-based steps with global backtracking "
+            "(docs/paper.md#rcprop-algorithm-1)."
+        ),
+        options=RcpropOptions,  # the paper's options, no variant
+        notes=(
+            "numba-compiled Algorithm 1 loop calling the cost and gradient through a C function "
+            "pointer: CasADi-generated C of the shared problem (gradient = codegen, default) or "
+            "the hand-written costate recursion, eq. 9-11/17-18 (gradient = handwritten); "
+            "Delta_0 restarts every closed-loop step"
+        ),
     )
+    ROBUST: ClassVar[bool] = True

@@ -8,28 +8,37 @@ use ``sqp`` and its ``qpsol`` option.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import Any, ClassVar
+import dataclasses
+from dataclasses import dataclass
+from typing import ClassVar
 
-from solvers.nlpsol.sqp import Sqp
-from solvers.plugins import Plugin
-from solvers.registry import require
+from solvers.base import Plugin, SolverInfo
+from solvers.checks import checked
+from solvers.nlpsol.sqp import Sqp, SqpOptions
+
+
+@dataclass(frozen=True)
+class ActiveSetOptions(SqpOptions):
+    """sqp's options, with qpOASES the only QP solver."""
+
+    qpsol: str = checked(
+        "qpoases",
+        choices=("qpoases",),
+        note="active_set is sqp with qpOASES; use sqp.qpsol for another",
+    )
 
 
 class ActiveSet(Sqp):
     """sqpmethod + qpOASES, Gauss-Newton Hessian by default."""
 
-    name: ClassVar[str] = "active_set"
-    NOTES: ClassVar[str] = (
-        "CasADi nlpsol('sqpmethod') with qpOASES; Gauss-Newton Hessian through a custom hess_lag "
-        "(exact Hessian diverged at long horizons); primal warm start; output silenced"
+    info: ClassVar[SolverInfo] = dataclasses.replace(
+        Sqp.info,
+        name="active_set",
+        description="sqpmethod + qpOASES, Gauss-Newton Hessian by default.",
+        options=ActiveSetOptions,
+        notes=(
+            "CasADi nlpsol('sqpmethod') with qpOASES; Gauss-Newton Hessian through a custom "
+            "hess_lag (exact Hessian diverged at long horizons); primal warm start; output silenced"
+        ),
+        choices={"qpsol": (Plugin("qpoases", "conic"),)},
     )
-    CHOICES: ClassVar[Mapping[str, tuple[Plugin, ...]]] = {"qpsol": (Plugin("qpoases", "conic"),)}
-
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        super().check_options(o)
-        require(
-            o["qpsol"] == "qpoases",
-            f"active_set is sqp with qpOASES, got qpsol {o['qpsol']!r}; use sqp.qpsol for another",
-        )

@@ -28,48 +28,55 @@ BUDGET_EXHAUSTED; SOLVER_RET_NAN (NotFinite) and anything else (NoProgress, an e
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from solvers.base import Status
-from solvers.nlpsol.backend import NlpsolBackend, jit_options
-from solvers.registry import require
+from solvers.base import Plugin, SolverInfo, Status
+from solvers.checks import checked
+from solvers.nlpsol.backend import TIMED_REGION, NlpsolBackend, jit_options
+
+
+@dataclass(frozen=True)
+class AlpaqaOptions:
+    """alpaqa's options as this backend offers them."""
+
+    # alm.tolerance and alm.dual_tolerance (alpaqa's default: 1e-5)
+    tol: float = checked(1e-8, gt=0)
+    # panoc.max_iter, per outer iteration (alpaqa's default: 100)
+    max_iter: int = checked(1000, ge=1)
+    memory: int = checked(10, ge=1)  # lbfgs.memory (alpaqa's default)
+    shooting: str = checked("single", choices=("single", "multiple"))
+    jit: bool = checked(False)  # CasADi's default: functions evaluated by its virtual machine
+    # further {"alm": {..}, "panoc": {..}, "lbfgs": {..}} entries, merged
+    native: dict[str, Any] = checked(factory=dict, choices=("alm", "panoc", "lbfgs"))
 
 
 class Alpaqa(NlpsolBackend):
     """alpaqa's PANOC in an augmented Lagrangian (L-BFGS directions), single shooting by default."""
 
-    name: ClassVar[str] = "alpaqa"
-    PLUGIN: ClassVar[str] = "alpaqa"
-    HARD_CONSTRAINTS: ClassVar[bool] = True
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {
-        "tol": 1e-8,  # alm.tolerance and alm.dual_tolerance (alpaqa's default: 1e-5)
-        "max_iter": 1000,  # panoc.max_iter, per outer iteration (alpaqa's default: 100)
-        "memory": 10,  # lbfgs.memory (alpaqa's default)
-        "shooting": "single",
-        "jit": False,  # CasADi's default: functions evaluated by its virtual machine
-        "native": {},  # further {"alm": {..}, "panoc": {..}, "lbfgs": {..}} entries, merged
-    }
-    #: The accuracy knobs a work-precision study sweeps (``run --precision``).
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)}
-    NOTES: ClassVar[str] = (
-        "CasADi nlpsol('alpaqa'): ALM + PANOC with L-BFGS; tol -> alm.tolerance and "
-        "dual_tolerance, max_iter -> panoc.max_iter, memory -> lbfgs.memory, the rest alpaqa's "
-        "defaults (the plugin before casadi 3.6.4 hard-coded tolerance 1e-10, L-BFGS memory 2, "
-        "ignored max_iter and printed after every solve; this one prints only with verbose); "
-        "iterations = gradient evaluations; primal warm start"
+    info: ClassVar[SolverInfo] = SolverInfo(
+        name="alpaqa",
+        description=(
+            "alpaqa's PANOC in an augmented Lagrangian (L-BFGS directions), single shooting by "
+            "default."
+        ),
+        options=AlpaqaOptions,
+        notes=(
+            "CasADi nlpsol('alpaqa'): ALM + PANOC with L-BFGS; tol -> alm.tolerance and "
+            "dual_tolerance, max_iter -> panoc.max_iter, memory -> lbfgs.memory, the rest "
+            "alpaqa's defaults (the plugin before casadi 3.6.4 hard-coded tolerance 1e-10, L-BFGS "
+            "memory 2, ignored max_iter and printed after every solve; this one prints only with "
+            "verbose); iterations = gradient evaluations; primal warm start"
+        ),
+        timed_region=TIMED_REGION,
+        ladder={"tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)},
+        plugins=(Plugin("alpaqa", "nlpsol"),),
     )
+    PLUGIN: ClassVar[str] = "alpaqa"
     STATUS_MAP: ClassVar[Mapping[str, Status]] = {
         "SOLVER_RET_SUCCESS": Status.CONVERGED,
         "SOLVER_RET_LIMITED": Status.BUDGET_EXHAUSTED,
     }
-
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        super().check_options(o)
-        require(o["tol"] > 0, f"alpaqa.tol must be > 0, got {o['tol']}")
-        require(o["memory"] >= 1, f"alpaqa.memory must be >= 1, got {o['memory']}")
-        bad = sorted(set(o["native"]) - {"alm", "panoc", "lbfgs"})
-        require(not bad, f"alpaqa.native takes alm, panoc and lbfgs tables only, got {bad}")
 
     def status(self, stats: Mapping[str, Any]) -> tuple[Status, Any]:
         native = stats.get("unified_return_status", "")

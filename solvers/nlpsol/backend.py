@@ -1,11 +1,13 @@
 """What the CasADi ``nlpsol`` backends (IPOPT, sqpmethod) share: transcription, call, result.
 
-A subclass names its plugin, its own options (``DEFAULTS``), the native options it hands to CasADi,
-and how the plugin's ``return_status`` strings map onto :class:`~solvers.base.Status`.
+A subclass declares its ``info`` (its options among them), names its plugin (``PLUGIN``), writes
+the native options it hands to CasADi (:meth:`NlpsolBackend.native`), and maps the plugin's
+``return_status`` strings onto :class:`~solvers.base.Status` (``STATUS_MAP``).
 """
 
 from __future__ import annotations
 
+import abc
 import os
 import sys
 import tempfile
@@ -16,14 +18,19 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from solvers import plugins
-from solvers.base import SolveResult, Status
+from solvers.base import Solver, SolveResult, Status
 from solvers.errors import SolverBuildError
-from solvers.plugins import Plugin
-from solvers.registry import require
 
 if TYPE_CHECKING:
     from solvers.problem.ocp import OCP
+
+#: What the harness's timer holds for the nlpsol call path (the report prints it per solver).
+TIMED_REGION = (
+    "through CasADi's Python binding: the parameter vector (numpy), the multiple-shooting lift "
+    "where used, the nlpsol call (inputs converted to DM, the solve, outputs back), the input "
+    "read out; the return status, iteration count and t_wall_total (CasADi's stats()) are read "
+    "after the timer, before the next solve, and so is the per-iteration trace"
+)
 
 
 @contextmanager
@@ -57,58 +64,28 @@ def jit_options(jit: bool) -> dict[str, Any]:
     return {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
 
 
-class NlpsolBackend:
+class NlpsolBackend(Solver):
     """Base of the nlpsol backends. Not registered itself."""
 
-    name: ClassVar[str] = ""
+    #: The nlpsol plugin's name in CasADi (``ca.nlpsol(name, PLUGIN, ...)``).
     PLUGIN: ClassVar[str] = ""
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {}
-    NOTES: ClassVar[str] = ""
+    #: The plugin's ``return_status`` strings -> the project's status (anything else: FAILED).
     STATUS_MAP: ClassVar[Mapping[str, Status]] = {}
-    #: What the harness's timer holds for this call path (the report prints it per solver).
-    TIMED_REGION: ClassVar[str] = (
-        "through CasADi's Python binding: the parameter vector (numpy), the multiple-shooting lift "
-        "where used, the nlpsol call (inputs converted to DM, the solve, outputs back), the input "
-        "read out; the return status, iteration count and t_wall_total (CasADi's stats()) are read "
-        "after the timer, before the next solve, and so is the per-iteration trace"
-    )
-    #: The transcriptions ``shooting`` may name (:meth:`transcription` builds them).
-    SHOOTINGS: ClassVar[tuple[str, ...]] = ("single", "multiple")
-    #: The CasADi plugins the backend needs (:mod:`solvers.plugins`; default: ``PLUGIN`` alone) and
-    #: the options that choose one (``CHOICES``, e.g. ``sqp.qpsol``).
-    PLUGINS: ClassVar[tuple[Plugin, ...]] = ()
-    CHOICES: ClassVar[Mapping[str, tuple[Plugin, ...]]] = {}
-
-    def __init_subclass__(cls, **kwargs: Any) -> None:
-        super().__init_subclass__(**kwargs)
-        if "PLUGINS" not in cls.__dict__ and cls.PLUGIN and not cls.PLUGINS:
-            cls.PLUGINS = (Plugin(cls.PLUGIN, "nlpsol"),)
-
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        plugins.check(cls, o)
-        p = cls.name
-        require(
-            o["shooting"] in cls.SHOOTINGS,
-            f"{p}.shooting must be {' or '.join(repr(v) for v in cls.SHOOTINGS)}, "
-            f"got {o['shooting']!r}",
-        )
-        require(o["max_iter"] >= 1, f"{p}.max_iter must be >= 1, got {o['max_iter']}")
 
     def __init__(self, ocp: OCP, options: Mapping[str, Any]) -> None:
         import casadi as ca
 
-        self.ocp = ocp
-        self.options = dict(options)
+        super().__init__(ocp, options)
         self._multiple = self.options["shooting"] == "multiple"
         nlp = self.transcription()
         self._native = self.native(nlp)
         problem = {k: nlp[k] for k in ("x", "p", "f", "g")}
         try:
             with quiet_stdout():
-                self._solver = ca.nlpsol(self.name, self.PLUGIN, problem, self._native)
+                self._solver = ca.nlpsol(self.info.name, self.PLUGIN, problem, self._native)
         except RuntimeError as e:
-            raise SolverBuildError(f"{self.name}: CasADi could not build the solver: {e}") from e
+            name = self.info.name
+            raise SolverBuildError(f"{name}: CasADi could not build the solver: {e}") from e
         # converted once: handing numpy bounds to the solver converts them on every call (about
         # 30 us a solve here), which a real controller would not pay either
         self._bounds = {k: ca.DM(nlp[k]) for k in ("lbx", "ubx", "lbg", "ubg")}
@@ -120,9 +97,9 @@ class NlpsolBackend:
         self._pending: NlpsolResult | None = None  # the last result, until its stats are read
         self._traced: Any = None
 
+    @abc.abstractmethod
     def native(self, nlp: dict) -> dict[str, Any]:
         """The options handed to ``ca.nlpsol`` (all of them differ from CasADi's defaults)."""
-        raise NotImplementedError
 
     def transcription(self) -> dict:
         """The NLP of the ``shooting`` option, from :class:`~solvers.problem.ocp.OCP`."""
@@ -181,7 +158,7 @@ class NlpsolBackend:
             opts = {**self._native, "iteration_callback": self._callback}
             with quiet_stdout():
                 self._traced = ca.nlpsol(
-                    self.name + "_traced",
+                    self.info.name + "_traced",
                     self.PLUGIN,
                     {k: nlp[k] for k in ("x", "p", "f", "g")},
                     opts,

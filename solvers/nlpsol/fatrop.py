@@ -24,13 +24,14 @@ an exception inside fatrop (``return_status`` -1) -> FAILED.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
-from solvers.base import Status
-from solvers.nlpsol.backend import NlpsolBackend, jit_options
-from solvers.registry import require
+from solvers.base import Plugin, SolverInfo, Status
+from solvers.checks import checked
+from solvers.nlpsol.backend import TIMED_REGION, NlpsolBackend, jit_options
 
 #: fatrop's ``IpSolverReturnFlag`` (fatrop/ip_algorithm/ip_algorithm.hpp), by value.
 RETURN_FLAGS = (
@@ -44,38 +45,43 @@ RETURN_FLAGS = (
 )
 
 
+@dataclass(frozen=True)
+class FatropOptions:
+    """fatrop's options as this backend offers them."""
+
+    tol: float = checked(1e-8, gt=0)  # fatrop's default
+    max_iter: int = checked(1000, ge=1)  # fatrop's default
+    shooting: str = checked("stagewise", choices=("stagewise", "single"))
+    jit: bool = checked(False)  # CasADi's default: functions evaluated by its virtual machine
+    native: dict[str, Any] = checked(factory=dict)  # further fatrop options, passed verbatim
+
+
 class Fatrop(NlpsolBackend):
     """fatrop, a structure-exploiting interior point, on the stage-wise transcription by default."""
 
-    name: ClassVar[str] = "fatrop"
-    PLUGIN: ClassVar[str] = "fatrop"
-    HARD_CONSTRAINTS: ClassVar[bool] = True
-    SHOOTINGS: ClassVar[tuple[str, ...]] = ("stagewise", "single")
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {
-        "tol": 1e-8,  # fatrop's default
-        "max_iter": 1000,  # fatrop's default
-        "shooting": "stagewise",  # stagewise | single
-        "jit": False,  # CasADi's default: functions evaluated by its virtual machine
-        "native": {},  # further fatrop options, passed verbatim
-    }
-    #: The accuracy knobs a work-precision study sweeps (``run --precision``).
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)}
-    NOTES: ClassVar[str] = (
-        "CasADi nlpsol('fatrop'); stage-wise transcription with structure_detection = auto "
-        "(x0 pinned, the held input carried as a state after Nc) or single shooting; exact "
-        "Hessian; primal warm start; output silenced"
+    info: ClassVar[SolverInfo] = SolverInfo(
+        name="fatrop",
+        description=(
+            "fatrop, a structure-exploiting interior point, on the stage-wise transcription by "
+            "default."
+        ),
+        options=FatropOptions,
+        notes=(
+            "CasADi nlpsol('fatrop'); stage-wise transcription with structure_detection = auto "
+            "(x0 pinned, the held input carried as a state after Nc) or single shooting; exact "
+            "Hessian; primal warm start; output silenced"
+        ),
+        timed_region=TIMED_REGION,
+        ladder={"tol": (1e-2, 1e-4, 1e-6, 1e-8, 1e-10)},
+        plugins=(Plugin("fatrop", "nlpsol"),),
     )
+    PLUGIN: ClassVar[str] = "fatrop"
     STATUS_MAP: ClassVar[Mapping[str, Status]] = {
         "Success": Status.CONVERGED,
         "MaxIterExceeded": Status.BUDGET_EXHAUSTED,
         "StopAtAcceptablePoint": Status.ACCEPTABLE,
         "LocalInfeasibility": Status.INFEASIBLE,
     }
-
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        super().check_options(o)
-        require(o["tol"] > 0, f"fatrop.tol must be > 0, got {o['tol']}")
 
     def transcription(self) -> dict:
         if self.options["shooting"] == "stagewise":

@@ -11,30 +11,40 @@ Infeasible_Problem_Detected -> INFEASIBLE; anything else -> FAILED.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from solvers.base import Status
-from solvers.nlpsol.backend import NlpsolBackend, jit_options
-from solvers.registry import require
+from solvers.base import Plugin, SolverInfo, Status
+from solvers.checks import checked
+from solvers.nlpsol.backend import TIMED_REGION, NlpsolBackend, jit_options
+
+
+@dataclass(frozen=True)
+class IpoptOptions:
+    """IPOPT's options as this backend offers them."""
+
+    tol: float = checked(1e-8, gt=0)  # IPOPT's default
+    max_iter: int = checked(3000, ge=1)  # IPOPT's default
+    hessian: str = checked("exact", choices=("exact", "gauss_newton", "limited-memory"))
+    shooting: str = checked("single", choices=("single", "multiple"))
+    linear_solver: str = checked("mumps")  # IPOPT's default in the CasADi wheels
+    jit: bool = checked(False)  # CasADi's default: functions evaluated by its virtual machine
+    native: dict[str, Any] = checked(factory=dict)  # further ipopt.* options, passed verbatim
 
 
 class Ipopt(NlpsolBackend):
     """IPOPT, exact Hessian by default, single shooting by default."""
 
-    name: ClassVar[str] = "ipopt"
+    info: ClassVar[SolverInfo] = SolverInfo(
+        name="ipopt",
+        description="IPOPT, exact Hessian by default, single shooting by default.",
+        options=IpoptOptions,
+        notes="CasADi nlpsol('ipopt'); primal warm start; output silenced",
+        timed_region=TIMED_REGION,
+        ladder={"tol": (1e-2, 1e-3, 1e-4, 1e-6, 1e-8, 1e-10)},
+        plugins=(Plugin("ipopt", "nlpsol"),),
+    )
     PLUGIN: ClassVar[str] = "ipopt"
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {
-        "tol": 1e-8,  # IPOPT's default
-        "max_iter": 3000,  # IPOPT's default
-        "hessian": "exact",  # exact | gauss_newton | limited-memory
-        "shooting": "single",
-        "linear_solver": "mumps",  # IPOPT's default in the CasADi wheels
-        "jit": False,  # CasADi's default: functions evaluated by its virtual machine
-        "native": {},  # further ipopt.* options, passed verbatim
-    }
-    NOTES: ClassVar[str] = "CasADi nlpsol('ipopt'); primal warm start; output silenced"
-    #: The accuracy knob a work-precision study sweeps (``run --precision``).
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {"tol": (1e-2, 1e-3, 1e-4, 1e-6, 1e-8, 1e-10)}
     STATUS_MAP: ClassVar[Mapping[str, Status]] = {
         "Solve_Succeeded": Status.CONVERGED,
         "Solved_To_Acceptable_Level": Status.ACCEPTABLE,
@@ -45,15 +55,6 @@ class Ipopt(NlpsolBackend):
         "Feasible_Point_Found": Status.STALLED,
         "Infeasible_Problem_Detected": Status.INFEASIBLE,
     }
-
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        super().check_options(o)
-        require(o["tol"] > 0, f"ipopt.tol must be > 0, got {o['tol']}")
-        require(
-            o["hessian"] in ("exact", "gauss_newton", "limited-memory"),
-            f"ipopt.hessian must be exact, gauss_newton or limited-memory, got {o['hessian']!r}",
-        )
 
     def native(self, nlp: dict) -> dict[str, Any]:
         o = self.options

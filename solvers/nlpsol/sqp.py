@@ -23,12 +23,12 @@ anything else (QP failures, non-finite values) -> FAILED.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from solvers.base import Status
-from solvers.nlpsol.backend import NlpsolBackend, jit_options
-from solvers.plugins import Plugin
-from solvers.registry import require
+from solvers.base import Plugin, SolverInfo, Status
+from solvers.checks import checked
+from solvers.nlpsol.backend import TIMED_REGION, NlpsolBackend, jit_options
 
 _MULTIPLE = {"shooting": "multiple"}
 #: Every QP plugin of the casadi wheel considered for ``qpsol``; those with a reason do not work here.
@@ -68,50 +68,45 @@ QUIET: Mapping[str, dict[str, Any]] = {
 }
 
 
+@dataclass(frozen=True)
+class SqpOptions:
+    """sqpmethod's options as this backend offers them."""
+
+    # gauss_newton | exact (sqpmethod's own default is exact)
+    hessian: str = checked("gauss_newton", choices=("exact", "gauss_newton"))
+    max_iter: int = checked(50, ge=1)  # sqpmethod's default
+    tol_pr: float = checked(1e-6, gt=0)  # sqpmethod's default
+    tol_du: float = checked(1e-6, gt=0)  # sqpmethod's default
+    shooting: str = checked("single", choices=("single", "multiple"))
+    qpsol: str = checked("qpoases", choices=QPSOLS)  # sqpmethod's default
+    jit: bool = checked(False)  # CasADi's default: functions evaluated by its virtual machine
+    native: dict[str, Any] = checked(factory=dict)  # further sqpmethod options, passed verbatim
+
+
 class Sqp(NlpsolBackend):
     """CasADi sqpmethod with a chosen QP solver (qpsol), Gauss-Newton Hessian by default."""
 
-    name: ClassVar[str] = "sqp"
-    PLUGIN: ClassVar[str] = "sqpmethod"
-    DEFAULTS: ClassVar[Mapping[str, Any]] = {
-        "hessian": "gauss_newton",  # gauss_newton | exact (sqpmethod's own default is exact)
-        "max_iter": 50,  # sqpmethod's default
-        "tol_pr": 1e-6,  # sqpmethod's default
-        "tol_du": 1e-6,  # sqpmethod's default
-        "shooting": "single",
-        "qpsol": "qpoases",  # sqpmethod's default; one of QPSOLS
-        "jit": False,  # CasADi's default: functions evaluated by its virtual machine
-        "native": {},  # further sqpmethod options, passed verbatim
-    }
-    #: The accuracy knobs a work-precision study sweeps (``run --precision``).
-    LADDER: ClassVar[Mapping[str, tuple[Any, ...]]] = {
-        "max_iter": (1, 2, 3, 5, 10),
-        "tol_du": (1e-2, 1e-4, 1e-6, 1e-8),
-    }
-    NOTES: ClassVar[str] = (
-        "CasADi nlpsol('sqpmethod') with the QP solver qpsol; Gauss-Newton Hessian through a "
-        "custom hess_lag; primal warm start; output silenced"
+    info: ClassVar[SolverInfo] = SolverInfo(
+        name="sqp",
+        description=(
+            "CasADi sqpmethod with a chosen QP solver (qpsol), Gauss-Newton Hessian by default."
+        ),
+        options=SqpOptions,
+        notes=(
+            "CasADi nlpsol('sqpmethod') with the QP solver qpsol; Gauss-Newton Hessian through a "
+            "custom hess_lag; primal warm start; output silenced"
+        ),
+        timed_region=TIMED_REGION,
+        ladder={"max_iter": (1, 2, 3, 5, 10), "tol_du": (1e-2, 1e-4, 1e-6, 1e-8)},
+        plugins=(Plugin("sqpmethod", "nlpsol"),),
+        choices={"qpsol": QP_PLUGINS},
     )
+    PLUGIN: ClassVar[str] = "sqpmethod"
     STATUS_MAP: ClassVar[Mapping[str, Status]] = {
         "Solve_Succeeded": Status.CONVERGED,
         "Maximum_Iterations_Exceeded": Status.BUDGET_EXHAUSTED,
         "Search_Direction_Becomes_Too_Small": Status.STALLED,
     }
-    PLUGINS: ClassVar[tuple[Plugin, ...]] = (Plugin("sqpmethod", "nlpsol"),)
-    CHOICES: ClassVar[Mapping[str, tuple[Plugin, ...]]] = {"qpsol": QP_PLUGINS}
-
-    @classmethod
-    def check_options(cls, o: Mapping[str, Any]) -> None:
-        super().check_options(o)  # the declared plugins first: an unavailable qpsol says why
-        require(
-            o["hessian"] in ("exact", "gauss_newton"),
-            f"{cls.name}.hessian must be exact or gauss_newton, got {o['hessian']!r}",
-        )
-        require(o["tol_pr"] > 0 and o["tol_du"] > 0, f"{cls.name}.tol_pr and tol_du must be > 0")
-        require(
-            o["qpsol"] in QPSOLS,
-            f"{cls.name}.qpsol must be {' | '.join(QPSOLS)}, got {o['qpsol']!r}",
-        )
 
     def native(self, nlp: dict) -> dict[str, Any]:
         o = self.options

@@ -9,31 +9,42 @@ problem's CasADi ``cost_grad`` from Python.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from solvers.base import SolveResult, Status
-from solvers.registry import require
+from solvers.base import Solver, SolveResult, SolverInfo, Status
+from solvers.checks import checked
 
 
-class ToyLbfgs:
+@dataclass(frozen=True)
+class ToyOptions:
+    """Every option, its default and what a value must be."""
+
+    max_iter: int = checked(200, ge=1)
+    gtol: float = checked(1e-9, gt=0)
+
+
+class ToyLbfgs(Solver):
     """SciPy L-BFGS-B on the shared cost and gradient (an out-of-tree example backend)."""
 
-    name: ClassVar[str] = "toy_lbfgs"
-    HARD_CONSTRAINTS: ClassVar[bool] = False
-    DEFAULTS: ClassVar[dict[str, Any]] = {"max_iter": 200, "gtol": 1e-9}
-    NOTES: ClassVar[str] = "scipy.optimize L-BFGS-B calling the shared CasADi cost_grad"
+    info = SolverInfo(
+        name="toy_lbfgs",
+        description=(
+            "SciPy L-BFGS-B on the shared cost and gradient (an out-of-tree example backend)."
+        ),
+        options=ToyOptions,
+        notes="scipy.optimize L-BFGS-B calling the shared CasADi cost_grad",
+        hard_constraints=False,
+        timed_region="scipy.optimize.minimize from Python, each evaluation a CasADi call",
+        ladder={"max_iter": (5, 20, 50, 200)},
+    )
 
-    @classmethod
-    def check_options(cls, o: dict[str, Any]) -> None:
-        require(o["max_iter"] >= 1, f"toy_lbfgs.max_iter must be >= 1, got {o['max_iter']}")
-        require(o["gtol"] > 0, f"toy_lbfgs.gtol must be > 0, got {o['gtol']}")
-
-    def __init__(self, ocp: Any, options: dict[str, Any]) -> None:
+    def __init__(self, ocp, options):
+        super().__init__(ocp, options)  # self.ocp, self.options
         if ocp.spec.constraints == "hard":
             raise ValueError("toy_lbfgs takes penalties only")
-        self.ocp, self.options = ocp, dict(options)
         self._zeros = np.zeros(ocp.spec.n_u)
         self._rows: list[dict[str, float]] = []
 
