@@ -10,8 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.harness import replay
-from benchmarks.harness.closed_loop import call_cost, run_closed_loop
+from benchmarks.harness.closed_loop import call_cost, new_replays, run_closed_loop
 from benchmarks.harness.optimum import Optimum
 from benchmarks.harness.plan import Precision, plan
 from benchmarks.store import RunKey
@@ -49,14 +48,13 @@ class RecorderB(Recorder):
 
 @pytest.fixture
 def recorders():
+    """The two recorders registered, and one store of recordings for the test."""
     register(Recorder)
     register(RecorderB)
-    replay.clear()
-    yield
+    yield new_replays()
     for name in ("recorder_a", "recorder_b"):
         SOLVERS.pop(name)
         LOG.pop(name, None)
-    replay.clear()
 
 
 def short(name: str = "eight", **over):
@@ -66,10 +64,13 @@ def short(name: str = "eight", **over):
 def test_replay_gives_every_solver_the_same_states_windows_and_warm_starts(recorders):
     sc = short(replay="rcprop", suboptimality=False)
     ocp = OCP(sc.problem())
-    outs = {s: run_closed_loop(sc, s, "r", ocp, None) for s in ("recorder_a", "recorder_b")}
+    outs = {
+        s: run_closed_loop(sc, s, "r", ocp, None, replays=recorders)
+        for s in ("recorder_a", "recorder_b")
+    }
     a, b = LOG["recorder_a"][: sc.n_steps], LOG["recorder_b"][: sc.n_steps]
     assert len(a) == len(b) == sc.n_steps == 20
-    rec = replay.recording(sc)
+    rec = recorders.recording(sc)
     refs = sc.reference_trajectory(sc.n_steps + sc.spec.Np + 1)
     for j, ((qa, wa, ua), (qb, wb, ub)) in enumerate(zip(a, b)):
         assert np.array_equal(qa, qb) and np.array_equal(wa, wb)
@@ -90,14 +91,14 @@ def test_replay_gives_every_solver_the_same_states_windows_and_warm_starts(recor
 
 def test_the_recording_is_the_source_closed_loop_at_its_defaults(recorders):
     rung = short(replay="rcprop", suboptimality=False).with_overrides({"rcprop.I_max": 1}, "t")
-    rec = replay.recording(rung)
+    rec = recorders.recording(rung)
     ocp = OCP(rung.problem())
     defaults = dataclasses.replace(rung, replay="", solvers={})
     plain = run_closed_loop(defaults, "rcprop", "s", ocp, None)
     own = run_closed_loop(dataclasses.replace(rung, replay=""), "rcprop", "s", ocp, None)
     assert np.array_equal(rec.answers, np.array(plain.returned))
     assert not np.allclose(rec.answers, np.array(own.returned))  # the rung's I_max = 1 is not it
-    assert replay.recording(dataclasses.replace(rung, solvers={})) is rec  # made once
+    assert recorders.recording(dataclasses.replace(rung, solvers={})) is rec  # made once
 
 
 def test_replayed_runs_share_one_reference(recorders, monkeypatch):
@@ -107,8 +108,8 @@ def test_replayed_runs_share_one_reference(recorders, monkeypatch):
     calls = []
     real = ref.costs
     monkeypatch.setattr(ref, "costs", lambda *a: calls.append(1) or real(*a))
-    rc = run_closed_loop(sc, "rcprop", "r", ocp, ref).steps
-    ip = run_closed_loop(sc, "ipopt", "r", ocp, ref).steps
+    rc = run_closed_loop(sc, "rcprop", "r", ocp, ref, replays=recorders).steps
+    ip = run_closed_loop(sc, "ipopt", "r", ocp, ref, replays=recorders).steps
     assert len(calls) == 1  # solved once for every replaying solver
     assert np.array_equal(rc["reference_cost"], ip["reference_cost"])
     assert np.abs(ip["suboptimality"]).max() < 1e-7  # IPOPT replaying itself is at the optimum

@@ -13,7 +13,9 @@ shifted (the usual fallback of a real controller). A run whose plant state becom
 there and is marked aborted; the steps before are kept.
 
 A scenario with ``replay`` set runs the same loop over another solver's recorded states instead of
-a plant (:mod:`benchmarks.harness.replay`); its rows say ``mode = replay``.
+a plant (:mod:`benchmarks.harness.replay`; the recordings are kept by whoever runs the loops and
+handed to each :class:`Loop`); its rows say ``mode = replay``. The run's tables are built after the
+loop by :mod:`benchmarks.harness.step_table`.
 """
 
 from __future__ import annotations
@@ -28,25 +30,14 @@ import numpy as np
 import pandas as pd
 
 from benchmarks.harness.optimum import Optima
-from benchmarks.harness.replay import recording, reference_costs
-from benchmarks.store.schema import (
-    INPUT_COLUMNS,
-    ITERATION_COLUMNS,
-    KEY_COLUMNS,
-    MEAS_COLUMNS,
-    REF_COLUMNS,
-    STATE_COLUMNS,
-    STEP_COLUMNS,
-)
+from benchmarks.harness.replay import Recording, Replays
+from benchmarks.harness.step_table import assess, step_rows
+from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS
 from scenarios import Scenario
 from solvers.base import Solver, SolveResult
 from solvers.problem.model import NU, NX, plant_step
 from solvers.problem.ocp import OCP
 from solvers.registry import make_solver
-
-#: The smallest reference cost a suboptimality is divided by: suboptimality = (J - J_ref) /
-#: max(J_ref, REF_COST_FLOOR), so that a step whose optimum costs nothing stays finite.
-REF_COST_FLOOR = 1e-12
 
 
 @dataclass
@@ -109,16 +100,6 @@ def call_cost(solver: Solver, ocp: OCP, repeats: int = CALL_COST_REPEATS) -> flo
     return float(np.median(times))
 
 
-def violations(states: np.ndarray, u: np.ndarray, sc: Scenario) -> np.ndarray:
-    """Per row: the largest breach of the eq. 13 limits by a state (a row of ``states``, ``n x 6``)
-    and the input applied with it (the same row of ``u``), 0 when within."""
-    lim = sc.spec.limits
-    v = np.concatenate(
-        [np.abs(states[:, 3:6]) - lim.state_bounds(), np.abs(u) - lim.input_bounds()], axis=1
-    )
-    return np.maximum(0.0, np.max(v, axis=1))
-
-
 def run_closed_loop(
     sc: Scenario,
     solver_name: str,
@@ -129,6 +110,7 @@ def run_closed_loop(
     on_step: Any = None,
     traced: bool = False,
     call_cost_too: bool = True,
+    replays: Replays | None = None,
 ) -> RunOutput:
     """Run ``solver_name`` on scenario ``sc`` in closed loop, every step timed once inline.
 
@@ -145,13 +127,26 @@ def run_closed_loop(
             loop follows the same trajectory as an untraced one, since no result depends on it.
         call_cost_too: after the loop, measure the run's fixed per-call cost (:func:`call_cost`);
             off for a replay's source loop, whose figures nobody reads.
+        replays: the recordings a replay draws on (None: a new store, :func:`new_replays`).
 
     A sweep times its runs with :class:`Loop` and :mod:`benchmarks.harness.timing` instead: the
     same loop, advanced a block at a time beside the other runs of its group, then re-solved.
     """
-    loop = Loop(sc, solver_name, settings, ocp, on_step=on_step, traced=traced)
+    loop = Loop(sc, solver_name, settings, ocp, on_step=on_step, traced=traced, replays=replays)
     loop.advance(loop.n)
     return loop.finish(reference, call_cost_too=call_cost_too)
+
+
+def source_loop(sc: Scenario, solver_name: str, ocp: OCP) -> RunOutput:
+    """The closed loop a replay records (:class:`~benchmarks.harness.replay.Replays`): ``sc`` (a
+    closed loop, its solvers at their defaults) run by ``solver_name``, without reference or
+    per-call cost."""
+    return run_closed_loop(sc, solver_name, "source", ocp, None, call_cost_too=False)
+
+
+def new_replays() -> Replays:
+    """An empty store of recordings whose sources run through :func:`source_loop`."""
+    return Replays(source_loop)
 
 
 class Loop:
@@ -159,11 +154,11 @@ class Loop:
     re-solved and timed again, then assessed.
 
     Building the solver (timed apart, as build time) and, for a replay, recording the source's
-    closed loop happen in the constructor, before any timed step. :meth:`advance` runs the next
-    steps of the loop (each timed inline); :meth:`resolve` solves recorded steps again from the
-    inputs they had (measured state, reference window, warm start), times each, and records how
-    far the input it returns is from the loop's; :meth:`finish` builds the run's tables after
-    the last timed solve.
+    closed loop (or finding it in ``replays``) happen in the constructor, before any timed step.
+    :meth:`advance` runs the next steps of the loop (each timed inline); :meth:`resolve` solves
+    recorded steps again from the inputs they had (measured state, reference window, warm start),
+    times each, and records how far the input it returns is from the loop's; :meth:`finish` builds
+    the run's tables after the last timed solve.
     """
 
     def __init__(
@@ -175,13 +170,15 @@ class Loop:
         *,
         on_step: Any = None,
         traced: bool = False,
+        replays: Replays | None = None,
     ) -> None:
         self.sc, self.solver_name, self.settings, self.ocp = sc, solver_name, settings, ocp
         self.on_step, self.traced = on_step, traced
+        self.replays = replays if replays is not None else new_replays()
         self.options = sc.solver_options(solver_name)
         self.failure: str | None = None  # the run cannot step: why (its solver or source failed)
-        self.solver: Any = None
-        self.rec: Any = None
+        self.solver: Any = None  # a Solver once built
+        self.rec: Recording | None = None
         self.n = 0
         self.done: list[tuple[Any, ...]] = []  # per step, what its rows are built from
         self.resolved: list[np.ndarray] = []  # per re-solve round: each step's time (ns; NaN: none)
@@ -196,7 +193,7 @@ class Loop:
             return
         self.build_time_s = time.perf_counter() - t0
         try:  # a replay: the source's recorded states (made once, before any timed step of this run)
-            self.rec = recording(sc) if sc.replay else None
+            self.rec = self.replays.recording(sc) if sc.replay else None
         except Exception as e:  # noqa: BLE001 -- a source that cannot run fails this run, not the sweep
             self.failure = f"replay failed: {type(e).__name__}: {e}".splitlines()[0]
             return
@@ -292,7 +289,7 @@ class Loop:
         sc, ocp, solver = self.sc, self.ocp, self.solver
         key = [sc.name, self.settings, self.solver_name]
         timings = self.timings()
-        steps, trace_rows = _rows(self.done, self.refs, solver, sc, key, self.mode)
+        steps, trace_rows = step_rows(self.done, self.refs, solver, sc, key, self.mode)
         if len(steps):
             steps["solve_time_s"] = np.fmin.reduce(timings, axis=1) * 1e-9
         measured = call_cost_too and self.run_status == "done" and not self.traced
@@ -301,9 +298,10 @@ class Loop:
         windows = [self.refs[j : j + self.Np + 1] for j in range(len(returned))]
         ref_cost = None
         if self.rec is not None and reference is not None:
-            ref_cost = reference_costs(sc, self.rec, ocp, windows, reference)[: len(returned)]
+            costs = self.replays.reference_costs(sc, self.rec, ocp, windows, reference)
+            ref_cost = costs[: len(returned)]
         hard = sc.spec.constraints == "hard"
-        _assess(steps, returned, windows, ocp, reference, hard, ref_cost)
+        assess(steps, returned, windows, ocp, reference, hard, ref_cost)
         iters = pd.DataFrame(trace_rows, columns=ITERATION_COLUMNS)
         return RunOutput(
             steps,
@@ -330,129 +328,3 @@ def input_distance(a: np.ndarray, b: np.ndarray) -> float:
     d = np.where(both_nan, 0.0, np.abs(a - b))
     d = np.where(np.isnan(d), np.inf, d)
     return float(d.max()) if d.size else 0.0
-
-
-def _rows(
-    done: list[tuple[Any, ...]],
-    refs: np.ndarray,
-    solver: Solver,
-    sc: Scenario,
-    key: list[str],
-    mode: str,
-) -> tuple[pd.DataFrame, list[list[Any]]]:
-    """The step table and the iteration rows of a finished loop, from what each step kept
-    (``key``: scenario, settings, solver; each step's trace snapshot turned into rows by
-    ``solver.trace_from``). The step table is built column by column."""
-    trace_rows: list[list[Any]] = []
-    kkts = np.empty(len(done))
-    for j, (_q, _meas, _u, _ns, res, trace, times) in enumerate(done):
-        it_rows = solver.trace_from(trace)
-        if times is not None:
-            if not it_rows:
-                it_rows = [{"iteration": i} for i in range(len(times))]
-            for r, ts in zip(it_rows, times):
-                r["time_s"] = ts
-        kkt = res.kkt
-        if math.isnan(kkt) and it_rows:
-            kkt = it_rows[-1].get("measure", np.nan)
-        kkts[j] = kkt
-        for r in it_rows:
-            trace_rows.append(
-                key
-                + [
-                    j,
-                    r["iteration"],
-                    r.get("cost", np.nan),
-                    r.get("measure", np.nan),
-                    r.get("delta_min", np.nan),
-                    r.get("delta_max", np.nan),
-                    r.get("backtrack", np.nan),
-                    r.get("time_s", np.nan),
-                ]
-            )
-    n = len(done)
-    if not n:
-        return pd.DataFrame(columns=STEP_COLUMNS), trace_rows
-    q = np.array([d[0] for d in done], dtype=float)
-    u = np.array([d[2] for d in done], dtype=float)
-    results = [d[4] for d in done]
-    steps = np.arange(n)
-    columns: dict[str, Any] = dict(zip(KEY_COLUMNS, key, strict=True))
-    columns["step"] = steps
-    columns["t"] = steps * sc.spec.T
-    for block, values in (
-        (STATE_COLUMNS, q),
-        (REF_COLUMNS, refs[:n]),
-        (INPUT_COLUMNS, u),
-        (MEAS_COLUMNS, np.array([d[1] for d in done], dtype=float)),
-    ):
-        columns.update(zip(block, values.T, strict=True))
-    columns["solve_time_s"] = np.array([d[3] for d in done], dtype=np.int64) * 1e-9
-    columns["solver_time_s"] = np.array([r.solver_time_s for r in results], dtype=float)
-    columns["iterations"] = np.array([r.iterations for r in results], dtype=np.int64)
-    for c in ("cost", "reference_cost", "suboptimality", "grad_inf"):
-        columns[c] = np.full(n, np.nan)
-    columns["kkt"] = kkts
-    columns["violation"] = violations(q, u, sc)
-    columns["success"] = np.array([r.success for r in results], dtype=bool)
-    columns["converged"] = np.array([r.converged for r in results], dtype=bool)
-    columns["status"] = [r.status.value for r in results]
-    columns["mode"] = mode
-    return pd.DataFrame(columns, index=pd.RangeIndex(n))[STEP_COLUMNS], trace_rows
-
-
-def _assess(
-    steps: pd.DataFrame,
-    returned: list[np.ndarray],
-    windows: list[np.ndarray],
-    ocp: OCP,
-    reference: Optima | None,
-    hard: bool,
-    ref_cost: np.ndarray | None = None,
-) -> None:
-    """Cost, gradient and suboptimality of every step's returned input, after the loop.
-
-    Done once the timed loop is over, so that neither the reference solves nor the shared problem's
-    evaluations run between two timed steps (they would evict the solver's data from the caches
-    and bill it to the next step). ``ref_cost``: the reference costs already known (a replay's,
-    solved once for every solver).
-    """
-    states = steps[list(MEAS_COLUMNS)].to_numpy(float)  # the states the solver solved from
-    cost = np.full(len(steps), np.nan)
-    grad_inf = np.full(len(steps), np.nan)
-    finite = [j for j, u in enumerate(returned) if np.all(np.isfinite(u))]
-    if finite:  # one mapped call of the shared function (the same arithmetic as one call a step)
-        batch = ocp.cost_grad.map(len(finite))
-        J, g = batch(
-            np.column_stack([returned[j] for j in finite]),
-            np.column_stack([ocp.param(states[j], windows[j]) for j in finite]),
-        )
-        cost[finite] = np.asarray(J, float).ravel()
-        if not hard:
-            grad_inf[finite] = np.max(np.abs(np.asarray(g, float)), axis=0)
-    if ref_cost is None:
-        ref_cost = (
-            reference.costs(states, windows, returned)
-            if reference is not None
-            else np.full(len(steps), np.nan)
-        )
-    ok = steps["success"].to_numpy(bool)
-    steps["cost"] = cost
-    steps["grad_inf"] = grad_inf
-    steps["reference_cost"] = ref_cost
-    steps["suboptimality"] = np.where(
-        ok, (cost - ref_cost) / np.maximum(ref_cost, REF_COST_FLOOR), np.nan
-    )
-
-
-def merge_trace(timed: pd.DataFrame, traced: pd.DataFrame) -> pd.DataFrame:
-    """The timed run's iteration rows with ``time_s`` from a traced pass over the same loop.
-
-    Rows the timed run lacks (a backend without a native trace) come from the traced pass.
-    """
-    key = ["step", "iteration"]
-    t = traced[key + ["time_s"]]
-    if timed.empty:
-        return traced[ITERATION_COLUMNS]
-    out = timed.drop(columns="time_s").merge(t, on=key, how="left")
-    return out[ITERATION_COLUMNS]

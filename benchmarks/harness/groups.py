@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.harness.closed_loop import Loop, RunOutput, merge_trace, run_closed_loop
+from benchmarks.harness.closed_loop import Loop, RunOutput, new_replays, run_closed_loop
 from benchmarks.harness.optimum import Optima, Optimum, OptimumPool
 from benchmarks.harness.plan import RunSpec
+from benchmarks.harness.step_table import merge_trace
 from benchmarks.harness.timing import GroupTiming, TimingPlan, new_probe
 from benchmarks.store import RunKey
 from benchmarks.store.intervals import noise, ratio_interval, resampled_medians
@@ -125,8 +126,8 @@ def failed_group(group: RunGroup, why: str) -> GroupOutput:
 
 
 class GroupRunner:
-    """Runs groups in this process, sharing built problems and references between them; the one
-    engine of a group, in-process and on each Dask worker.
+    """Runs groups in this process, sharing built problems, references and replays' recordings
+    between them; the one engine of a group, in-process and on each Dask worker.
 
     Args:
         worker: the ``worker`` this process records in its runs' marks.
@@ -143,6 +144,7 @@ class GroupRunner:
         self.timing = timing if timing is not None else TimingPlan()
         self._ocps: dict[ProblemSpec, tuple[OCP, float]] = {}
         self._refs: dict[ProblemSpec, Optima] = {}
+        self.replays = new_replays()  # every replay's source loop, recorded once
         self._probe: Any = None
 
     def close(self) -> None:
@@ -214,7 +216,9 @@ class GroupRunner:
                 describe(f"{r.scenario.name} {r.settings} {r.solver} (build)")
             spec = r.scenario.problem(r.solver)
             ocp, problem_build_s = self._problem(spec)
-            loop = Loop(r.scenario, r.solver, r.settings, ocp, on_step=on_step)
+            loop = Loop(
+                r.scenario, r.solver, r.settings, ocp, on_step=on_step, replays=self.replays
+            )
             built.append((r, spec, ocp, problem_build_s, loop))
         timing = GroupTiming([b[4] for b in built], self.timing, self._probe)
         return _Open(group, built, timing, t0)
@@ -235,7 +239,9 @@ class GroupRunner:
             if trace and out.run_status == "done":
                 if describe is not None:
                     describe(f"{label} (trace)")
-                traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None, traced=True)
+                traced = run_closed_loop(
+                    r.scenario, r.solver, r.settings, ocp, None, traced=True, replays=self.replays
+                )
                 out.iterations = merge_trace(out.iterations, traced.iterations)
             done.append(RunDone(r.key, out, problem_build_s))
         for d, figures in zip(done, timing_figures(done), strict=True):

@@ -7,9 +7,11 @@ solves from the source's measured state k with the source's reference window k, 
 the source's plan of step k-1 shifted by one stage (zeros at step 0), with the same timer as a
 closed loop. Nothing is applied to a plant: the rows keep the source's states.
 
-The recording is made once per scenario and source in a process, and so is the tight reference of
-its steps (the best of a warm start from the source's answer and a cold start): every replayed
-run of one problem is measured against the same reference costs.
+The recording is made once per scenario and source by a :class:`Replays` store, and so is the tight
+reference of its steps (the best of a warm start from the source's answer and a cold start): every
+replayed run of one problem is measured against the same reference costs. The store belongs to
+whoever runs the loops (one :class:`~benchmarks.harness.groups.GroupRunner` per process) and is
+handed the function that runs a source's closed loop, so that this module depends on no loop.
 
 Closed loop stays the measure of tracking; replay is the measure of speed against accuracy.
 """
@@ -18,10 +20,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
+import pandas as pd
 
 from benchmarks.store.schema import MEAS_COLUMNS, STATE_COLUMNS
 
@@ -50,9 +54,16 @@ class Recording:
         return None if j == 0 else ocp.shift(self.plans[j - 1])
 
 
-_RECORDINGS: dict[str, Recording] = {}
-_OCPS: dict[Any, OCP] = {}
-_REF_COSTS: dict[tuple[str, Any], np.ndarray] = {}
+class SourceRun(Protocol):
+    """What a replay needs of the source's closed loop (a run's output)."""
+
+    steps: pd.DataFrame  # its step table
+    returned: list[np.ndarray]  # each step's returned input
+    run_status: str  # "done", or why not
+
+
+#: Runs ``solver``'s closed loop of a scenario on a built problem: ``run(sc, solver, ocp)``.
+RunSource = Callable[["Scenario", str, "OCP"], SourceRun]
 
 
 def _key(sc: Scenario) -> str:
@@ -64,54 +75,60 @@ def _key(sc: Scenario) -> str:
     return json.dumps(d, sort_keys=True, default=str)
 
 
-def recording(sc: Scenario) -> Recording:
-    """The source closed loop of ``sc`` (``sc.replay`` names the source), recorded once."""
-    from benchmarks.harness.closed_loop import run_closed_loop
-    from solvers.problem.ocp import OCP
+class Replays:
+    """The recordings of one process's replays and their reference costs, each made once.
 
-    key = _key(sc)
-    if key in _RECORDINGS:
-        return _RECORDINGS[key]
-    src = dataclasses.replace(sc, replay="", solvers={}, suboptimality=False)
-    spec = src.problem(sc.replay)
-    if spec not in _OCPS:
-        _OCPS[spec] = OCP(spec)
-    out = run_closed_loop(src, sc.replay, "source", _OCPS[spec], None, call_cost_too=False)
-    steps = out.steps
-    if out.run_status.startswith("build failed") or steps.empty:
-        raise RuntimeError(f"replay source {sc.replay}: {out.run_status}")
-    answers = np.array(out.returned, dtype=float)
-    ok = steps["success"].to_numpy(bool)
-    plans = np.empty_like(answers)
-    for j in range(len(answers)):  # what the source applied: its answer, else its shifted plan
-        if ok[j]:
-            plans[j] = answers[j]
-        else:
-            plans[j] = _OCPS[spec].shift(plans[j - 1]) if j else np.zeros(answers.shape[1])
-    rec = Recording(
-        sc.replay,
-        steps[list(STATE_COLUMNS)].to_numpy(float),
-        steps[list(MEAS_COLUMNS)].to_numpy(float),
-        plans,
-        answers,
-    )
-    _RECORDINGS[key] = rec
-    return rec
+    Args:
+        run_source: runs a source's closed loop
+            (:func:`benchmarks.harness.closed_loop.source_loop`).
+    """
 
+    def __init__(self, run_source: RunSource) -> None:
+        self._run_source = run_source
+        self._recordings: dict[str, Recording] = {}
+        self._ocps: dict[Any, OCP] = {}
+        self._ref_costs: dict[tuple[str, Any], np.ndarray] = {}
 
-def reference_costs(
-    sc: Scenario, rec: Recording, ocp: OCP, windows: list, reference: Optima
-) -> np.ndarray:
-    """The tight reference cost of every replayed step of ``ocp``'s problem, solved once."""
-    key = (_key(sc), ocp.spec)
-    if key not in _REF_COSTS:
-        candidates = [a if np.all(np.isfinite(a)) else None for a in rec.answers]
-        _REF_COSTS[key] = reference.costs(rec.meas, windows, candidates)
-    return _REF_COSTS[key]
+    def recording(self, sc: Scenario) -> Recording:
+        """The source closed loop of ``sc`` (``sc.replay`` names the source), recorded once."""
+        from solvers.problem.ocp import OCP
 
+        key = _key(sc)
+        if key in self._recordings:
+            return self._recordings[key]
+        src = dataclasses.replace(sc, replay="", solvers={}, suboptimality=False)
+        spec = src.problem(sc.replay)
+        if spec not in self._ocps:
+            self._ocps[spec] = OCP(spec)
+        ocp = self._ocps[spec]
+        out = self._run_source(src, sc.replay, ocp)
+        steps = out.steps
+        if out.run_status.startswith("build failed") or steps.empty:
+            raise RuntimeError(f"replay source {sc.replay}: {out.run_status}")
+        answers = np.array(out.returned, dtype=float)
+        ok = steps["success"].to_numpy(bool)
+        plans = np.empty_like(answers)
+        for j in range(len(answers)):  # what the source applied: its answer, else its shifted plan
+            if ok[j]:
+                plans[j] = answers[j]
+            else:
+                plans[j] = ocp.shift(plans[j - 1]) if j else np.zeros(answers.shape[1])
+        rec = Recording(
+            sc.replay,
+            steps[list(STATE_COLUMNS)].to_numpy(float),
+            steps[list(MEAS_COLUMNS)].to_numpy(float),
+            plans,
+            answers,
+        )
+        self._recordings[key] = rec
+        return rec
 
-def clear() -> None:
-    """Forget every recording and reference (tests)."""
-    _RECORDINGS.clear()
-    _OCPS.clear()
-    _REF_COSTS.clear()
+    def reference_costs(
+        self, sc: Scenario, rec: Recording, ocp: OCP, windows: list, reference: Optima
+    ) -> np.ndarray:
+        """The tight reference cost of every replayed step of ``ocp``'s problem, solved once."""
+        key = (_key(sc), ocp.spec)
+        if key not in self._ref_costs:
+            candidates = [a if np.all(np.isfinite(a)) else None for a in rec.answers]
+            self._ref_costs[key] = reference.costs(rec.meas, windows, candidates)
+        return self._ref_costs[key]

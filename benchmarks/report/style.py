@@ -34,7 +34,7 @@ REFERENCE_STYLE = {"color": "black", "linestyle": (0, (2, 2)), "linewidth": 1.0}
 LIMIT_STYLE = {"color": "0.35", "linestyle": (0, (6, 3)), "linewidth": 0.9}
 
 #: Suboptimality (a fraction) at or below this is drawn at this floor: a log axis has no zero.
-#: The figure's caption states it. (closed_loop.REF_COST_FLOOR is another quantity: the floor of
+#: The figure's caption states it. (step_table.REF_COST_FLOOR is another quantity: the floor of
 #: the suboptimality's denominator.)
 SUBOPT_FLOOR = 1e-9
 

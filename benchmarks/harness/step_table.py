@@ -1,0 +1,171 @@
+"""A finished closed loop's tables: the step table, its iteration rows and each step's assessment.
+
+Built after the loop's last timed solve from what each step kept (:class:`~benchmarks.harness.
+closed_loop.Loop`), so that nothing heavy runs between two timed steps: the rows column by column,
+then the quality figures (the shared problem's cost and gradient at each returned input, one mapped
+call; the tight reference's cost) and the suboptimality.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from benchmarks.store.schema import (
+    INPUT_COLUMNS,
+    ITERATION_COLUMNS,
+    KEY_COLUMNS,
+    MEAS_COLUMNS,
+    REF_COLUMNS,
+    STATE_COLUMNS,
+    STEP_COLUMNS,
+)
+
+if TYPE_CHECKING:
+    from benchmarks.harness.optimum import Optima
+    from scenarios import Scenario
+    from solvers.base import Solver
+    from solvers.problem.ocp import OCP
+
+#: The smallest reference cost a suboptimality is divided by: suboptimality = (J - J_ref) /
+#: max(J_ref, REF_COST_FLOOR), so that a step whose optimum costs nothing stays finite.
+REF_COST_FLOOR = 1e-12
+
+
+def violations(states: np.ndarray, u: np.ndarray, sc: Scenario) -> np.ndarray:
+    """Per row: the largest breach of the eq. 13 limits by a state (a row of ``states``, ``n x 6``)
+    and the input applied with it (the same row of ``u``), 0 when within."""
+    lim = sc.spec.limits
+    v = np.concatenate(
+        [np.abs(states[:, 3:6]) - lim.state_bounds(), np.abs(u) - lim.input_bounds()], axis=1
+    )
+    return np.maximum(0.0, np.max(v, axis=1))
+
+
+def step_rows(
+    done: list[tuple[Any, ...]],
+    refs: np.ndarray,
+    solver: Solver,
+    sc: Scenario,
+    key: list[str],
+    mode: str,
+) -> tuple[pd.DataFrame, list[list[Any]]]:
+    """The step table and the iteration rows of a finished loop, from what each step kept
+    (``key``: scenario, settings, solver; each step's trace snapshot turned into rows by
+    ``solver.trace_from``). The step table is built column by column."""
+    trace_rows: list[list[Any]] = []
+    kkts = np.empty(len(done))
+    for j, (_q, _meas, _u, _ns, res, trace, times) in enumerate(done):
+        it_rows = solver.trace_from(trace)
+        if times is not None:
+            if not it_rows:
+                it_rows = [{"iteration": i} for i in range(len(times))]
+            for r, ts in zip(it_rows, times):
+                r["time_s"] = ts
+        kkt = res.kkt
+        if math.isnan(kkt) and it_rows:
+            kkt = it_rows[-1].get("measure", np.nan)
+        kkts[j] = kkt
+        for r in it_rows:
+            trace_rows.append(
+                key
+                + [
+                    j,
+                    r["iteration"],
+                    r.get("cost", np.nan),
+                    r.get("measure", np.nan),
+                    r.get("delta_min", np.nan),
+                    r.get("delta_max", np.nan),
+                    r.get("backtrack", np.nan),
+                    r.get("time_s", np.nan),
+                ]
+            )
+    n = len(done)
+    if not n:
+        return pd.DataFrame(columns=STEP_COLUMNS), trace_rows
+    q = np.array([d[0] for d in done], dtype=float)
+    u = np.array([d[2] for d in done], dtype=float)
+    results = [d[4] for d in done]
+    steps = np.arange(n)
+    columns: dict[str, Any] = dict(zip(KEY_COLUMNS, key, strict=True))
+    columns["step"] = steps
+    columns["t"] = steps * sc.spec.T
+    for block, values in (
+        (STATE_COLUMNS, q),
+        (REF_COLUMNS, refs[:n]),
+        (INPUT_COLUMNS, u),
+        (MEAS_COLUMNS, np.array([d[1] for d in done], dtype=float)),
+    ):
+        columns.update(zip(block, values.T, strict=True))
+    columns["solve_time_s"] = np.array([d[3] for d in done], dtype=np.int64) * 1e-9
+    columns["solver_time_s"] = np.array([r.solver_time_s for r in results], dtype=float)
+    columns["iterations"] = np.array([r.iterations for r in results], dtype=np.int64)
+    for c in ("cost", "reference_cost", "suboptimality", "grad_inf"):
+        columns[c] = np.full(n, np.nan)
+    columns["kkt"] = kkts
+    columns["violation"] = violations(q, u, sc)
+    columns["success"] = np.array([r.success for r in results], dtype=bool)
+    columns["converged"] = np.array([r.converged for r in results], dtype=bool)
+    columns["status"] = [r.status.value for r in results]
+    columns["mode"] = mode
+    return pd.DataFrame(columns, index=pd.RangeIndex(n))[STEP_COLUMNS], trace_rows
+
+
+def assess(
+    steps: pd.DataFrame,
+    returned: list[np.ndarray],
+    windows: list[np.ndarray],
+    ocp: OCP,
+    reference: Optima | None,
+    hard: bool,
+    ref_cost: np.ndarray | None = None,
+) -> None:
+    """Cost, gradient and suboptimality of every step's returned input, after the loop.
+
+    Done once the timed loop is over, so that neither the reference solves nor the shared problem's
+    evaluations run between two timed steps (they would evict the solver's data from the caches
+    and bill it to the next step). ``ref_cost``: the reference costs already known (a replay's,
+    solved once for every solver).
+    """
+    states = steps[list(MEAS_COLUMNS)].to_numpy(float)  # the states the solver solved from
+    cost = np.full(len(steps), np.nan)
+    grad_inf = np.full(len(steps), np.nan)
+    finite = [j for j, u in enumerate(returned) if np.all(np.isfinite(u))]
+    if finite:  # one mapped call of the shared function (the same arithmetic as one call a step)
+        batch = ocp.cost_grad.map(len(finite))
+        J, g = batch(
+            np.column_stack([returned[j] for j in finite]),
+            np.column_stack([ocp.param(states[j], windows[j]) for j in finite]),
+        )
+        cost[finite] = np.asarray(J, float).ravel()
+        if not hard:
+            grad_inf[finite] = np.max(np.abs(np.asarray(g, float)), axis=0)
+    if ref_cost is None:
+        ref_cost = (
+            reference.costs(states, windows, returned)
+            if reference is not None
+            else np.full(len(steps), np.nan)
+        )
+    ok = steps["success"].to_numpy(bool)
+    steps["cost"] = cost
+    steps["grad_inf"] = grad_inf
+    steps["reference_cost"] = ref_cost
+    steps["suboptimality"] = np.where(
+        ok, (cost - ref_cost) / np.maximum(ref_cost, REF_COST_FLOOR), np.nan
+    )
+
+
+def merge_trace(timed: pd.DataFrame, traced: pd.DataFrame) -> pd.DataFrame:
+    """The timed run's iteration rows with ``time_s`` from a traced pass over the same loop.
+
+    Rows the timed run lacks (a backend without a native trace) come from the traced pass.
+    """
+    key = ["step", "iteration"]
+    t = traced[key + ["time_s"]]
+    if timed.empty:
+        return traced[ITERATION_COLUMNS]
+    out = timed.drop(columns="time_s").merge(t, on=key, how="left")
+    return out[ITERATION_COLUMNS]
