@@ -59,10 +59,11 @@ def cmd_list(args: argparse.Namespace) -> int:
         except ConfigError as e:  # a broken third-party entry point hides no other solver
             missing.append((name, str(e).removeprefix(f"solver {name!r}: ")))
             continue
-        print(f"  {name:28s} {(cls.__doc__ or '').strip().splitlines()[0]}")
-        print(f"  {'':28s} options: " + ", ".join(f"{k}={v!r}" for k, v in cls.DEFAULTS.items()))
+        info = cls.info
+        print(f"  {name:28s} {info.description}")
+        print(f"  {'':28s} options: " + ", ".join(f"{k}={v!r}" for k, v in info.defaults.items()))
         # declared data (solvers/plugins.py, probed by tests/test_probe.py): no probe here
-        for what, why in unavailable(cls):
+        for what, why in unavailable(info):
             missing.append((f"{name}.{what}" if "=" in what else name, why))
     if missing:
         print("unavailable here:")
