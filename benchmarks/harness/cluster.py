@@ -7,7 +7,7 @@ same :class:`~benchmarks.harness.groups.GroupRunner` as in-process (BLAS at one 
 a time per worker process whatever its thread count, the reference solves in that process after
 each timed loop), so a ratio never mixes two workers. A worker returns a group whole; only the
 client writes the results folder, so a worker killed mid-group loses that group alone, which Dask
-runs again (``distributed.scheduler.allowed-failures`` deaths, :data:`UNIT_RETRIES` exceptions),
+runs again (``distributed.scheduler.allowed-failures`` deaths, :data:`GROUP_RETRIES` exceptions),
 and a group that fails on every try becomes failed runs and the sweep goes on.
 
 A worker whose nmpcbench commit or package versions differ from the client's is refused, named,
@@ -40,7 +40,7 @@ from benchmarks.store.provenance import host_identity, invocation_fingerprint, w
 from solvers.errors import ConfigError, ResultsError
 
 SCHEDULER_ENV = "NMPCBENCH_SCHEDULER"  # the default of --scheduler
-UNIT_RETRIES = 2  # a group whose code raises is tried this many more times (worker deaths: Dask's)
+GROUP_RETRIES = 2  # a group whose code raises is tried this many more times (worker deaths: Dask's)
 CONNECT_TIMEOUT_S = 10.0
 #: The most ``--cluster local:N`` workers per core: each is a process of its own that imports the
 #: solvers, and timing wants one per core; a larger N is taken for a typo (local:100000 would
@@ -340,13 +340,13 @@ class Cluster:
                 timing,
                 key=f"nmpcbench-group-{u.index}-{token}",
                 pure=False,
-                retries=UNIT_RETRIES,
+                retries=GROUP_RETRIES,
             ): u
             for u in groups
         }
         bar = tqdm(
             total=len(groups),
-            group="group",
+            unit="group",
             disable=not progress or not groups,
             file=sys.stderr,
             dynamic_ncols=True,

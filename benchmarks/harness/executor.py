@@ -349,7 +349,7 @@ class Executor:
         total = sum(r.scenario.n_steps for u in todo for r in u.runs) * self.timing.rounds
         bar = tqdm(
             total=total,
-            group="step",
+            unit="step",
             disable=not self.progress or total == 0,
             file=sys.stderr,
             dynamic_ncols=True,
