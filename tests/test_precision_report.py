@@ -22,10 +22,25 @@ from benchmarks.report.figures import figure_name
 from benchmarks.report.model import Run, load_paper
 from benchmarks.report.precision_section import TITLE, section_precision
 from benchmarks.report.verdict import UNEQUAL, section_verdict
-from benchmarks.store import Results, RunKey, RunMeta, schema
+from benchmarks.store import Results, RunKey, RunMeta, SweepPoint, schema
 from benchmarks.store.summary import add_ratios, summarize_run
 
-REPLAY = "replay='ipopt'"
+REPLAY = "replay=ipopt"
+#: The sweep point of every settings label of the hand-made tables (run.json's ``points``).
+POINTS = {
+    p.label: p
+    for p in (
+        SweepPoint({"replay": "ipopt"}),
+        SweepPoint({"rcprop.I_max": 1, "replay": "ipopt"}),
+        SweepPoint({"rcprop.I_max": 5, "replay": "ipopt"}),
+        SweepPoint({"rcprop.I_max": 50, "replay": "ipopt"}),
+        SweepPoint({"ipopt.tol": 0.0001, "replay": "ipopt"}),
+        SweepPoint({"ipopt.tol": 0.01, "replay": "ipopt"}),
+        SweepPoint({"active_set.max_iter": 1, "replay": "ipopt"}),
+        SweepPoint({"suboptimality": False}),
+        SweepPoint({"rcprop.I_max": 5, "suboptimality": False}),
+    )
+}
 
 #: The store's ratio columns divide by a base that a hand-made run may lack: NaN, as meant.
 pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered in divide")
@@ -120,6 +135,7 @@ def _run(steps: pd.DataFrame) -> Run:
         complete=True,
         planned=keys,
         done=keys,
+        points=POINTS,
         scenarios={
             sc: {k.settings: dict(_PARAMS) for k in keys if k.scenario == sc}
             for sc in {k.scenario for k in keys}
@@ -131,7 +147,7 @@ def _run(steps: pd.DataFrame) -> Run:
         machine={"cpu": "test", "cores": 2, "memory_gib": 4.0, "os": "test", "python": "3.11"},
     )
     iterations = pd.DataFrame(columns=schema.ITERATION_COLUMNS)
-    results = Results(Path("/nonexistent/hand-made"), meta, [], steps, iterations, add_ratios(rows))
+    results = Results(Path("/nonexistent/hand-made"), meta, [], steps, iterations, add_ratios(rows, POINTS))
     return Run(results, load_paper())
 
 
@@ -175,32 +191,33 @@ def _precision_steps() -> pd.DataFrame:
 # -- the adapter -------------------------------------------------------------------------------
 
 
-def test_labels_parse_as_the_contract_says() -> None:
-    lab = P.parse_label("Np=20;rcprop.I_max=5;replay='ipopt'", "rcprop")
+def test_points_read_as_the_contract_says() -> None:
+    lab = P.label_of(SweepPoint({"Np": 20, "rcprop.I_max": 5, "replay": "ipopt"}), "rcprop")
     assert (lab.study, lab.family, lab.value, lab.source) == ("Np=20", "I_max", "5", "ipopt")
     assert lab.setup == "I_max=5" and lab.reference
-    lab = P.parse_label("replay='ipopt'", "gauss_newton")
+    lab = P.label_of(SweepPoint({"replay": "ipopt"}), "gauss_newton")
     assert (lab.study, lab.family, lab.setup, lab.source) == ("", "", "default", "ipopt")
-    lab = P.parse_label("gauss_newton.tol=1e-06;suboptimality=false", "gauss_newton")
+    point = SweepPoint({"gauss_newton.tol": 1e-06, "suboptimality": False})
+    lab = P.label_of(point, "gauss_newton")
     assert (lab.family, lab.value, lab.source, lab.reference) == ("tol", "1e-06", "", False)
-    assert P.parse_label("default", "ipopt") == P.Label("", "", "", "", True)
-    assert P.parse_label("Np=6;Nc=3", "sqp").study == "Np=6;Nc=3"
+    assert P.label_of(SweepPoint(), "ipopt") == P.Label("", "", "", "", True)
+    assert P.label_of(SweepPoint({"Np": 6, "Nc": 3}), "sqp").study == "Np=6;Nc=3"
 
 
 def test_adapter_columns_and_a_missing_mode_is_closed_loop() -> None:
     steps = _precision_steps()
-    frame = P.precision_steps(steps)
+    frame = P.precision_steps(steps, POINTS)
     assert list(frame.columns[: len(P.PRECISION_COLUMNS)]) == P.PRECISION_COLUMNS
     rung = frame[(frame["solver"] == "ipopt") & (frame["family"] == "tol")]
     assert set(rung["value"]) == {"0.0001", "0.01"} and set(rung["mode"]) == {"replay"}
     assert set(rung["source"]) == {"ipopt"} and set(rung["study"]) == {""}
-    old = P.precision_steps(steps.drop(columns="mode"))  # a folder from before replay
+    old = P.precision_steps(steps.drop(columns="mode"), POINTS)  # a folder from before replay
     assert set(old["mode"]) == {P.CLOSED_LOOP} and not P.has_replay(old)
     assert P.work_precision(old).empty and P.profile_ratios(old).empty
 
 
 def test_closed_loop_points_count_a_setup_once() -> None:
-    cl = P.closed_loop_points(P.precision_steps(_precision_steps()))
+    cl = P.closed_loop_points(P.precision_steps(_precision_steps(), POINTS))
     rc = cl[cl["solver"] == "rcprop"].set_index("setup")
     # RCPROP's default ran with and without the reference: the panel takes the one without
     assert rc.loc["default", "steps"] == 10
@@ -216,14 +233,16 @@ def test_closed_loop_points_count_a_setup_once() -> None:
 
 def test_a_failed_step_makes_the_p95_infinite_and_counts_in_the_failure_rate() -> None:
     times = [1e-3] * 20
-    ok = P.work_precision(P.precision_steps(_steps("eight", REPLAY, "rcprop", times, [1e-4] * 20)))
+    ok = P.work_precision(
+        P.precision_steps(_steps("eight", REPLAY, "rcprop", times, [1e-4] * 20), POINTS)
+    )
     assert ok["subopt_p95"].iloc[0] == pytest.approx(1e-4) and ok["failure_rate"].iloc[0] == 0
     success = [True] * 20
     success[7] = False
     sub = [1e-4] * 20
     sub[7] = math.nan  # the harness writes NaN for a failed step
     bad = P.work_precision(
-        P.precision_steps(_steps("eight", REPLAY, "rcprop", times, sub, success))
+        P.precision_steps(_steps("eight", REPLAY, "rcprop", times, sub, success), POINTS)
     )
     row = bad.iloc[0]
     assert row["subopt_p95"] == math.inf  # one failure in 20 reaches the 95th percentile
@@ -234,13 +253,17 @@ def test_a_failed_step_makes_the_p95_infinite_and_counts_in_the_failure_rate() -
 
 def test_values_below_the_floor_or_negative_count_as_the_floor() -> None:
     sub = [-1e-14, 1e-15, 0.0, 1e-13, -1e-14]
-    wp = P.work_precision(P.precision_steps(_steps("eight", REPLAY, "ipopt", [1e-3] * 5, sub)))
+    wp = P.work_precision(
+        P.precision_steps(_steps("eight", REPLAY, "ipopt", [1e-3] * 5, sub), POINTS)
+    )
     assert wp["subopt_median"].iloc[0] == P.PRECISION_FLOOR
     assert wp["subopt_p95"].iloc[0] == P.PRECISION_FLOOR
     assert P.PRECISION_FLOOR == 1e-12
     # a step without a reference (NaN, succeeded) is not measured: it does not count
     wp = P.work_precision(
-        P.precision_steps(_steps("eight", REPLAY, "ipopt", [1e-3] * 3, [math.nan, 1e-6, 1e-6]))
+        P.precision_steps(
+            _steps("eight", REPLAY, "ipopt", [1e-3] * 3, [math.nan, 1e-6, 1e-6]), POINTS
+        )
     )
     assert wp["subopt_median"].iloc[0] == pytest.approx(1e-6)
 
@@ -348,13 +371,13 @@ def test_the_times_come_from_the_summary_where_it_has_them() -> None:
     ip = (summary["solver"] == "ipopt") & (summary["settings"] == f"ipopt.tol=0.0001;{REPLAY}")
     summary.loc[ip, ["time_median_s", "time_median_lo_s", "time_median_hi_s"]] = [7e-3, 6e-3, 8e-3]
     summary.loc[ip, ["ratio_median", "ratio_median_lo", "ratio_median_hi"]] = [7.0, 6.1, 7.9]
-    wp = P.work_precision(P.precision_steps(steps), summary)
+    wp = P.work_precision(P.precision_steps(steps, POINTS), summary)
     row = wp[(wp["solver"] == "ipopt") & (wp["setup"] == "tol=0.0001")].iloc[0]
     assert (row["time_median_s"], row["time_median_lo_s"]) == (7e-3, 6e-3)
     ea = P.equal_accuracy(wp, "ipopt")
     # the other setups have no ratio interval: the fit of the ends needs every setup's
     assert ea.time_s == pytest.approx(7e-3) and ea.ratio_ci is None
-    assert P.work_precision(P.precision_steps(steps))["time_median_lo_s"].isna().all()
+    assert P.work_precision(P.precision_steps(steps, POINTS))["time_median_lo_s"].isna().all()
 
 
 def test_equal_accuracy_when_no_setup_reaches_it() -> None:
@@ -377,14 +400,14 @@ def test_equal_accuracy_when_no_setup_reaches_it() -> None:
 
 
 def test_equal_accuracy_from_the_steps() -> None:
-    wp = P.work_precision(P.precision_steps(_precision_steps()))
+    wp = P.work_precision(P.precision_steps(_precision_steps(), POINTS))
     ea = P.equal_accuracy(wp, "ipopt")  # s* = 1e-4; tol=0.0001 (5e-5, 8 ms) is the cheapest
     assert ea.setup == "tol=0.0001" and ea.ratio == pytest.approx(8.0)
     assert not P.equal_accuracy(wp, "active_set").reached  # 1e-3 > 1e-4
 
 
 def test_fastest_at_each_level() -> None:
-    wp = P.work_precision(P.precision_steps(_precision_steps()))
+    wp = P.work_precision(P.precision_steps(_precision_steps(), POINTS))
     picks = {lv: P.fastest_at(wp, lv) for lv in P.ACCURACY_LEVELS}
     assert (picks[1e-2][0], picks[1e-2][1].setup) == ("rcprop", "I_max=5")
     assert (picks[1e-4][0], picks[1e-4][1].setup) == ("rcprop", "default")
@@ -404,7 +427,8 @@ def _two_solvers(success_a: list[bool], sub_a: list[float]) -> pd.DataFrame:
                 _steps("eight", f"rcprop.I_max=1;{REPLAY}", "rcprop", [1e-4] * 4, [1e-4] * 4),
             ],
             ignore_index=True,
-        )
+        ),
+        POINTS,
     )
 
 

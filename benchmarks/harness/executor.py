@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import json
 import os
 import sys
 from typing import TYPE_CHECKING, Any
@@ -27,7 +28,7 @@ from benchmarks.harness.groups import IN_PROCESS, GroupOutput, GroupRunner, RunG
 from benchmarks.harness.optimum import OptimumPool, wants_workers
 from benchmarks.harness.plan import RunSpec
 from benchmarks.harness.timing import TimingPlan
-from benchmarks.store import Results, ResultsFolder, RunKey, RunMeta, RunRecord
+from benchmarks.store import Results, ResultsFolder, RunKey, RunMeta, RunRecord, SweepPoint
 from benchmarks.store.provenance import (
     blas_info,
     fingerprint_difference,
@@ -56,9 +57,12 @@ def check_resume(
     records: list[RunRecord],
     plan: list[RunKey],
     fps: dict[RunKey, dict[str, Any]],
+    points: dict[str, SweepPoint],
 ) -> None:
-    """Raise ResultsError unless ``folder`` planned exactly ``plan`` and each of its finished runs
-    has the fingerprint ``fps`` gives it now (a ratio must never mix two commits or machines)."""
+    """Raise ResultsError unless ``folder`` planned exactly ``plan`` at the sweep points ``points``
+    (by settings label) and each of its finished runs ran at its point and has the fingerprint
+    ``fps`` gives it now (a ratio must never mix two commits or machines). Points compare as the
+    folder's JSON holds them (:meth:`~benchmarks.store.keys.SweepPoint.to_json`)."""
     if plan != meta.planned:
         theirs, ours = set(meta.planned), set(plan)
         extra = [k for k in plan if k not in theirs]
@@ -70,10 +74,23 @@ def check_resume(
         else:
             what = f"the runs of {folder.path}'s plan in another order"
         raise ResultsError(f"--resume with another plan: {what}")
+    for settings, point in points.items():
+        theirs = meta.points.get(settings)
+        if theirs is None or theirs.to_json() != point.to_json():
+            had = "no point" if theirs is None else f"the point {json.dumps(theirs.to_json())}"
+            raise ResultsError(
+                f"--resume with another plan: settings {settings} are the point "
+                f"{json.dumps(point.to_json())} here and {had} in {folder.path}'s run.json"
+            )
     for rec in records:
         where = folder.runs / f"{rec.id}.json"
         if rec.key not in fps:
             raise ResultsError(f"{where}: {rec.key} is not in {folder.path}'s plan")
+        if rec.point.to_json() != points[rec.key.settings].to_json():
+            raise ResultsError(
+                f"{where}: {rec.key} ran at the point {json.dumps(rec.point.to_json())}, the "
+                f"plan's is {json.dumps(points[rec.key.settings].to_json())}"
+            )
         if not rec.fingerprint:
             raise ResultsError(f"{where}: malformed run mark (no fingerprint)")
         diff = fingerprint_difference(rec.fingerprint, fps[rec.key])
@@ -191,6 +208,7 @@ class Executor:
         started = now()
         for r in runs:
             meta.scenarios.setdefault(r.scenario.name, {})[r.settings] = r.scenario.as_dict()
+            meta.points[r.settings] = r.point
         done = {rec.key for rec in records}
         meta.planned = [r.key for r in runs]
         meta.done = [k for k in meta.planned if k in done]
@@ -244,7 +262,8 @@ class Executor:
         res: Results | None = None
         if resume:
             res = folder.read()  # run.json, every mark and per-run table: one error naming a file
-            check_resume(folder, res.meta, res.records, [r.key for r in runs], fps)
+            points = {r.settings: r.point for r in runs}
+            check_resume(folder, res.meta, res.records, [r.key for r in runs], fps, points)
             meta, records = res.meta, list(res.records)
         else:
             if not folder.is_empty():
@@ -317,6 +336,7 @@ class Executor:
                         position[done.key],
                         o.steps,
                         o.iterations,
+                        point=done.point,
                         run_status=o.run_status,
                         build_time_s=o.build_time_s,
                         problem_build_s=done.problem_build_s,

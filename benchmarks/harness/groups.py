@@ -22,9 +22,8 @@ from benchmarks.harness.closed_loop import Loop, RunOutput, merge_trace, run_clo
 from benchmarks.harness.optimum import Optima, Optimum, OptimumPool
 from benchmarks.harness.plan import RunSpec
 from benchmarks.harness.timing import GroupTiming, TimingPlan, new_probe
-from benchmarks.store import RunKey
+from benchmarks.store import RunKey, SweepPoint
 from benchmarks.store.intervals import noise, ratio_interval, resampled_medians
-from benchmarks.store.keys import base_settings
 from benchmarks.store.provenance import host_identity
 from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS
 from benchmarks.store.summary import RATIO_BASE
@@ -41,7 +40,7 @@ class RunGroup:
 
     A group's runs are timed side by side in one process (in-process, or one Dask worker), their
     blocks in an order rotated from ``runs`` order, so every ratio (a run's time over its base RCPROP run,
-    :func:`~benchmarks.store.keys.base_settings`) is taken within one process on one machine. A
+    :meth:`~benchmarks.store.keys.SweepPoint.base`) is taken within one process on one machine. A
     sweep of one solver's options (``rcprop.I_max=10,20``) is one group with its base run.
     """
 
@@ -51,7 +50,7 @@ class RunGroup:
     @property
     def label(self) -> str:
         r = self.runs[0]
-        return f"{r.scenario.name} {base_settings(r.settings)}"
+        return f"{r.scenario.name} {r.point.base().label}"
 
 
 def rotated(items: list[Any], k: int) -> list[Any]:
@@ -66,16 +65,17 @@ def plan_groups(runs: list[RunSpec], *, rotate: bool) -> list[RunGroup]:
     cold cache or last on a warm machine; without, its runs keep the plan's order."""
     groups: dict[tuple[str, str], list[RunSpec]] = {}
     for r in runs:
-        groups.setdefault((r.scenario.name, base_settings(r.settings)), []).append(r)
+        groups.setdefault((r.scenario.name, r.point.base().label), []).append(r)
     return [RunGroup(i, tuple(rotated(g, i) if rotate else g)) for i, g in enumerate(groups.values())]
 
 
 @dataclass
 class RunDone:
-    """One run of a group, as it ended (not yet written); ``timing``: its measurement's figures
-    (:func:`timing_figures`)."""
+    """One run of a group, as it ended (not yet written), at sweep point ``point``; ``timing``: its
+    measurement's figures (:func:`timing_figures`)."""
 
     key: RunKey
+    point: SweepPoint
     out: RunOutput
     problem_build_s: float
     timing: dict[str, float] | None = None
@@ -110,6 +110,7 @@ def failed_group(group: RunGroup, why: str) -> GroupOutput:
     empty = [
         RunDone(
             r.key,
+            r.point,
             RunOutput(
                 pd.DataFrame(columns=STEP_COLUMNS),
                 pd.DataFrame(columns=ITERATION_COLUMNS),
@@ -237,7 +238,7 @@ class GroupRunner:
                     describe(f"{label} (trace)")
                 traced = run_closed_loop(r.scenario, r.solver, r.settings, ocp, None, traced=True)
                 out.iterations = merge_trace(out.iterations, traced.iterations)
-            done.append(RunDone(r.key, out, problem_build_s))
+            done.append(RunDone(r.key, r.point, out, problem_build_s))
         for d, figures in zip(done, timing_figures(done), strict=True):
             d.timing = figures
         elapsed = time.perf_counter() - o.started
@@ -259,7 +260,7 @@ class GroupRunner:
 
 def timing_figures(done: list[RunDone]) -> list[dict[str, float]]:
     """Per run of one group: the intervals of its median step time and of its ratio to its base
-    RCPROP run (:func:`~benchmarks.store.keys.base_settings`; paired block bootstrap,
+    RCPROP run (:meth:`~benchmarks.store.keys.SweepPoint.base`; paired block bootstrap,
     :mod:`benchmarks.store.intervals`), its rounds, noise and ``resolve_max_du``."""
     series = [d.out.timings * 1e-9 if d.out.timings is not None else np.empty((0, 1)) for d in done]
     draws = resampled_medians(series)
@@ -269,7 +270,7 @@ def timing_figures(done: list[RunDone]) -> list[dict[str, float]]:
     for i, d in enumerate(done):
         t = d.out.timings
         lo, hi = ratio_interval(medians[i], draws[i], allowance=0.0)
-        b = index.get((base_settings(d.key.settings), RATIO_BASE))
+        b = index.get((d.point.base().label, RATIO_BASE))
         r_lo, r_hi = nan, nan
         if b is not None and b != i:
             r_lo, r_hi = ratio_interval(medians[i] / medians[b], draws[i] / draws[b])

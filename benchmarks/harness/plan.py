@@ -8,21 +8,21 @@ Syntax of ``--set`` (each may be given several times; separate ``--set`` form a 
 - Values are TOML values: ``20``, ``0.05``, ``true``, ``"exact"`` or ``exact``, ``[1, 2, 3]`` (commas inside
   brackets do not split).
 
-The ``settings`` column of every table is the readable key of one point of the sweep, e.g.
-``Np=20;Nc=10``, or ``default`` without overrides.
+Each run's overrides are its :class:`~benchmarks.store.keys.SweepPoint` (the keys with their TOML
+values, kept as data through the results folder); the ``settings`` column of every table is the
+point's label, e.g. ``Np=20;Nc=10``, or ``default`` without overrides, made from it for display.
 """
 
 from __future__ import annotations
 
 import itertools
-import json
 import math
 import os
 import tomllib
 from dataclasses import dataclass, field
 from typing import Any
 
-from benchmarks.store.keys import RunKey, split_top
+from benchmarks.store.keys import RunKey, SweepPoint, option_owner
 from benchmarks.store.summary import RATIO_BASE
 from scenarios import Scenario, load
 from solvers.checks import SHOWN_CHARS
@@ -34,16 +34,42 @@ DEFAULT_SOLVERS = ("rcprop", "ipopt", "active_set")
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One (scenario, settings, solver) run of a sweep."""
+    """One (scenario, settings, solver) run of a sweep, at sweep point ``point``."""
 
     scenario: Scenario
-    settings: str
+    point: SweepPoint  # its overrides: the swept scenario keys and this solver's own options
     solver: str
     options: dict[str, Any]  # the solver's full, checked options
 
     @property
+    def settings(self) -> str:
+        """The label of its point (:attr:`~benchmarks.store.keys.SweepPoint.label`)."""
+        return self.point.label
+
+    @property
     def key(self) -> RunKey:
         return RunKey(self.scenario.name, self.settings, self.solver)
+
+
+def split_top(text: str, sep: str) -> list[str]:
+    """Split on ``sep`` outside brackets and quotes (the text of one ``--set``)."""
+    parts, depth, quote, cur = [], 0, "", []
+    for ch in text:
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "\"'":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == sep and depth == 0:
+            parts.append("".join(cur))
+            cur = []
+            continue
+        cur.append(ch)
+    parts.append("".join(cur))
+    return parts
 
 
 def parse_value(text: str, where: str) -> Any:
@@ -86,22 +112,8 @@ def parse_set(expr: str, flag: str = "--set") -> list[dict[str, Any]]:
 
 
 def settings_key(overrides: dict[str, Any]) -> str:
-    """The readable key of one sweep point."""
-    if not overrides:
-        return "default"
-    return ";".join(f"{k}={_fmt(v)}" for k, v in overrides.items())
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (list, tuple)):
-        return "[" + ",".join(_fmt(x) for x in v) + "]"
-    if isinstance(v, str) and (
-        not v or any(c in v for c in ";=,[]{}\"'\\") or not v.isprintable() or v != v.strip()
-    ):
-        return json.dumps(v)  # quoted and escaped: a label never reads as another key
-    return str(v)
+    """The label of one sweep point (:attr:`~benchmarks.store.keys.SweepPoint.label`)."""
+    return SweepPoint(overrides).label
 
 
 @dataclass(frozen=True)
@@ -131,9 +143,7 @@ def _axis_keys(axes: list[list[dict[str, Any]]], sets: list[str]) -> list[list[s
     return out
 
 
-def _owner(key: str) -> str | None:
-    """The solver whose option ``key`` is (``SOLVER.OPTION``), or None for a scenario key."""
-    return key.split(".", 1)[0] if "." in key else None
+_owner = option_owner
 
 
 @dataclass(frozen=True)
@@ -271,14 +281,15 @@ def plan(
                 if solver == RATIO_BASE and len(mine) > len(own := _scenario_keys(mine)):
                     wanted.insert(0, own)  # the base run every ratio of these settings needs
                 for o in wanted:
-                    key = RunKey(name, settings_key(o), solver)
+                    point = SweepPoint(o)
+                    key = RunKey(name, point.label, solver)
                     if key not in runs:
                         if key.settings not in checked_scenarios:  # once per scenario settings
                             where = _where(name, key.settings)
                             sc = base.with_overrides(o, where) if o else base
                             _check_size(sc, where, limits)
                             checked_scenarios[key.settings] = sc
-                        runs[key] = _run(checked_scenarios[key.settings], key.settings, solver)
+                        runs[key] = _run(checked_scenarios[key.settings], point, solver)
     return list(runs.values())
 
 
@@ -324,8 +335,8 @@ def _where(name: str, settings: str) -> str:
     return f"{name} with {cut}"
 
 
-def _run(sc: Scenario, settings: str, solver: str) -> RunSpec:
-    where = _where(sc.name, settings)
+def _run(sc: Scenario, point: SweepPoint, solver: str) -> RunSpec:
+    where = _where(sc.name, point.label)
     cls = solver_class(solver)
     if sc.spec.constraints == "hard" and not getattr(cls, "HARD_CONSTRAINTS", True):
         raise ConfigError(
@@ -338,7 +349,7 @@ def _run(sc: Scenario, settings: str, solver: str) -> RunSpec:
         raise ConfigError(f"{where}: {e}") from None
     if sc.replay:
         _check_source(sc, where)
-    return RunSpec(sc, settings, solver, opts)
+    return RunSpec(sc, point, solver, opts)
 
 
 def _check_source(sc: Scenario, where: str) -> None:

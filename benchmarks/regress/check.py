@@ -27,7 +27,7 @@ from benchmarks.regress.baseline import (
     _num,
 )
 from benchmarks.store import ResultsFolder
-from benchmarks.store.keys import base_settings
+from benchmarks.store.keys import SweepPoint
 from benchmarks.store.meta import read_json
 from benchmarks.store.schema import KEY_COLUMNS, MEASURE_JSON, RUN_JSON
 from benchmarks.store.summary import RATIO_BASE
@@ -40,12 +40,13 @@ def step_times(steps: pd.DataFrame) -> pd.Series:
     return steps.set_index([*KEY_COLUMNS, "step"])["solve_time_s"].sort_index()
 
 
-def timing_ratios(best: pd.Series) -> dict[Figure, float]:
-    """Each solver's :data:`TIMING_FIGURES` over RCPROP's, from :func:`step_times`."""
+def timing_ratios(best: pd.Series, points: Mapping[str, SweepPoint]) -> dict[Figure, float]:
+    """Each solver's :data:`TIMING_FIGURES` over RCPROP's at the base of its sweep point (``points``:
+    by settings label, :meth:`~benchmarks.store.keys.SweepPoint.base`), from :func:`step_times`."""
     out: dict[Figure, float] = {}
     stats = {"ratio_median": np.median, "ratio_p95": lambda t: np.percentile(t, 95)}
     for (scenario, settings, solver), t in best.groupby(level=[0, 1, 2], sort=False):
-        base_key = (scenario, base_settings(settings), RATIO_BASE)
+        base_key = (scenario, points[settings].base().label, RATIO_BASE)
         if (scenario, settings, solver) == base_key:
             continue
         try:
@@ -82,7 +83,7 @@ def collect(path: str | Path) -> Measured:
         )
     read = ResultsFolder(path).read()
     values = deterministic_figures(read.summary)
-    values.update(timing_ratios(step_times(read.steps)))
+    values.update(timing_ratios(step_times(read.steps), read.points))
     info = {
         k: meta.get(k)
         for k in (

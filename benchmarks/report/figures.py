@@ -16,9 +16,10 @@ import pandas as pd
 
 from benchmarks.report import FIGURES_DIR
 from benchmarks.report.fmt import fmt_value
-from benchmarks.report.model import Run, as_number, parse_settings
+from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
 from benchmarks.report.style import SUBOPT_FLOOR, solver_style
+from benchmarks.store.keys import value_text
 
 
 @dataclass
@@ -215,18 +216,18 @@ def swept_parameters(run: Run, scenario: str) -> dict[str, dict[str, Any]]:
     takes the scenario's or the solver's recorded value (the default it ran with).
     """
     # replayed runs and a work-precision study's closed-loop rungs have their own section
-    ran = [s for s in run.ran_settings(scenario) if not _STUDY_KEYS & parse_settings(s).keys()]
+    ran = [s for s in run.ran_settings(scenario) if not _STUDY_KEYS & run.point(s).keys()]
     if len(ran) < 2:
         return {}
-    keys = list(dict.fromkeys(k for s in ran for k in parse_settings(s)))
+    keys = list(dict.fromkeys(k for s in ran for k in run.point(s)))
     swept = {}
     for k in keys:
         values = {}
         for s in ran:
-            over = parse_settings(s)
+            over = run.point(s)
             p = run.params(scenario, s)
             if k in over:
-                values[s] = as_number(over[k])
+                values[s] = _axis_value(over[k])
             elif k in p:
                 if isinstance(p[k], (int, float, str)):
                     values[s] = p[k]
@@ -238,6 +239,12 @@ def swept_parameters(run: Run, scenario: str) -> dict[str, dict[str, Any]]:
         if len({fmt_value(v) for v in values.values()}) >= 2:
             swept[k] = values
     return _merge_covarying(swept)
+
+
+def _axis_value(v: Any) -> Any:
+    """An override's value on a sweep figure's axis: a number as itself, anything else as the
+    settings label spells it (:func:`~benchmarks.store.keys.value_text`)."""
+    return v if isinstance(v, (int, float)) and not isinstance(v, bool) else value_text(v)
 
 
 def _merge_covarying(swept: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:

@@ -18,6 +18,7 @@ from typing import Any
 from benchmarks.report.fmt import NO_INTERVAL, Interval, escaped, interval_of, num
 from benchmarks.report.names import solver_order
 from benchmarks.store import Results, RunKey, RunMeta
+from benchmarks.store.keys import SweepPoint
 from solvers.errors import ResultsError
 
 PAPER_FIGURES = Path(__file__).with_name("paper_figures.toml")
@@ -38,15 +39,9 @@ def load_paper(path: Path = PAPER_FIGURES) -> dict[str, Any]:
         return tomllib.load(f)
 
 
-def parse_settings(settings: str) -> dict[str, str]:
-    """``"Np=20;Nc=10"`` -> ``{"Np": "20", "Nc": "10"}``; ``"default"`` -> ``{}``."""
-    if settings == "default":
-        return {}
-    return dict(part.split("=", 1) for part in settings.split(";"))
-
-
 def as_number(text: str) -> int | float | str:
-    """A settings value as the number it spells (``"20"`` -> 20, ``"0.05"`` -> 0.05), else text."""
+    """A value as the number its text spells (``"20"`` -> 20, ``"0.05"`` -> 0.05), else the text
+    (the precision tables' ``value`` column, to order a knob's values)."""
     try:
         v = float(text)
     except ValueError:
@@ -87,9 +82,12 @@ _PARAM_KEYS = ("title", "description", "paper_table", "constraints", "weights", 
 _PARAM_KEYS += ("atmax", "anmax")  # (noise_std, actuator_gain: see plant_off_nominal)
 
 
-def check_schema(meta: RunMeta, keys: list[RunKey], where: Path) -> None:
+def check_schema(
+    meta: RunMeta, keys: list[RunKey], where: Path, points: dict[str, SweepPoint]
+) -> None:
     """Raise one ResultsError naming the first entry of run.json that the report reads and that is
-    not there: the sections then index run.json as the harness writes it, without fallbacks."""
+    not there: the sections then index run.json as the harness writes it, without fallbacks.
+    ``points``: the sweep point of each settings label (run.json's and the marks')."""
 
     def need(entry: Any, names: tuple[str, ...] | list[str], what: str) -> None:
         lacking = [n for n in names if not isinstance(entry, dict) or n not in entry]
@@ -100,6 +98,7 @@ def check_schema(meta: RunMeta, keys: list[RunKey], where: Path) -> None:
     for name, choice in meta.choices.items():
         need(choice, _CHOICE_KEYS, f"choice {name}")
     for k in keys:
+        need(points, [k.settings], "points")
         need(meta.scenarios.get(k.scenario), [k.settings], f"scenarios.{k.scenario}")
         need(
             meta.scenarios[k.scenario][k.settings],
@@ -132,7 +131,9 @@ class Run:
         self.solvers = solver_order({k.solver for k in self.keys})
         self.scenarios = list(dict.fromkeys(k.scenario for k in self.keys))
         self._rows = {RunKey.of(r): r for r in self.summary.to_dict("records")}
-        check_schema(self.meta, self.keys, results.path)
+        #: the sweep point of every settings label (run.json's and the marks')
+        self.points = results.points
+        check_schema(self.meta, self.keys, results.path, self.points)
 
     @property
     def name(self) -> str:
@@ -187,6 +188,10 @@ class Run:
             "timed once). Only the medians on the harness's clock have one: a mean, a maximum "
             "or an own-clock figure has none."
         )
+
+    def point(self, settings: str) -> SweepPoint:
+        """The sweep point whose label is ``settings``: the overrides of its runs, as data."""
+        return self.points[settings]
 
     def params(self, scenario: str, settings: str) -> dict[str, Any]:
         """The full parameter dict of one scenario and settings (run.json writes one per plan)."""

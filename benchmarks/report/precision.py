@@ -23,6 +23,7 @@ a run's median time and its interval (the repeated timing), they are taken from 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,14 +31,15 @@ import numpy as np
 import pandas as pd
 
 from benchmarks.report.fmt import Interval
-from benchmarks.report.model import as_number, parse_settings
+from benchmarks.report.model import as_number
 from benchmarks.report.names import solver_order
+from benchmarks.store.keys import DEFAULT_SETTINGS, SweepPoint, value_text
 
 #: ``mode`` of a steps.csv row: the solver's own closed loop, or the recorded states of another's.
 CLOSED_LOOP = "closed_loop"
 REPLAY = "replay"
-#: The settings part naming the source of a replay (``replay='ipopt'``), and the part that turns
-#: the reference off for a closed-loop rung (``suboptimality=false``): neither defines a study.
+#: The override naming the source of a replay (``replay = "ipopt"``), and the one that turns the
+#: reference off for a closed-loop rung (``suboptimality = false``): neither defines a study.
 REPLAY_KEY = "replay"
 SUBOPT_KEY = "suboptimality"
 #: The setup label of a solver run with no rung part (its own default options).
@@ -81,11 +83,11 @@ SETUP_KEY = ["solver", "family", "value", "setup"]
 
 @dataclass(frozen=True)
 class Label:
-    """What a settings label says in a precision sweep (see :func:`parse_label`)."""
+    """What a run's sweep point says in a precision sweep (see :func:`label_of`)."""
 
-    study: str  # the scenario-level parts, ";"-joined in label order ("" if none)
+    study: str  # the label of the scenario-level overrides ("" if none)
     family: str  # the accuracy knob of the rung ("" for the solver's default setup)
-    value: str  # the knob's value as the label spells it ("" for the default setup)
+    value: str  # the knob's value as the settings label spells it ("" for the default setup)
     source: str  # the solver whose closed loop is replayed ("" in closed loop)
     reference: bool  # whether the suboptimality reference ran (``suboptimality=false``: no)
 
@@ -94,49 +96,49 @@ class Label:
         return DEFAULT_SETUP if not self.family else f"{self.family}={self.value}"
 
 
-def _unquote(text: str) -> str:
-    t = text.strip()
-    return t[1:-1] if len(t) >= 2 and t[0] == t[-1] and t[0] in "'\"" else t
+def label_of(point: SweepPoint, solver: str) -> Label:
+    """The study, rung and replay source of one run of ``solver`` at sweep point ``point``.
 
-
-def parse_label(settings: str, solver: str) -> Label:
-    """The study, rung and replay source of one run's ``settings`` label.
-
-    Parts are ``key=value`` joined by ``;`` (:func:`~benchmarks.report.model.parse_settings`):
-    ``replay='ipopt'`` names the replay's source, ``suboptimality=false`` a run without reference,
-    ``<solver>.<knob>=<value>`` (the row's own solver) the rung; every other part is scenario-level
-    and makes the study. Several rung parts (not made by the harness today) join with ``+``.
+    ``replay`` names the replay's source, ``suboptimality = false`` a run without reference,
+    ``<solver>.<knob>`` (the row's own solver's options) the rung; every other override is
+    scenario-level and makes the study (its label). Several rung knobs (not made by the harness
+    today) join with ``+``, their values with ``,``.
     """
-    parts = parse_settings(settings)
-    study, knobs, values = [], [], []
+    study: dict[str, Any] = {}
+    knobs, values = [], []
     source, reference = "", True
-    for key, value in parts.items():
+    for key, value in point.items():
         if key == REPLAY_KEY:
-            source = _unquote(value)
+            source = str(value)
         elif key == SUBOPT_KEY:
-            reference = _unquote(value).lower() != "false"
+            reference = value is not False
         elif key.startswith(solver + "."):
             knobs.append(key[len(solver) + 1 :])
-            values.append(value)
+            values.append(value_text(value))
         else:
-            study.append(f"{key}={value}")
-    return Label(";".join(study), "+".join(knobs), ",".join(values), source, reference)
+            study[key] = value
+    text = SweepPoint(study).label if study else ""
+    return Label(text, "+".join(knobs), ",".join(values), source, reference)
 
 
-def precision_steps(results: Any) -> pd.DataFrame:
+def precision_steps(results: Any, points: Mapping[str, SweepPoint] | None = None) -> pd.DataFrame:
     """One row per step of a results folder, as the precision analysis reads it.
 
-    ``results`` is a :class:`~benchmarks.store.Results`, a :class:`~benchmarks.report.model.Run`
-    (anything with a ``steps`` table) or the steps table itself. The columns are
-    :data:`PRECISION_COLUMNS` (study, family, value, setup, source and reference from
-    :func:`parse_label`), then x, y, x_ref, y_ref. A table without ``mode`` (a folder written
-    before replay existed) is all closed loop.
+    ``results`` is a :class:`~benchmarks.store.Results` or a :class:`~benchmarks.report.model.Run`
+    (anything with a ``steps`` table and the ``points`` of its settings labels), or the steps
+    table itself with ``points``. The columns are :data:`PRECISION_COLUMNS` (study, family,
+    value, setup, source and reference from :func:`label_of`), then x, y, x_ref, y_ref. A table
+    without ``mode`` (a folder written before replay existed) is all closed loop.
     """
-    steps = results if isinstance(results, pd.DataFrame) else results.steps
+    if isinstance(results, pd.DataFrame):
+        steps, points = results, points or {}
+    else:
+        steps, points = results.steps, results.points if points is None else points
     if steps.empty:
         return pd.DataFrame(columns=PRECISION_COLUMNS + _STATE)
+    points = {DEFAULT_SETTINGS: SweepPoint(), **points}
     labels = {
-        (settings, solver): parse_label(settings, solver)
+        (settings, solver): label_of(points[settings], solver)
         for settings, solver in steps[["settings", "solver"]].drop_duplicates().itertuples(False)
     }
     lab = [labels[k] for k in zip(steps["settings"], steps["solver"], strict=True)]

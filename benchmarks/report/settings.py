@@ -19,7 +19,8 @@ from benchmarks.report.fmt import (
     md_table,
     num,
 )
-from benchmarks.report.model import Run, flatten, parse_settings
+from benchmarks.report.model import Run, flatten
+from benchmarks.store.keys import value_text
 
 #: Parameters printed as text above the scenario table rather than in a cell of it.
 _PROSE_KEYS = ("title", "description")
@@ -181,15 +182,19 @@ def _varying_table(
     run: Run, scenario: str, shared: dict[str, Any], varying: list[str]
 ) -> list[str]:
     settings = run.settings_of(scenario)
-    override_keys = list(dict.fromkeys(k for s in settings for k in parse_settings(s)))
+    override_keys = list(dict.fromkeys(k for s in settings for k in run.point(s)))
     cols = varying + [k for k in override_keys if k not in varying and k not in shared]
     if len(settings) < 2 or not cols:
         return []
     body = []
     for s in settings:
         d = flatten(run.params(scenario, s))
-        over = parse_settings(s)
-        body.append([s] + [fmt_value(d[k]) if k in d else over.get(k, "default") for k in cols])
+        over = run.point(s)
+        cells = [
+            fmt_value(d[k]) if k in d else value_text(over[k]) if k in over else "default"
+            for k in cols
+        ]
+        body.append([s, *cells])
     return md_table(
         f"Scenario {scenario}: parameters that vary between settings.", ["settings", *cols], body
     )

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.store.keys import RunKey, base_settings
+from benchmarks.store.keys import DEFAULT_SETTINGS, RunKey, SweepPoint
 from benchmarks.store.meta import RunMeta, RunRecord, read_json
 from benchmarks.store.schema import (
     ITERATION_COLUMNS,
@@ -161,6 +161,13 @@ class Results:
     summary: pd.DataFrame
     problems: list[str] = field(default_factory=list)  # what the folder lacks or disagrees on
 
+    @property
+    def points(self) -> dict[str, SweepPoint]:
+        """The sweep point of every settings label of the folder: run.json's, and each finished
+        run's own (its mark); ``default`` is the point without overrides."""
+        marks = {r.key.settings: r.point for r in self.records}
+        return {DEFAULT_SETTINGS: SweepPoint(), **self.meta.points, **marks}
+
 
 class ResultsFolder:
     """A results folder on disk (``nmpcbench run --out DIR``)."""
@@ -285,6 +292,7 @@ class ResultsFolder:
         steps: pd.DataFrame,
         iters: pd.DataFrame,
         *,
+        point: SweepPoint,
         run_status: str,
         build_time_s: float,
         problem_build_s: float = math.nan,
@@ -295,7 +303,8 @@ class ResultsFolder:
         where: dict[str, str] | None = None,
         timing: dict[str, float] | None = None,
     ) -> RunRecord:
-        """Write one finished run and bring the folder's three tables up to date.
+        """Write one finished run (at sweep point ``point``, whose label ``key.settings`` is) and
+        bring the folder's three tables up to date.
 
         The run's own files come first, its mark (holding its summary row) last, so a
         half-written run does not count; then its rows are appended to steps.csv,
@@ -305,6 +314,7 @@ class ResultsFolder:
         self.runs.mkdir(parents=True, exist_ok=True)
         record = RunRecord(
             key=key,
+            point=point,
             id=run_id(key),
             index=index,
             run_status=run_status,
@@ -324,13 +334,13 @@ class ResultsFolder:
         for name, suffix in ((STEPS_CSV, "steps.csv"), (ITERATIONS_CSV, "iterations.csv")):
             write_text(self.runs / f"{record.id}.{suffix}", texts[name])
         write_json(self.runs / f"{record.id}.json", record.to_json())
-        base = (key.scenario, base_settings(key.settings))
+        base = (key.scenario, point.base().label)
         if key.solver == RATIO_BASE and key.settings == base[1]:
             self._base_rows[base] = record.summary
         rows = [record.summary]
         if key.solver != RATIO_BASE or key.settings != base[1]:
             rows += [self._base_rows[base]] if base in self._base_rows else []
-        texts[SUMMARY_CSV] = csv_text(add_ratios(rows).iloc[:1])
+        texts[SUMMARY_CSV] = csv_text(add_ratios(rows, {key.settings: point, base[1]: point.base()}).iloc[:1])
         for name, text in texts.items():
             f = self.path / name
             if f.exists():
@@ -342,7 +352,8 @@ class ResultsFolder:
     def write_summary(self, records: Sequence[RunRecord] | None = None) -> pd.DataFrame:
         """Rewrite summary.csv from the marks (ratios across every run on disk); ``records``: the
         marks, when the caller holds them already."""
-        summary = add_ratios(r.summary for r in (self.records() if records is None else records))
+        records = self.records() if records is None else records
+        summary = add_ratios([r.summary for r in records], {r.key.settings: r.point for r in records})
         write_csv(self.path / SUMMARY_CSV, summary)
         return summary
 
@@ -374,7 +385,7 @@ class ResultsFolder:
             records=records,
             steps=_concat(steps, STEP_COLUMNS),
             iterations=_concat(iters, ITERATION_COLUMNS),
-            summary=add_ratios(rows),
+            summary=add_ratios(rows, {r.key.settings: r.point for r in records}),
             problems=self._disagreements(records),
         )
 

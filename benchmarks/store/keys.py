@@ -1,16 +1,24 @@
-"""The key of one run of a sweep: (scenario, settings, solver), the same in every table and file."""
+"""The key of one run of a sweep, (scenario, settings, solver), and the sweep point it ran at.
+
+A run's overrides (scenario keys and ``SOLVER.OPTION`` keys, each with its TOML value) are a
+:class:`SweepPoint`: data, held in the plan, in the run's mark and in ``run.json``. The ``settings``
+text of a key is made from the point (:attr:`SweepPoint.label`), for display and as the run's name
+in every table and file; nothing reads a point back out of it.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import json
+import math
+from collections.abc import Iterable, Iterator, Mapping
 from typing import Any, NamedTuple
 
 DEFAULT_SETTINGS = "default"  # the settings key of a point without overrides
 
 
 class RunKey(NamedTuple):
-    """One (scenario, settings, solver) run: ``settings`` is the readable key of one sweep point
-    (``default`` without overrides, e.g. ``Np=20;Nc=10`` otherwise)."""
+    """One (scenario, settings, solver) run: ``settings`` is the label of its sweep point
+    (:attr:`SweepPoint.label`: ``default`` without overrides, e.g. ``Np=20;Nc=10`` otherwise)."""
 
     scenario: str
     settings: str
@@ -29,32 +37,103 @@ class RunKey(NamedTuple):
         return f"{self.scenario} {self.settings} {self.solver}"
 
 
-def split_top(text: str, sep: str) -> list[str]:
-    """Split on ``sep`` outside brackets and quotes."""
-    parts, depth, quote, cur = [], 0, "", []
-    for ch in text:
-        if quote:
-            quote = "" if ch == quote else quote
-        elif ch in "\"'":
-            quote = ch
-        elif ch in "[{":
-            depth += 1
-        elif ch in "]}":
-            depth -= 1
-        elif ch == sep and depth == 0:
-            parts.append("".join(cur))
-            cur = []
-            continue
-        cur.append(ch)
-    parts.append("".join(cur))
-    return parts
+def option_owner(key: str) -> str | None:
+    """The solver whose option an override ``key`` sets (``SOLVER.OPTION``), or None for a
+    scenario key."""
+    return key.split(".", 1)[0] if "." in key else None
 
 
-def base_settings(settings: str) -> str:
-    """The settings of a run without its solver's own options (``SOLVER.OPTION`` keys): the
-    settings of the base run its ratios are taken against (``Np=20;rcprop.I_max=10`` ->
-    ``Np=20``)."""
-    if settings == DEFAULT_SETTINGS:
-        return settings
-    kept = [p for p in split_top(settings, ";") if "." not in p.split("=", 1)[0]]
-    return ";".join(kept) or DEFAULT_SETTINGS
+def value_text(v: Any) -> str:
+    """A TOML value as a settings label spells it: booleans in TOML's words, arrays in brackets,
+    text quoted and escaped (as JSON) where it holds a character of the label's syntax, quotes,
+    a backslash, a character that does not print, or spaces at an end."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(value_text(x) for x in v) + "]"
+    if isinstance(v, str) and (
+        not v or any(c in v for c in ";=,[]{}\"'\\") or not v.isprintable() or v != v.strip()
+    ):
+        return json.dumps(v)
+    return str(v)
+
+
+def json_value(v: Any) -> Any:
+    """A TOML value as the folder's strict JSON holds it: arrays as lists, a number that is not
+    finite as None, a date or time as its text (TOML's own types beyond JSON's)."""
+    if isinstance(v, dict):
+        return {str(k): json_value(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_value(x) for x in v]
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    return str(v)
+
+
+class SweepPoint(Mapping[str, Any]):
+    """One point of a sweep: the overrides a run is planned with, in the order they were given.
+
+    Keys are scenario keys (``Np``, ``description``) or a solver's options (``rcprop.I_max``);
+    values are TOML values (text, numbers, booleans, arrays, tables). Two points are equal when
+    they hold the same keys in the same order with equal values (the order makes the label).
+    """
+
+    __slots__ = ("_items",)
+
+    def __init__(self, overrides: Mapping[str, Any] | Iterable[tuple[str, Any]] = ()) -> None:
+        self._items: dict[str, Any] = dict(overrides)
+
+    def __getitem__(self, key: str) -> Any:
+        return self._items[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, SweepPoint):
+            return NotImplemented
+        return list(self._items.items()) == list(other._items.items())
+
+    __hash__ = None  # type: ignore[assignment]  # values may be lists and tables
+
+    def __repr__(self) -> str:
+        return f"SweepPoint({self._items!r})"
+
+    def __getstate__(self) -> dict[str, Any]:
+        return self._items
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._items = dict(state)
+
+    @property
+    def label(self) -> str:
+        """The ``settings`` text of the point: ``KEY=VALUE`` parts joined by ``;`` in the point's
+        order (values by :func:`value_text`), or ``default`` without overrides."""
+        if not self._items:
+            return DEFAULT_SETTINGS
+        return ";".join(f"{k}={value_text(v)}" for k, v in self._items.items())
+
+    def base(self) -> SweepPoint:
+        """The point without any solver's options: that of the base run the ratios of a run at
+        this point are taken against (``Np=20;rcprop.I_max=10`` -> ``Np=20``)."""
+        return SweepPoint((k, v) for k, v in self._items.items() if option_owner(k) is None)
+
+    def to_json(self) -> dict[str, Any]:
+        """The point as a JSON object (:func:`json_value`), as a mark and ``run.json`` hold it."""
+        return {k: json_value(v) for k, v in self._items.items()}
+
+    @classmethod
+    def from_json(cls, data: Any) -> SweepPoint:
+        """A point as :meth:`to_json` wrote it.
+
+        Raises:
+            TypeError: ``data`` is not a JSON object (the caller names the file).
+        """
+        if not isinstance(data, dict):
+            raise TypeError(f"a sweep point is a {type(data).__name__}, not a table")
+        return cls(data)

@@ -2,7 +2,9 @@
 
 :class:`RunMeta` is the folder's ``run.json``: what was planned and done, with what parameters and
 options, on which machine and commit. :class:`RunRecord` is the mark ``runs/<id>.json`` written last
-for each finished run (its build time, status, options and summary row). Both read only files whose
+for each finished run (its sweep point, build time, status, options and summary row). Both hold
+each run's point as data (:class:`~benchmarks.store.keys.SweepPoint`), from which its ``settings``
+label was made. Both read only files whose
 ``schema_version`` this code writes; anything else is one :class:`~solvers.errors.ResultsError`.
 The files are strict JSON: a number that was NaN is ``null``, and reads back as NaN.
 """
@@ -15,7 +17,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from benchmarks.store.keys import RunKey
+from benchmarks.store.keys import RunKey, SweepPoint
 from benchmarks.store.schema import SCHEMA_VERSION
 from solvers.errors import ResultsError
 
@@ -47,6 +49,7 @@ class RunMeta:
     finished: str | None = None
     complete: bool = False
     scenarios: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
+    points: dict[str, SweepPoint] = field(default_factory=dict)  # settings: its sweep point
     solvers: dict[str, dict[str, Any]] = field(default_factory=dict)
     choices: dict[str, dict[str, str]] = field(default_factory=dict)
     timing: dict[str, str] = field(default_factory=dict)
@@ -61,6 +64,7 @@ class RunMeta:
         d = asdict(self)
         d["planned"] = [k.as_dict() for k in self.planned]
         d["done"] = [k.as_dict() for k in self.done]
+        d["points"] = {settings: p.to_json() for settings, p in self.points.items()}
         return d
 
     @classmethod
@@ -78,6 +82,10 @@ class RunMeta:
             kw = {k: v for k, v in data.items() if k in known}
             kw["planned"] = [RunKey.of(p) for p in data.get("planned") or []]
             kw["done"] = [RunKey.of(p) for p in data.get("done") or []]
+            points = data.get("points") or {}
+            if not isinstance(points, dict):
+                raise TypeError("points is not a table")
+            kw["points"] = {str(s): SweepPoint.from_json(p) for s, p in points.items()}
             for name in (
                 "scenarios",
                 "solvers",
@@ -103,6 +111,7 @@ class RunRecord:
     counts as finished exactly when its mark is on disk."""
 
     key: RunKey
+    point: SweepPoint  # the run's overrides, from which ``key.settings`` was made
     id: str
     index: int
     run_status: str
@@ -122,6 +131,7 @@ class RunRecord:
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
         del d["key"]
+        d["point"] = self.point.to_json()
         return {**self.key.as_dict(), **d}
 
     @classmethod
@@ -131,6 +141,7 @@ class RunRecord:
                 raise TypeError("not a JSON object")
             return cls(
                 key=RunKey.of(data),
+                point=SweepPoint.from_json(data["point"]),
                 id=str(data["id"]),
                 index=int(data["index"]),
                 run_status=str(data["run_status"]),

@@ -7,7 +7,8 @@ A results folder (``--out DIR``) holds:
 - ``iterations.csv``  one row per solver iteration where the backend exposes it (:data:`ITERATION_COLUMNS`);
 - ``summary.csv``     one row per scenario x settings x solver (:data:`SUMMARY_COLUMNS`);
 - ``runs/``           one file set per finished (scenario, settings, solver) run: the truth, from
-                      which every reader builds the three tables above (:mod:`benchmarks.store.folder`);
+                      which every reader builds the three tables above (:mod:`benchmarks.store.folder`),
+                      its mark ``<id>.json`` holding :data:`RUN_MARK_KEYS`;
 - ``.lock``           held (flock) by the one process writing the folder; readers ignore it.
 
 Every JSON file is strict JSON: a number that is not finite (NaN, infinity) is written as ``null``.
@@ -16,8 +17,10 @@ Every JSON file is strict JSON: a number that is not finite (NaN, infinity) is w
 from __future__ import annotations
 
 #: 2: strict JSON (null for NaN), fingerprints in run.json and each mark; 3: steps carry ``mode``;
-#: 4: every step timed in interleaved rounds, summaries carry intervals (:data:`TIMING_COLUMNS`)
-SCHEMA_VERSION = 4
+#: 4: every step timed in interleaved rounds, summaries carry intervals (:data:`TIMING_COLUMNS`);
+#: 5: each run's sweep point as data (``point`` in its mark, ``points`` in run.json), from which
+#: its ``settings`` label is made
+SCHEMA_VERSION = 5
 
 RUN_JSON = "run.json"
 STEPS_CSV = "steps.csv"
@@ -153,6 +156,7 @@ RUN_JSON_KEYS = [
     "planned",  # [{"scenario", "settings", "solver"}] in sweep order
     "done",  # the subset that finished, as of the end of the last invocation (readers: the marks)
     "scenarios",  # {scenario: {settings: full resolved parameter dict}}
+    "points",  # {settings: {key: TOML value}}: the sweep point each settings label was made from
     "solvers",  # {solver: {"options": {...all...}, "non_default": {...}, "notes", "timed_region"}}
     "choices",  # the paper's open points and their values (sampling time, mu, Delta_0, ...)
     "timing",  # timer boundary and hygiene (BLAS threads, gc, cold step)
@@ -161,6 +165,26 @@ RUN_JSON_KEYS = [
     "git_commit",
     "timing_blas",  # the BLAS/OpenMP pools during the timed loops (threadpoolctl)
     "fingerprints",  # {"scenario settings solver": sha256 of that run's RUN_FINGERPRINT_KEYS}
+]
+
+#: Keys of a run's mark ``runs/<id>.json`` (:class:`benchmarks.store.meta.RunRecord`).
+RUN_MARK_KEYS = [
+    "scenario",
+    "settings",  # the label of ``point`` (benchmarks.store.keys.SweepPoint.label)
+    "solver",
+    "point",  # {key: TOML value}: the run's overrides, scenario keys and SOLVER.OPTION keys
+    "id",  # its file names' stem (benchmarks.store.folder.run_id)
+    "index",  # its place in the plan
+    "run_status",  # done, or why it failed
+    "build_time_s",
+    "problem_build_s",
+    "call_cost_s",
+    "options",  # the solver's resolved options
+    "native_options",  # what was handed to the backend
+    "summary",  # its summary.csv row (SUMMARY_COLUMNS; ratios are added across runs)
+    "fingerprint",  # RUN_FINGERPRINT_KEYS
+    "where",  # host, cpu, worker
+    "timing",  # the measurement's figures (TIMING_COLUMNS)
 ]
 
 #: What a run's fingerprint holds (its mark ``runs/<id>.json`` has it whole): ``--resume`` refuses

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from operator import itemgetter
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from benchmarks.store.keys import RunKey, base_settings
+from benchmarks.store.keys import DEFAULT_SETTINGS, RunKey, SweepPoint
 from benchmarks.store.schema import KEY_COLUMNS, SUMMARY_COLUMNS, TIMING_COLUMNS
 
 SHGEOM_SHIFT_S = 1e-6  # shift of the shifted geometric mean of step times (1 microsecond)
@@ -76,19 +76,27 @@ def summarize_run(
     return row
 
 
-def add_ratios(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
+def add_ratios(
+    rows: Iterable[dict[str, Any]], points: Mapping[str, SweepPoint] | None = None
+) -> pd.DataFrame:
     """The summary table: ``ratio_*`` = time over RCPROP's of the same scenario and settings (its
-    base run, without the solver's own options: :func:`~benchmarks.store.keys.base_settings`).
+    base run, without the solver's own options: :meth:`~benchmarks.store.keys.SweepPoint.base`).
 
-    Built row by row and made a table once (a writer adds one row at a time: a table's index
-    machinery for one or two rows took ten times as long)."""
+    ``points``: the sweep point of every settings label of ``rows`` but ``default`` (the point
+    without overrides). Built row by row and made a table once (a writer adds one row at a time: a
+    table's index machinery for one or two rows took ten times as long).
+
+    Raises:
+        KeyError: a settings label of ``rows`` that ``points`` lacks.
+    """
     out = [dict(r) for r in rows]
     if not out:
         return pd.DataFrame(columns=SUMMARY_COLUMNS)
+    points = {DEFAULT_SETTINGS: SweepPoint(), **(points or {})}
     # each run over RCPROP at the scenario's own RCPROP options in the same scenario and settings
     # (a sweep of one solver's options varies that solver alone: its base run has none of them)
     bases = {(r["scenario"], r["settings"]): r for r in out if r["solver"] == RATIO_BASE}
-    base = [bases.get((r["scenario"], base_settings(r["settings"]))) for r in out]
+    base = [bases.get((r["scenario"], points[r["settings"]].base().label)) for r in out]
 
     def column(rs: list[dict[str, Any] | None], value: Callable[[dict[str, Any]], float]):
         return np.array([value(r) if r is not None else math.nan for r in rs], dtype=float)
