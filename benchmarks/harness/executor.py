@@ -62,7 +62,7 @@ def check_resume(
     """Raise ResultsError unless ``folder`` planned exactly ``plan`` at the sweep points ``points``
     (by settings label) and each of its finished runs ran at its point and has the fingerprint
     ``fps`` gives it now (a ratio must never mix two commits or machines). Points compare as the
-    folder's JSON holds them (:meth:`~benchmarks.store.keys.SweepPoint.to_json`)."""
+    folder holds them (:meth:`~benchmarks.store.keys.SweepPoint.recorded`)."""
     if plan != meta.planned:
         theirs, ours = set(meta.planned), set(plan)
         extra = [k for k in plan if k not in theirs]
@@ -76,7 +76,7 @@ def check_resume(
         raise ResultsError(f"--resume with another plan: {what}")
     for settings, point in points.items():
         theirs = meta.points.get(settings)
-        if theirs is None or theirs.to_json() != point.to_json():
+        if theirs is None or theirs != point.recorded():
             had = "no point" if theirs is None else f"the point {json.dumps(theirs.to_json())}"
             raise ResultsError(
                 f"--resume with another plan: settings {settings} are the point "
@@ -86,7 +86,7 @@ def check_resume(
         where = folder.runs / f"{rec.id}.json"
         if rec.key not in fps:
             raise ResultsError(f"{where}: {rec.key} is not in {folder.path}'s plan")
-        if rec.point.to_json() != points[rec.key.settings].to_json():
+        if rec.point != points[rec.key.settings].recorded():
             raise ResultsError(
                 f"{where}: {rec.key} ran at the point {json.dumps(rec.point.to_json())}, the "
                 f"plan's is {json.dumps(points[rec.key.settings].to_json())}"

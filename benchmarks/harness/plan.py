@@ -52,10 +52,15 @@ class RunSpec:
 
 
 def split_top(text: str, sep: str) -> list[str]:
-    """Split on ``sep`` outside brackets and quotes (the text of one ``--set``)."""
+    """Split on ``sep`` outside brackets and quotes (the text of one ``--set``); in a ``"..."``
+    string a backslash escapes the next character (TOML's basic strings: ``"a\\"b"``)."""
     parts, depth, quote, cur = [], 0, "", []
+    escape = False
     for ch in text:
-        if quote:
+        if escape:
+            escape = False
+        elif quote:
+            escape = quote == '"' and ch == "\\"
             quote = "" if ch == quote else quote
         elif ch in "\"'":
             quote = ch

@@ -127,6 +127,11 @@ class SweepPoint(Mapping[str, Any]):
         """The point as a JSON object (:func:`json_value`), as a mark and ``run.json`` hold it."""
         return {k: json_value(v) for k, v in self._items.items()}
 
+    def recorded(self) -> SweepPoint:
+        """The point as a results folder holds it (:meth:`to_json`): what one read back from a
+        mark or ``run.json`` compares equal to."""
+        return SweepPoint(self.to_json())
+
     @classmethod
     def from_json(cls, data: Any) -> SweepPoint:
         """A point as :meth:`to_json` wrote it.
