@@ -45,8 +45,8 @@ def option_owner(key: str) -> str | None:
 
 def value_text(v: Any) -> str:
     """A TOML value as a settings label spells it: booleans in TOML's words, arrays in brackets,
-    text quoted and escaped (as JSON) where it holds a character of the label's syntax, quotes,
-    a backslash, a character that does not print, or spaces at an end."""
+    text quoted and escaped (as JSON) where it is empty or holds a character of the label's
+    syntax, a quote, a backslash, a character that does not print, or spaces at an end."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (list, tuple)):

@@ -3,9 +3,9 @@
 :class:`RunMeta` is the folder's ``run.json``: what was planned and done, with what parameters and
 options, on which machine and commit. :class:`RunRecord` is the mark ``runs/<id>.json`` written last
 for each finished run (its sweep point, build time, status, options and summary row). Both hold
-each run's point as data (:class:`~benchmarks.store.keys.SweepPoint`), from which its ``settings``
-label was made. Both read only files whose
-``schema_version`` this code writes; anything else is one :class:`~solvers.errors.ResultsError`.
+the runs' sweep points as data (:class:`~benchmarks.store.keys.SweepPoint`), from which their
+``settings`` labels are made. Both read only files whose ``schema_version`` this code writes;
+anything else is one :class:`~solvers.errors.ResultsError`.
 The files are strict JSON: a number that was NaN is ``null``, and reads back as NaN.
 """
 
