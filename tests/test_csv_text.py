@@ -1,4 +1,5 @@
-"""The results folder's CSV writer gives pandas's own text for every kind of column."""
+"""The results folder's CSV text: floats by FLOAT_FORMAT, missing cells empty, quotes where the csv
+module needs them, ``\\n`` line ends, for every kind of column."""
 
 from __future__ import annotations
 
@@ -8,14 +9,21 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmarks.store.folder import FLOAT_FORMAT, csv_text
+from benchmarks.store.files import FLOAT_FORMAT, csv_text
+
+EVERY_KIND = (
+    "f,i,nullable,b,text,obj\n"
+    "1,0,1,True,plain,x\n"
+    ",1,,False,,1.5\n"
+    '-0,2,3,True,"a, comma",\n'
+    'inf,3,4,True,"a ""quote""",3\n'
+    '-inf,4,5,False,"new\nline",\n'
+    "1.23456789e-300,5,6,False,,y\n"
+    "1.23456789e+10,6,7,True,ünïcode,True\n"
+)
 
 
-def _pandas(df: pd.DataFrame) -> str:
-    return df.to_csv(index=False, float_format=FLOAT_FORMAT)
-
-
-def test_every_kind_of_cell_is_written_as_pandas_writes_it() -> None:
+def test_every_kind_of_cell_is_written_exactly() -> None:
     df = pd.DataFrame(
         {
             "f": [1.0, math.nan, -0.0, math.inf, -math.inf, 1.234567890123e-300, 12345678901.0],
@@ -29,17 +37,18 @@ def test_every_kind_of_cell_is_written_as_pandas_writes_it() -> None:
             "obj": ["x", 1.5, None, 3, math.nan, "y", True],
         }
     )
-    assert csv_text(df) == _pandas(df)
+    assert csv_text(df) == EVERY_KIND
 
 
 def test_an_empty_table_is_its_header() -> None:
     df = pd.DataFrame({"a": pd.Series([], dtype=float), "b": pd.Series([], dtype=object)})
-    assert csv_text(df) == _pandas(df) == "a,b\n"
+    assert csv_text(df) == "a,b\n"
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_random_floats_round_trip_as_pandas_writes_them(seed: int) -> None:
+def test_random_floats_are_written_by_float_format(seed: int) -> None:
     rng = np.random.default_rng(seed)
     df = pd.DataFrame(rng.standard_normal((200, 3)) * 10.0 ** rng.integers(-12, 12, (200, 3)))
     df.iloc[::7, 1] = np.nan
-    assert csv_text(df) == _pandas(df)
+    rows = [",".join("" if math.isnan(v) else FLOAT_FORMAT % v for v in r) for r in df.to_numpy()]
+    assert csv_text(df) == "\n".join(["0,1,2", *rows]) + "\n"

@@ -2,11 +2,11 @@
 
 Each finished (scenario, settings, solver) run is written to ``runs/`` as ``<id>.steps.csv``,
 ``<id>.iterations.csv`` and, last, ``<id>.json`` (its mark, :class:`~benchmarks.store.meta.RunRecord`);
-each file goes to a temporary name first and is renamed into place. The per-run files are the truth:
-``steps.csv``, ``iterations.csv`` and ``summary.csv`` are conveniences derived from them (appended
-after each run, rebuilt whole on ``--resume``), and :meth:`ResultsFolder.read`, which the report, the
-check and resume use, builds every table from ``runs/`` alone. A sweep killed at any moment keeps
-every finished run.
+each file goes to a temporary name first and is renamed into place (:mod:`benchmarks.store.files`
+writes and reads them). The per-run files are the truth: ``steps.csv``, ``iterations.csv`` and
+``summary.csv`` are conveniences derived from them (appended after each run, rebuilt whole on
+``--resume``), and :meth:`ResultsFolder.read`, which the report, the check and resume use, builds
+every table from ``runs/`` alone. A sweep killed at any moment keeps every finished run.
 
 One process writes a folder at a time: it holds ``.lock`` (an flock, which the kernel releases when
 the process dies, however it dies) for its whole run; a second writer fails at once. Writing one
@@ -17,21 +17,23 @@ Every JSON file is strict (NaN and infinities are ``null``).
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
-import json
 import math
-import os
-import re
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
+from benchmarks.store.files import (
+    csv_text,
+    ends_a_row,
+    read_table,
+    write_csv,
+    write_json,
+    write_text,
+)
 from benchmarks.store.keys import RunKey, base_settings
 from benchmarks.store.meta import RunMeta, RunRecord, read_json
 from benchmarks.store.schema import (
@@ -48,105 +50,12 @@ from benchmarks.store.schema import (
 from benchmarks.store.summary import RATIO_BASE, add_ratios, summarize_run
 from solvers.errors import ConfigError, ResultsError
 
-FLOAT_FORMAT = "%.9g"  # enough digits to round-trip timings (ns) and states
-#: What makes the csv module quote a cell (its delimiter, quote character, line ends)
-_QUOTED = re.compile(r'[,"\r\n]')
-_KEY_CONVERTERS = {c: str for c in KEY_COLUMNS}  # read as text, never as NaN or numbers
-
 
 def run_id(key: RunKey) -> str:
     """A file-name-safe, stable id of a run key."""
     digest = hashlib.sha1("\x1f".join(key).encode()).hexdigest()[:10]
     safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in f"{key[0]}-{key[2]}")
     return f"{safe}-{digest}"
-
-
-def _atomic_write(path: Path, write: Callable[[Path], Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
-
-
-def write_json(path: Path, data: Any) -> None:
-    """``data`` as indented, strict JSON at ``path``, atomically (non-finite numbers: ``null``)."""
-    text = json.dumps(strict_json(data), indent=2, allow_nan=False, default=str) + "\n"
-    _atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
-
-
-def strict_json(o: Any) -> Any:
-    """``o`` with numpy scalars and arrays as Python numbers and lists, tuples and sets as lists,
-    and every NaN or infinity as None: what ``json.dumps(..., allow_nan=False)`` accepts."""
-    if isinstance(o, dict):
-        return {(k if isinstance(k, str) else str(k)): strict_json(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple, set, frozenset)):
-        return [strict_json(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return strict_json(o.tolist())
-    if isinstance(o, (bool, np.bool_)):
-        return bool(o)
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, (float, np.floating)):
-        return float(o) if math.isfinite(o) else None
-    return o
-
-
-def csv_text(df: pd.DataFrame) -> str:
-    """A table as the folder's CSV text: the same text as
-    ``df.to_csv(index=False, float_format=FLOAT_FORMAT)`` (floats by ``FLOAT_FORMAT``, missing
-    values empty, everything else by ``str``, quoted where the csv module must), in half the time:
-    pandas checks each value for missingness and formats it through a Python callable, and this
-    was most of the cost of writing a run."""
-    columns, texts = [], []  # texts: the columns whose cells may need quotes
-    for name in df.columns:
-        col = df[name]
-        if col.dtype.kind == "f":
-            cells = [FLOAT_FORMAT % x for x in col.to_numpy(dtype=float).tolist()]
-        else:
-            cells = [str(x) for x in col.astype(object).tolist()]
-        missing = col.isna().to_numpy(dtype=bool)
-        if missing.any():
-            cells = ["" if m else c for c, m in zip(cells, missing.tolist(), strict=True)]
-        columns.append(cells)
-        if col.dtype.kind not in "fiub":
-            texts.append(cells)
-    header = [str(c) for c in df.columns]
-    if len(header) > 1 and not any(_QUOTED.search("\x1f".join(c)) for c in (header, *texts)):
-        # nothing to quote: the csv module's text, joined here three times faster
-        return "\n".join([",".join(header), *map(",".join, zip(*columns, strict=True))]) + "\n"
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows(zip(*columns, strict=True))
-    return out.getvalue()
-
-
-def write_text(path: Path, text: str) -> None:
-    """``text`` at ``path``, atomically."""
-    _atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
-
-
-def write_csv(path: Path, df: pd.DataFrame) -> None:
-    write_text(path, csv_text(df))
-
-
-def read_table(path: Path, columns: Sequence[str]) -> pd.DataFrame:
-    """A CSV table of the folder with at least ``columns``; key columns as text."""
-    try:
-        df = pd.read_csv(path, converters=_KEY_CONVERTERS)
-    except FileNotFoundError:
-        raise ResultsError(f"{path}: missing") from None
-    except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError) as e:
-        raise ResultsError(f"{path}: unreadable ({str(e).splitlines()[0]})") from None
-    if df.empty and not len(df.columns):
-        return pd.DataFrame(columns=list(columns))
-    lacking = [c for c in columns if c not in df.columns]
-    if lacking:
-        more = f" and {len(lacking) - 3} more" if len(lacking) > 3 else ""
-        raise ResultsError(
-            f"{path}: not a results table (no column {', '.join(lacking[:3])}{more})"
-        )
-    return df
 
 
 @dataclass
@@ -268,7 +177,7 @@ class ResultsFolder:
         mark = self.runs / f"{record.id}.json"
         redo = f"delete {mark} to run it again with --resume"
         for path in paths:
-            if not _ends_a_row(path):
+            if not ends_a_row(path):
                 raise ResultsError(f"{path}: its last row is cut (a torn file); {redo}")
         want = record.summary.get("steps")
         if isinstance(want, int) and not isinstance(want, bool) and want != len(steps):
@@ -410,17 +319,6 @@ class ResultsFolder:
         write_csv(self.path / ITERATIONS_CSV, res.iterations)
         write_csv(self.path / SUMMARY_CSV, res.summary)
         return res.summary
-
-
-def _ends_a_row(path: Path) -> bool:
-    """Whether the file ends with a line end, as every table the folder writes does (a row cut
-    by a kill, a full disk or a hand still parses, its missing cells as NaN)."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(-1, os.SEEK_END)
-            return f.read(1) == b"\n"
-    except OSError:  # empty: no header either
-        return False
 
 
 def _reason(e: BaseException) -> str:

@@ -12,6 +12,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from benchmarks.store.files import strict_json
+
 PACKAGES = (
     "casadi",
     "numpy",
@@ -66,7 +68,7 @@ def packages() -> dict[str, str]:
 @functools.cache
 def _installed_versions() -> tuple[tuple[str, str], ...]:
     """Read once per process: the versions this process runs with (looking them up scans every
-    installed distribution, about 20 ms each time; the test suite asked 74 times)."""
+    installed distribution)."""
     out = []
     for name in PACKAGES:
         try:
@@ -133,8 +135,6 @@ def run_fingerprint(
 ) -> dict[str, Any]:
     """A run's fingerprint (:data:`~benchmarks.store.schema.RUN_FINGERPRINT_KEYS`), JSON-normal:
     as it reads back from a mark, so that two fingerprints compare with ``==``."""
-    from benchmarks.store.folder import strict_json
-
     fp = {
         "scenario": scenario,
         "options": options,
