@@ -16,7 +16,6 @@ import shutil
 import subprocess
 import sys
 import time
-import zlib
 from pathlib import Path
 
 import pandas as pd
@@ -363,8 +362,8 @@ def _pdf_pictures(pdf_path: Path) -> list:
 
 
 def test_the_pdf_holds_every_figure_with_the_pixels_of_its_png(reported: Path) -> None:
-    """The figures go into the PDF as their PNG's compressed pixels (pdf.png_stream), decoded by
-    a PDF reader to exactly the pixels of the PNG file, in the order of the Markdown."""
+    """Every figure is in the PDF, decoded by a PDF reader to exactly the pixels of its PNG file,
+    in the order of the Markdown."""
     import numpy as np
     from PIL import Image
 
@@ -378,28 +377,23 @@ def test_the_pdf_holds_every_figure_with_the_pixels_of_its_png(reported: Path) -
             assert np.array_equal(np.asarray(im), pixels), rel
 
 
-def test_a_png_of_another_kind_is_left_to_fpdf2_with_the_same_pixels(tmp_path: Path) -> None:
-    """Only 8-bit RGB, non-interlaced PNGs without colour chunks are taken as they are; a PNG
-    with alpha, a palette or a gamma chunk is decoded by fpdf2, and shows the same pixels."""
+def test_a_png_of_any_kind_shows_the_same_pixels_in_the_pdf(tmp_path: Path) -> None:
+    """RGB, opaque RGBA, a palette and a gamma chunk: each PNG shows its own pixels in the PDF."""
     import numpy as np
     from PIL import Image, PngImagePlugin
 
-    from benchmarks.report.pdf import markdown_to_pdf, png_stream
+    from benchmarks.report.pdf import markdown_to_pdf
 
     rng = np.random.default_rng(3)
     rgb = rng.integers(0, 256, (24, 40, 3), dtype=np.uint8)
     Image.fromarray(rgb).save(tmp_path / "rgb.png")
-    w, h, stream = png_stream(tmp_path / "rgb.png")
-    assert (w, h) == (40, 24) and len(zlib.decompress(stream)) == 24 * (1 + 3 * 40)
     opaque = np.dstack([rgb, np.full((24, 40), 255, np.uint8)])
     Image.fromarray(opaque).save(tmp_path / "rgba.png")
     Image.fromarray(rgb).quantize(16).save(tmp_path / "palette.png")
     gamma = PngImagePlugin.PngInfo()
     gamma.add(b"gAMA", (45455).to_bytes(4, "big"))
     Image.fromarray(rgb).save(tmp_path / "gamma.png", pnginfo=gamma)
-    others = ["rgba.png", "palette.png", "gamma.png"]
-    assert [png_stream(tmp_path / f) for f in others] == [None, None, None]
-    names = ["rgb.png", *others]
+    names = ["rgb.png", "rgba.png", "palette.png", "gamma.png"]
     md = "# t\n\n" + "\n\n".join(f"![{n}]({n})" for n in names) + "\n"
     markdown_to_pdf(md, tmp_path, tmp_path / "t.pdf", title="t")
     pictures = _pdf_pictures(tmp_path / "t.pdf")
@@ -448,7 +442,7 @@ def test_a_figure_is_written_with_the_pixels_savefig_gives(tmp_path: Path) -> No
         canvas.legend(fig, [h], ["RCPROP"])
         return fig
 
-    for _ in range(2):  # the second _save uses the mathtext parser the first one kept
+    for _ in range(2):  # and the second figure of a process as the first
         fig = figure()
         canvas.wide_log_axes_without_minor_ticks(fig)  # what _save does before drawing
         fig.savefig(tmp_path / "savefig.png", dpi=canvas.DPI)

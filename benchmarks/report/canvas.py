@@ -24,16 +24,10 @@ from benchmarks.report.style import solver_style
 DPI = 150
 #: A log axis spanning more decades than this has no minor ticks: ticks at 2..9 x 10^k of every
 #: decade would crowd it (matplotlib itself drops them above ten decades), and creating and
-#: laying out those tick objects was a fifth of the drawing time of a report.
+#: laying out those tick objects is a large share of drawing such a figure.
 _MINOR_TICKS_UP_TO_DECADES = 3
-#: zlib level of the PNG files, whose compressed pixels the PDF takes as they are: 5 writes the
-#: 40 figures of a bench report in 10% less time than the default 6 (1.05 s against 1.17 s of CPU)
-#: and 0.5% larger; 3 would take 0.85 s but make them, and the PDF, 8% larger.
+#: zlib level of the PNG files: faster to write than Pillow's default 6, for files barely larger.
 _PNG_COMPRESS_LEVEL = 5
-#: One mathtext parser for every figure drawn by this process (the first renderer's). Each Agg
-#: renderer makes its own, and a parser caches what it parsed: log-axis labels such as 10^-5 were
-#: parsed anew for every figure (pyparsing, about a tenth of the drawing time). Same pixels.
-_MATHTEXT: list[Any] = []
 
 
 #: Wider lines underneath: where solvers' curves coincide (IPOPT and the active-set SQP solve the
@@ -94,13 +88,10 @@ def save(fig: Any, path: Path) -> None:
     The same pixels as ``fig.savefig(path, dpi=DPI)``, for less work: with a layout engine,
     savefig draws the figure twice (a dry run for the layout, then the drawing), where one drawing
     lays it out and draws it; and the figure is opaque, so its alpha channel is dropped (a smaller
-    file, and less for the PDF to re-encode). Wide log axes lose their minor ticks first
-    (:func:`wide_log_axes_without_minor_ticks`); mathtext is parsed by ``_MATHTEXT``."""
+    file, and no alpha mask in the PDF). Wide log axes lose their minor ticks first
+    (:func:`wide_log_axes_without_minor_ticks`)."""
     wide_log_axes_without_minor_ticks(fig)
     fig.set_dpi(DPI)
-    renderer = fig.canvas.get_renderer()  # the one draw() will use, at this dpi
-    _MATHTEXT[:] = _MATHTEXT or [renderer.mathtext_parser]
-    renderer.mathtext_parser = _MATHTEXT[0]
     fig.canvas.draw()
     rgba = np.asarray(fig.canvas.buffer_rgba())
     plt.close(fig)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import importlib.util
 import re
-import struct
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -21,11 +20,6 @@ from fpdf.enums import XPos, YPos
 from fpdf.fonts import FontFace
 from markdown_it import MarkdownIt
 from markdown_it.token import Token
-
-try:  # fpdf2's record of an image (moved between releases): without it fpdf2 reads every PNG
-    from fpdf.image_datastructures import RasterImageInfo
-except ImportError:  # an older fpdf2
-    RasterImageInfo = None
 
 
 def _font_dir() -> Path:
@@ -91,45 +85,6 @@ class _ReportPDF(FPDF):
         self.set_text_color(110)
         self.cell(0, 5, f"{self._title}  ·  page {self.page_no()}", align="C")
         self.set_text_color(0)
-
-
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-#: PNG chunks that change nothing in how the pixels look: a PNG with any other (a palette, a
-#: transparent colour, a gamma or colour profile) is left to fpdf2
-_PNG_PLAIN_CHUNKS = {b"IHDR", b"IDAT", b"IEND", b"tEXt", b"zTXt", b"iTXt", b"pHYs", b"tIME"}
-
-
-def png_stream(path: Path) -> tuple[int, int, bytes] | None:
-    """``(width, height, compressed pixels)`` of an 8-bit RGB, non-interlaced PNG without colour
-    chunks (the figures :mod:`benchmarks.report.canvas` writes), else None.
-
-    The compressed pixels are the PNG's IDAT chunks joined: zlib data of rows that each begin
-    with their PNG filter byte, which is what a PDF image with ``/FlateDecode`` and PNG
-    predictors (``/Predictor 15``) holds. So the figure goes into the PDF as it is on disk:
-    fpdf2 itself decodes every PNG and compresses its pixels again, which was half the time of
-    typesetting a report."""
-    data = path.read_bytes()
-    if not data.startswith(_PNG_SIGNATURE):
-        return None
-    pos, header, idat = len(_PNG_SIGNATURE), None, []
-    while pos + 8 <= len(data):
-        (length,) = struct.unpack(">I", data[pos : pos + 4])
-        kind, body = data[pos + 4 : pos + 8], data[pos + 8 : pos + 8 + length]
-        pos += 12 + length  # length, type, data, CRC
-        if kind not in _PNG_PLAIN_CHUNKS:
-            return None
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", body)
-        elif kind == b"IDAT":
-            idat.append(body)
-        elif kind == b"IEND":
-            break
-    if header is None or not idat:
-        return None
-    width, height, depth, colour, _, _, interlace = header
-    if (depth, colour, interlace) != (8, 2, 0):  # 8 bits, RGB, not interlaced
-        return None
-    return width, height, b"".join(idat)
 
 
 def markdown_to_pdf(
@@ -260,32 +215,10 @@ def _table(pdf: FPDF, rows: list[list[Inline]]) -> None:
 def _picture(pdf: FPDF, path: Path, alt: str) -> None:
     """A figure at the text width, at most 42% of the page high (two figures and their captions
     to a page), on a new page when it does not fit."""
-    images, key = pdf.image_cache.images, str(path)
-    if key not in images and RasterImageInfo is not None and (stream := png_stream(path)):
-        # the pixels as they are, for fpdf2 to find in its cache of images
-        w_px, h_px, pixels = stream
-        images[key] = RasterImageInfo(
-            data=pixels,
-            w=w_px,
-            h=h_px,
-            cs="DeviceRGB",
-            iccp=None,
-            iccp_i=None,
-            bpc=8,
-            dpn=3,
-            f="FlateDecode",
-            inverted=False,
-            dp=f"/Predictor 15 /Colors 3 /Columns {w_px}",
-            i=len(images) + 1,
-            usages=0,  # counted by pdf.image() below
-        )
-    if key in images:
-        w_px, h_px = images[key]["w"], images[key]["h"]
-    else:
-        from PIL import Image  # fpdf2 depends on Pillow; only the size is read here
+    from PIL import Image  # fpdf2 depends on Pillow; only the size is read here
 
-        with Image.open(path) as im:
-            w_px, h_px = im.size
+    with Image.open(path) as im:
+        w_px, h_px = im.size
     width = pdf.epw
     height = width * h_px / w_px
     max_height = pdf.eph * 0.42
@@ -293,7 +226,7 @@ def _picture(pdf: FPDF, path: Path, alt: str) -> None:
         width, height = width * max_height / height, max_height
     if pdf.will_page_break(height + 2):
         pdf.add_page()
-    pdf.image(key, x=pdf.l_margin + (pdf.epw - width) / 2, w=width, h=height, alt_text=alt)
+    pdf.image(str(path), x=pdf.l_margin + (pdf.epw - width) / 2, w=width, h=height, alt_text=alt)
     pdf.set_xy(pdf.l_margin, pdf.get_y() + 1)
     pdf.set_font("Sans", "", _BODY_PT)
     pdf.cell(0, 0, "", new_x=XPos.LMARGIN, new_y=YPos.NEXT)
