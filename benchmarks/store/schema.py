@@ -15,8 +15,8 @@ Every JSON file is strict JSON: a number that is not finite (NaN, infinity) is w
 
 from __future__ import annotations
 
-#: 2: strict JSON (null for NaN), fingerprints in run.json and each mark; 3: steps carry ``mode``;
-#: 4: every step timed in interleaved rounds, summaries carry intervals (:data:`TIMING_COLUMNS`)
+#: The version of the format this code writes and reads: a folder of another version is refused
+#: (:mod:`benchmarks.store.meta`); raised whenever a file's contents change meaning.
 SCHEMA_VERSION = 4
 
 RUN_JSON = "run.json"
