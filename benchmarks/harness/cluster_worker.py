@@ -22,7 +22,7 @@ from benchmarks.store.provenance import host_identity, invocation_fingerprint, w
 
 #: What a worker of ours changes from Dask's defaults: its profiler samples every thread's stack
 #: every 10 ms, which would interrupt the timed loops; and a nanny starts its worker with
-#: MALLOC_TRIM_THRESHOLD_=65536, which made IPOPT's steps 17% slower here (glibc then returns
+#: MALLOC_TRIM_THRESHOLD_=65536, which slows IPOPT's steps measurably (glibc then returns
 #: memory to the system at every free of a large block). Both off (README: a worker by hand).
 WORKER_CONFIG = {
     "distributed.worker.profile.enabled": False,
@@ -32,8 +32,8 @@ WORKER_CONFIG = {
 
 #: What the server process that forks ``--cluster local:N`` workers imports once, before it forks
 #: any (Dask's ``forkserver`` start method, on Linux): each worker, and the one a nanny starts
-#: again after a worker died, is still a process of its own, started without the 1-2 s of imports
-#: a fresh interpreter spends. Nothing in it starts a thread or opens a solver.
+#: again after a worker died, is still a process of its own, started without the imports a fresh
+#: interpreter spends seconds on. Nothing in it starts a thread or opens a solver.
 FORKSERVER_PRELOAD = (
     "distributed",
     "pandas",

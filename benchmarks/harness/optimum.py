@@ -35,9 +35,9 @@ REFERENCE_MAX_ITER = 500
 METHODS = ("newton", "ipopt")
 NEWTON_MAX_LS = 60  # Armijo halvings per Newton iteration
 C1 = 1e-4  # Armijo's constant
-#: Above this horizon a Newton reference solve takes milliseconds (about 2.6 ms at Np = 50, 16 ms
-#: at 100, against 0.03 ms at the paper's Np = 6: ``python -m benchmarks.micro.optimum``): worth
-#: worker processes, which cost seconds to start.
+#: Above this horizon a Newton reference solve takes milliseconds (against tens of microseconds at
+#: the paper's Np = 6: ``python -m benchmarks.micro.optimum`` measures it): worth worker processes,
+#: which cost seconds to start.
 WORKERS_FROM_NP = 20
 
 

@@ -8,7 +8,7 @@ RCPROP, their spread (largest over smallest), and how many of the K within-run i
 K measurements' median: with the bootstrap alone (:func:`~benchmarks.store.intervals.ratio_interval`
 with no allowance) and with the allowance the intervals carry
 (:data:`~benchmarks.store.intervals.RUN_TO_RUN`). The last line gives the smallest allowance that
-would make 95% of the intervals hold their median on this machine today.
+would make 95% of the intervals hold their median on the machine it ran on.
 
 The K measurements run minutes apart at most; five separate ``make bench`` runs are the test the
 allowance is meant to pass (docs/timing.md).

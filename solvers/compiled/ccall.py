@@ -23,7 +23,7 @@ def call_fg(typingctx, addr, w, p, g):
     """Call the C function ``double f(double* w, double* p, double* g)`` at address ``addr``.
 
     Passing the address as an integer (rather than a ctypes function object, which numba unboxes
-    at about 1.5 us a call) keeps the kernel's call overhead near that of plain arrays, and keeps
+    at every call, costing more than the call itself) keeps the kernel's call overhead near that of plain arrays, and keeps
     one cached compilation for every problem and both gradients.
     """
     sig = types.float64(addr, w, p, g)
@@ -47,7 +47,7 @@ def buffer_table(fn: int, offset: int, *arrays: np.ndarray) -> np.ndarray:
     per array its address, its length (rows) and its columns (0 for a vector).
 
     A compiled loop's ``solve`` passes this one array instead of its six or seven buffers: numba
-    unboxes each array argument at about 0.1 us, the views made from the table inside compiled
+    unboxes each array argument at a cost, the views made from the table inside compiled
     code cost nothing. The arrays must be float64 and C-contiguous. The table keeps them alive (its
     memory is a ctypes array that holds them), so it never outlives what it points to.
     """

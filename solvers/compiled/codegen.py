@@ -72,10 +72,9 @@ double nmpcbench_cost_grad_hess(const double* w, const double* p, double* g, dou
 """
 
 #: The most instructions the Hessian's function may have for :func:`hessian_function` to build it.
-#: Measured with gcc -O2: on eight_constrained at the paper's horizon (Np = 6, Nc = 3) 3,501
-#: instructions, 77 kB of C, compiled in 0.9 s, at Np = 12, Nc = 6 11,880, 250 kB, 5.1 s; on eight
-#: at Np = 20, Nc = 10 560 kB, 11 s, at Np = 50, Nc = 25 two and a half minutes. Beyond the bound
-#: the Newton reference takes its Hessian by differences of the gradient instead.
+#: The paper's horizon (Np = 6, Nc = 3) is a few thousand instructions, compiled in about a second
+#: by gcc -O2; the C grows with the square of the inputs, so long horizons would take minutes.
+#: Beyond the bound the Newton reference takes its Hessian by differences of the gradient instead.
 HESSIAN_MAX_INSTRUCTIONS = 10_000
 #: Above this many free inputs the Hessian is past the bound on every scenario (30 inputs, Np = 20
 #: and Nc = 10: 23,515 instructions), so it is not built to be counted.
@@ -138,7 +137,7 @@ def hessian_function(ocp) -> ca.Function | None:
     """``J_grad_hess(w, p) -> (J, dJ/dw, d2J/dw2)`` of the shared cost, the Hessian dense; None
     where it has more than :data:`HESSIAN_MAX_INSTRUCTIONS` instructions (long horizons: its C
     would take minutes to compile)."""
-    if ocp.spec.n_u > HESSIAN_MAX_INPUTS:  # surely too large: not even built (0.7 s at Np = 100)
+    if ocp.spec.n_u > HESSIAN_MAX_INPUTS:  # surely too large: not even built
         return None
     H = ca.densify(ca.hessian(ocp.J, ocp.w)[0])
     f = ca.Function(

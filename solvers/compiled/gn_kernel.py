@@ -133,8 +133,8 @@ def gn_solve(fr, w0, p, opt, r, jac, trace):
 
 
 # The two products are dense column-by-column dot products, whose sums the compiler may reorder
-# (fastmath reassoc/contract only: NaN and inf keep their meaning) and so vectorise: about four
-# times faster here than the same loops in strict order, or than loops over the structural nonzeros.
+# (fastmath reassoc/contract only: NaN and inf keep their meaning) and so vectorise: several
+# times faster than the same loops in strict order, or than loops over the structural nonzeros.
 _FAST = {"reassoc", "contract"}
 
 

@@ -179,8 +179,8 @@ class KernelResult(SolveResult):
     backtracks, exit code)``, decoded when a field is read.
 
     :meth:`CompiledLoop.solve` returns it so that the timed region holds the compiled call and
-    one small object, not the decoding of the exit code and the building of a dataclass (about
-    0.3 us, a tenth of a Gauss-Newton step): the exit code itself comes back inside the timer.
+    one small object, not the decoding of the exit code and the building of a dataclass (a
+    sizeable share of a Gauss-Newton step): the exit code itself comes back inside the timer.
     Its fields read as a SolveResult's (``kkt`` is max|g|, ``extras`` the backtracks, no
     ``solver_time_s``); they are read-only.
     """

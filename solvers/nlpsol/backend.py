@@ -86,8 +86,8 @@ class NlpsolBackend(Solver):
         except RuntimeError as e:
             name = self.info.name
             raise SolverBuildError(f"{name}: CasADi could not build the solver: {e}") from e
-        # converted once: handing numpy bounds to the solver converts them on every call (about
-        # 30 us a solve here), which a real controller would not pay either
+        # converted once: handing numpy bounds to the solver converts them on every call (tens of
+        # microseconds a solve), which a real controller would not pay either
         self._bounds = {k: ca.DM(nlp[k]) for k in ("lbx", "ubx", "lbg", "ubg")}
         self._n_u = ocp.spec.n_u
         # where the free inputs sit in the solution (the first n_u entries unless it says otherwise)
