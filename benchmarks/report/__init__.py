@@ -20,9 +20,9 @@ import datetime as dt
 import sys
 from pathlib import Path
 
-REPORT_MD = "report.md"
-REPORT_PDF = "report.pdf"
-FIGURES_DIR = "figures"
+from benchmarks.report.publish import FIGURES_DIR, REPORT_MD, REPORT_PDF
+
+__all__ = ["FIGURES_DIR", "REPORT_MD", "REPORT_PDF", "command", "read_precision", "write_report"]
 
 
 def write_report(

@@ -19,8 +19,8 @@ import time
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 
-from benchmarks.report import FIGURES_DIR
 from benchmarks.report.figures import Figure
+from benchmarks.report.publish import FIGURES_DIR
 
 #: Fewer figures than this are drawn in this process (a pool costs a second to start).
 _POOL_FROM = 4

@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.report import FIGURES_DIR
 from benchmarks.report.fmt import fmt_value
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
+from benchmarks.report.publish import FIGURES_DIR
 from benchmarks.report.style import SUBOPT_FLOOR, solver_style
 from benchmarks.store.keys import value_text
 

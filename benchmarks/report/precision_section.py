@@ -14,7 +14,6 @@ import math
 import numpy as np
 import pandas as pd
 
-from benchmarks.report import FIGURES_DIR
 from benchmarks.report.figures import Figure, figure_name
 from benchmarks.report.fmt import (
     bullets,
@@ -48,6 +47,7 @@ from benchmarks.report.precision import (
     with_fit,
     work_precision,
 )
+from benchmarks.report.publish import FIGURES_DIR
 
 TITLE = "## Work-precision and performance profiles"
 #: How a replayed run's status begins when its source's closed loop could not be recorded

@@ -16,8 +16,10 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from benchmarks.report import FIGURES_DIR, REPORT_MD, REPORT_PDF
-
+#: The files of a report, in its results folder.
+REPORT_MD = "report.md"
+REPORT_PDF = "report.pdf"
+FIGURES_DIR = "figures"
 TMP_PREFIX = ".report-tmp-"
 
 
