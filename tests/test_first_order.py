@@ -3,10 +3,12 @@
 Correctness only (never timing): the tight gradient methods reach IPOPT's optimum, every accepted
 gradient step meets Armijo's test, iRprop-'s update rule on a hand-checked case and against a plain
 numpy twin of rprop's and iRprop-'s rules, and RCPROP's (and default rprop's) results equal to the
-last bit to those recorded before iRprop- and the first-order kernel were added.
+last bit to a recording (``tests/data/rcprop_unchanged.json``).
 """
 
 import ctypes
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -283,199 +285,15 @@ def _fixed_points(name):
     return ocp, pts
 
 
-#: (scenario, solver) -> per fixed point (backtracks, cost, u), as float.hex, recorded with the
-#: tree of commit 2cb80ac (before iRprop- and the first-order backends) on this project's machine.
-#: Every solve ran its 20 iterations (BUDGET_EXHAUSTED). Another libm or C compiler may change the
-#: last bits of the generated C's results; then re-record from a commit known to be unchanged.
+#: RCPROP's and default rprop's results on the fixed points, per (scenario, solver): per point the
+#: backtracks, the cost and u as float.hex, recorded with the tree of commit 2cb80ac (before iRprop-
+#: and the first-order backends) on this project's machine. Every solve ran its 20 iterations
+#: (BUDGET_EXHAUSTED). Another libm or C compiler may change the last bits of the generated C's
+#: results; then re-record from a commit known to be unchanged.
+RECORDED_FILE = Path(__file__).resolve().parent / "data" / "rcprop_unchanged.json"
 RECORDED = {
-    ("eight", "rcprop"): [
-        (
-            2,
-            "0x1.22e04271ed4f1p+5",
-            (
-                "0x1.8103582be0b0fp+1",
-                "0x1.bb2aa7c133383p+3",
-                "-0x1.224485627765fp-1",
-                "-0x1.cc9dbc5a01554p-1",
-                "0x1.c45db5bcf07d0p+1",
-                "0x1.ce146454d80d9p-4",
-                "-0x1.748d9864b126ap+1",
-                "-0x1.3f063ab028f12p+0",
-                "0x1.0339bdb34bbedp-3",
-            ),
-        ),
-        (
-            5,
-            "0x1.fc48ae945735ep-1",
-            (
-                "0x1.eb4bbfadf4fe1p+1",
-                "0x1.36811f52a73d5p+0",
-                "0x1.22603d2b11a17p+2",
-                "0x1.ae11e9117f1e8p+0",
-                "0x1.d8bfbba852d5dp-2",
-                "0x1.1914c7c1ade0dp+1",
-                "0x1.dbbcebb8cdb09p-4",
-                "-0x1.4c528d14380eap-4",
-                "-0x1.542d64d3d4cd2p-3",
-            ),
-        ),
-        (
-            3,
-            "0x1.616bb0cbbfe60p+2",
-            (
-                "0x1.e658b5d77f2f2p+2",
-                "0x1.0493e163fd303p+3",
-                "0x1.20f0aa174079bp+3",
-                "0x1.902df45855913p+1",
-                "0x1.6ed1c2a3651eep+1",
-                "0x1.a5bad8de5e16bp+1",
-                "0x1.2741661577f1ep-1",
-                "-0x1.20b012cb90870p-1",
-                "-0x1.b536800d76d36p-3",
-            ),
-        ),
-    ],
-    ("eight_constrained", "rcprop"): [
-        (
-            8,
-            "0x1.6d74e830643f9p+5",
-            (
-                "0x1.c7be32e9abe88p-4",
-                "0x1.00953bbbedd77p+0",
-                "-0x1.148844a9f57eep-4",
-                "-0x1.fd0fb3f2ce4dep-1",
-                "0x1.00953bbbedd77p+0",
-                "-0x1.5e209cada036ep-5",
-                "-0x1.00247d8dca589p+0",
-                "0x1.00247d8dca589p+0",
-                "-0x1.1114a5538c193p-7",
-            ),
-        ),
-        (
-            9,
-            "0x1.204de44073dd7p+1",
-            (
-                "0x1.e58e30968742bp-1",
-                "0x1.fe3dcc005191dp-1",
-                "0x1.58275f4c40b52p-1",
-                "0x1.37512cf597dd6p-1",
-                "0x1.26b42de7b1150p-1",
-                "0x1.18c2c8665c9b5p+0",
-                "0x1.f1250c0049808p-1",
-                "-0x1.0d4ea767b199ep-4",
-                "0x1.ceab923b7b079p-1",
-            ),
-        ),
-        (
-            9,
-            "0x1.04f0ccc1813ddp+4",
-            (
-                "0x1.ea94625c1f4b5p-1",
-                "0x1.c497e350df93bp-2",
-                "0x1.361a72e4b04a3p+0",
-                "0x1.f8567504630e0p-1",
-                "0x1.f6e89c35df21ap-1",
-                "-0x1.761c30f8c9987p-3",
-                "0x1.9cdb89f96b371p-1",
-                "0x1.0088351538751p+0",
-                "0x1.21e2913072880p+0",
-            ),
-        ),
-    ],
-    ("eight", "rprop"): [
-        (
-            19,
-            "0x1.259e396f5e85ap+5",
-            (
-                "0x1.b356c18631581p+1",
-                "0x1.9499eba4d0912p+3",
-                "-0x1.9ecac6624f80ap-2",
-                "-0x1.d7e4d8dd26616p-1",
-                "0x1.8ba2eba7d94d9p+1",
-                "-0x1.af8df7a4e7ab7p-5",
-                "-0x1.820353c93525dp+1",
-                "0x1.39cad71d407e6p-3",
-                "0x1.39b598d3a0fc8p-3",
-            ),
-        ),
-        (
-            16,
-            "0x1.02ea76ababb79p+0",
-            (
-                "0x1.afce23688a05fp+1",
-                "0x1.3fe57fad0d98ep+0",
-                "0x1.4dc98d7ecea68p+2",
-                "0x1.9b344e3baf599p+0",
-                "0x1.013038adbb586p-1",
-                "0x1.5459485745068p+0",
-                "0x1.fa85e8842b289p-2",
-                "-0x1.03a00060fe122p-3",
-                "-0x1.2bdf19208604cp-7",
-            ),
-        ),
-        (
-            15,
-            "0x1.6ae2fd0153d0fp+2",
-            (
-                "0x1.bc6832fd3c399p+2",
-                "0x1.e8ae5a7b750f0p+2",
-                "0x1.219364632b628p+3",
-                "0x1.3273487eec209p+2",
-                "0x1.3de7f8ddb1adcp+1",
-                "0x1.0201a9c75814bp+2",
-                "0x1.2197c1f81d37ep-3",
-                "0x1.2748b18fde100p-7",
-                "0x1.41966b086797bp-3",
-            ),
-        ),
-    ],
-    ("eight_constrained", "rprop"): [
-        (
-            19,
-            "0x1.6d4c44a9718b7p+5",
-            (
-                "0x1.70ca986a19a48p-1",
-                "0x1.ffa7eb6bf4450p-1",
-                "-0x1.7c44f4fc96bf0p-3",
-                "-0x1.ffa7eb6bf4450p-1",
-                "0x1.ffa7eb6bf4450p-1",
-                "0x1.2839042d8c2acp-8",
-                "-0x1.ffa7eb6bf4450p-1",
-                "0x1.ffa7eb6bf4450p-1",
-                "0x1.583a53b8e4b89p-5",
-            ),
-        ),
-        (
-            17,
-            "0x1.a79babaaa2576p+0",
-            (
-                "0x1.fe46860176907p-1",
-                "0x1.009f18c06f757p+0",
-                "0x1.f6c8db7eadb05p+0",
-                "0x1.0084b50669a78p+0",
-                "0x1.23499dd98f1bdp-1",
-                "0x1.fece267aa65fbp+0",
-                "0x1.ff6106a6c719ep-1",
-                "-0x1.9203af2302645p-5",
-                "0x1.a6cc47e2144f8p-1",
-            ),
-        ),
-        (
-            17,
-            "0x1.a905c55c5841bp+3",
-            (
-                "0x1.f9ffa186b7e97p-1",
-                "0x1.f5c32f0e0c4a0p-1",
-                "0x1.fa8e7449fb49ep+0",
-                "0x1.fdd75730d74f0p-1",
-                "0x1.01110ebc25223p+0",
-                "0x1.f556fefe0cc4ep+0",
-                "0x1.0014cfa3c8bc8p+0",
-                "0x1.ffd2964e2a1bap-1",
-                "0x1.fe7f535434256p+0",
-            ),
-        ),
-    ],
+    (r["scenario"], r["solver"]): r["points"]
+    for r in json.loads(RECORDED_FILE.read_text(encoding="utf-8"))["runs"]
 }
 
 
@@ -484,9 +302,9 @@ def test_rcprop_and_default_rprop_unchanged_to_the_bit(key):
     name, solver = key
     ocp, pts = _fixed_points(name)
     s = make_solver(solver, ocp, {})
-    for (q, window, warm), (bt, cost, u) in zip(pts, RECORDED[key], strict=True):
+    for (q, window, warm), point in zip(pts, RECORDED[key], strict=True):
         r = s.solve(q, window, warm)
         assert r.status is Status.BUDGET_EXHAUSTED and r.iterations == 20
-        assert r.extras["backtracks"] == bt
-        assert float(r.cost).hex() == cost
-        assert [float(x).hex() for x in r.u] == list(u)
+        assert r.extras["backtracks"] == point["backtracks"]
+        assert float(r.cost).hex() == point["cost"]
+        assert [float(x).hex() for x in r.u] == point["u"]
