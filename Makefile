@@ -13,7 +13,7 @@ BENCH_OUT ?= results/bench-$(shell date +%Y%m%d-%H%M%S)
 # report's verdict then carries: make bench PRECISION_FROM=results/precision-...
 PRECISION_FROM ?=
 
-.PHONY: bench bench-precision test report bench-micro bench-check bench-baseline clean venv
+.PHONY: bench bench-precision test test-data report bench-micro bench-check bench-baseline clean venv
 
 venv: $(STAMP)
 
@@ -43,6 +43,11 @@ bench-precision: $(STAMP)
 ## each test file stays on one worker, so its module fixtures are built once)
 test: $(STAMP)
 	$(PY) -m pytest -q -n auto --dist loadfile
+
+## test-data: rewrite the small results folders the report's tests read (tests/data/results-*),
+## after a change to the results folder's schema
+test-data: $(STAMP)
+	$(PY) tests/data/make_results.py
 
 ## bench-micro: pytest-benchmark suites of single solves, builds, cost evaluations, runner overhead
 BENCH_MICRO_JSON ?= results/bench-micro.json

@@ -16,6 +16,8 @@ import os
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.dont_write_bytecode = False
 
 # One OpenBLAS thread in every test process and every process a test starts, as the harness
@@ -31,3 +33,41 @@ if "numpy" in sys.modules:  # a plugin imported it first: limit the pools alread
 PLUGIN_DIST = Path(__file__).resolve().parent / "plugin_dist"
 if str(PLUGIN_DIST) not in sys.path:
     sys.path.insert(0, str(PLUGIN_DIST))
+
+#: Results folders written by the real runner and committed, for the report's tests that need only
+#: tables (``make test-data`` rewrites them; ``tests/data/make_results.py`` says what each holds).
+DATA = Path(__file__).resolve().parent / "data"
+
+
+def _committed(name: str) -> Path:
+    """``tests/data/NAME``, checked readable by this tree's store (tests copy it before changing
+    anything in it)."""
+    from benchmarks.store import ResultsFolder
+    from solvers.errors import ResultsError
+
+    folder = DATA / name
+    try:
+        ResultsFolder(folder).read()
+    except ResultsError as e:
+        pytest.fail(f"{e}: rewrite the committed results folders with `make test-data`")
+    return folder
+
+
+@pytest.fixture(scope="session")
+def small_results() -> Path:
+    """``eight`` for 1 s, RCPROP and IPOPT with the suboptimality reference, RCPROP's step 7
+    marked failed."""
+    return _committed("results-small")
+
+
+@pytest.fixture(scope="session")
+def tiny_results() -> Path:
+    """RCPROP alone on ``eight`` for 0.2 s (four steps), none failed."""
+    return _committed("results-tiny")
+
+
+@pytest.fixture(scope="session")
+def replayed_results() -> Path:
+    """RCPROP replaying its own closed loop on ``eight`` for 0.2 s (what ``--precision-from``
+    reads); of the same commit and machine as ``tiny_results``."""
+    return _committed("results-replayed")

@@ -1,0 +1,75 @@
+"""Write the small results folders the report tests read: ``make test-data`` (or ``python
+tests/data/make_results.py``) from the repository's root, after a change to the results folder's
+schema.
+
+Each folder is made by the real runner, so it holds exactly what ``nmpcbench run`` writes:
+
+- ``results-small/``: ``eight`` for one second (20 steps), RCPROP and IPOPT with the suboptimality
+  reference; one RCPROP step (step 7) is then marked failed in the run's own file (status
+  ``error``, its measured time kept, as the runner records a failure) and the tables are rebuilt
+  from ``runs/``.
+- ``results-tiny/``: RCPROP alone on ``eight`` for 0.2 s (four steps), none failed.
+- ``results-replayed/``: the same, replayed (RCPROP on its own recorded closed loop), what
+  ``--precision-from`` reads.
+
+The folders are written in one invocation, so they share a commit and a machine (as
+``--precision-from`` requires of a study and the report it goes into). Their times are those of the
+machine that wrote them: the tests read them as recorded, never as a measurement.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+
+SMALL, TINY, REPLAYED = (HERE / n for n in ("results-small", "results-tiny", "results-replayed"))
+#: The step of RCPROP's run in ``results-small`` marked failed.
+FAILED_STEP = 7
+TINY_RUN = ["run", "eight", "--solver", "rcprop", "--no-suboptimality", "--quiet"]
+COMMANDS = {
+    SMALL: [*TINY_RUN[:4], "--solver", "ipopt", "--set", "duration=1.0", "--quiet", "--jobs", "1"],
+    TINY: [*TINY_RUN, "--set", "duration=0.2"],
+    REPLAYED: [*TINY_RUN, "--set", "duration=0.2", "--set", "replay=rcprop"],
+}
+
+
+def fail_one_step(folder: Path, solver: str = "rcprop", step: int = FAILED_STEP) -> None:
+    """Mark one step of ``solver``'s run as failed (keeping its time) and rebuild the tables."""
+    import pandas as pd
+
+    from benchmarks.store import ResultsFolder, schema
+
+    (path,) = (folder / schema.RUNS_DIR).glob(f"*-{solver}-*.steps.csv")
+    steps = pd.read_csv(path)
+    steps.loc[steps["step"] == step, ["success", "converged", "status"]] = [False, False, "error"]
+    steps.to_csv(path, index=False)
+    ResultsFolder(folder).rebuild()
+
+
+def main() -> int:
+    sys.path.insert(0, str(ROOT))  # this tree's nmpcbench, whatever is installed
+    os.chdir(ROOT)  # the commands recorded in run.json name the folders from the root
+    from benchmarks.cli import main as nmpcbench
+
+    for folder, argv in COMMANDS.items():
+        shutil.rmtree(folder, ignore_errors=True)
+        code = nmpcbench([*argv, "--out", str(folder.relative_to(ROOT))])
+        if code != 0:
+            print(f"make_results: nmpcbench {' '.join(argv)} exited {code}", file=sys.stderr)
+            return 1
+    fail_one_step(SMALL)
+    from benchmarks.store.schema import LOCK_FILE
+
+    for folder in COMMANDS:
+        (folder / LOCK_FILE).unlink()  # empty; held only while a command writes the folder
+        print(f"make_results: wrote {folder.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
