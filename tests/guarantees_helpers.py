@@ -1,10 +1,9 @@
-"""Helpers of the ``test_guarantees_*`` suites: the command line in-process, the one-line-error
-rule, snapshots of what is on disk, and concurrent writers.
+"""Helpers of the suites that hold the command line to what it guarantees: the command in-process,
+the one-line-error rule, snapshots of what is on disk, and concurrent and killed writers.
 
-These suites touch only the command line (``benchmarks.cli.main``) and files on disk, never an
-internal module, so they hold however the package is laid out. The project's rule for bad input:
-ONE line on stderr starting with ``nmpcbench: error:``, exit status 2, no traceback, nothing
-written.
+They use only the command line (``benchmarks.cli.main``) and files on disk, never an internal
+module, so they hold however the package is laid out. The project's rule for bad input: ONE line
+on stderr starting with ``nmpcbench: error:``, exit status 2, no traceback, nothing written.
 
 Concurrent writers and killed writers are forked copies of the test process calling
 ``benchmarks.cli.main`` (real separate processes, as two ``nmpcbench`` commands are, without the
@@ -291,9 +290,9 @@ def figure_links(markdown: str) -> list[str]:
 
 
 def cli_in_child(argv: Sequence[str], err_path: Path, timeout: float) -> Result:
-    """``nmpcbench ARGV`` in a forked child killed after ``timeout`` seconds: for commands that may
-    spend minutes in compiled code today (building a 100000-stage problem), out of an alarm's
-    reach."""
+    """``nmpcbench ARGV`` in a forked child killed after ``timeout`` seconds: for commands that,
+    let through, would spend minutes in compiled code (building a 100000-stage problem), out of an
+    alarm's reach."""
     child = Child(argv, err_path)
     if not wait_for(lambda: child.poll() is not None, timeout, 0.005):
         child.kill()

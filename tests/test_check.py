@@ -1,4 +1,6 @@
-"""``nmpcbench check``: doctored results fail naming each figure; noise inside the bands passes."""
+"""``nmpcbench check``: doctored results fail naming each figure; noise inside the bands passes; a
+baseline that cannot be used is one line and exit 2 (a regression is exit 1), and one with no
+figures, which would check nothing, is refused."""
 
 from __future__ import annotations
 
@@ -213,3 +215,87 @@ def test_measurement_describes_itself(measurement: Path) -> None:
 def test_not_a_results_folder(tmp_path: Path, baseline_file: Path, capsys) -> None:
     assert main(["check", str(tmp_path), "--baseline", str(baseline_file)]) == 2
     assert "neither a measurement" in capsys.readouterr().err
+
+
+# -- a baseline that cannot be used ----------------------------------------------------------------
+GOOD_FIGURE = {
+    "scenario": "eight",
+    "settings": SETTINGS,
+    "solver": "rcprop",
+    "figure": "steps",
+    "kind": "deterministic",
+    "value": 20,
+    "band": {"atol": 0.0, "rtol": 0.0},
+}
+
+
+def _baseline(**figure):
+    """A baseline of one figure, ``GOOD_FIGURE`` changed by ``figure`` (a key given ``...`` is
+    left out)."""
+    fig = {k: v for k, v in {**GOOD_FIGURE, **figure}.items() if v is not ...}
+    return {"kind": bl.BASELINE_KIND, "version": 1, "figures": [fig]}
+
+
+NOT_A_BASELINE = "not an nmpcbench baseline (no kind 'nmpcbench-baseline')"
+NOT_A_LIST = "not an nmpcbench baseline (figures is not a list)"
+FIGURE = "figures[0] (eight duration=1 rcprop steps): "
+BROKEN_BASELINES = [
+    ("list", [1, 2], NOT_A_BASELINE),
+    ("string", "baseline", NOT_A_BASELINE),
+    ("number", 3, NOT_A_BASELINE),
+    ("no-kind", {"figures": []}, NOT_A_BASELINE),
+    ("no-figures", {"kind": bl.BASELINE_KIND, "version": 1}, NOT_A_LIST),
+    ("figures-table", {"kind": bl.BASELINE_KIND, "version": 1, "figures": {"a": 1}}, NOT_A_LIST),
+    ("figures-string", {"kind": bl.BASELINE_KIND, "version": 1, "figures": "abc"}, NOT_A_LIST),
+    ("empty", {"kind": bl.BASELINE_KIND, "version": 1, "figures": []}, "baseline has no figures"),
+    ("version", {**_baseline(), "version": 7}, "baseline version 7"),
+    ("entry-not-table", {**_baseline(), "figures": ["steps"]}, "figures[0]: not a table"),
+    ("missing-key", {**_baseline(), "figures": [{"scenario": "eight"}]}, "figures[0]: no settings"),
+    ("value-text", _baseline(value="fast"), FIGURE + "value must be a number or null, got 'fast'"),
+    ("value-bool", _baseline(value=True), FIGURE + "value must be a number or null"),
+    ("no-band", _baseline(band=...), FIGURE + "no band"),
+    ("band-number", _baseline(band=3), FIGURE + "band must hold factor, or atol and rtol, got 3"),
+    ("band-text", _baseline(band="x2"), FIGURE + "band must hold factor"),
+    ("band-empty", _baseline(band={}), FIGURE + "band must hold factor"),
+    ("band-negative", _baseline(band={"atol": -1}), "band atol must be a number >= 0"),
+    ("band-factor", _baseline(band={"factor": 0.5}), "band factor must be >= 1"),
+    (
+        "band-factor-text",
+        _baseline(band={"factor": "wide"}),
+        FIGURE + "band factor must be a number >= 0, got 'wide'",
+    ),
+    ("unknown-figure", _baseline(figure="speed"), "unknown figure 'speed'"),
+    (
+        "duplicate",
+        {**_baseline(), "figures": [GOOD_FIGURE, GOOD_FIGURE]},
+        "a second entry for this figure",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "data,message", [b[1:] for b in BROKEN_BASELINES], ids=[b[0] for b in BROKEN_BASELINES]
+)
+def test_a_broken_baseline_is_one_line_and_exit_2(measurement, tmp_path, capsys, data, message):
+    f = tmp_path / "baseline.json"
+    f.write_text(json.dumps(data))
+    assert main(["check", str(measurement), "--baseline", str(f)]) == 2
+    out, err = capsys.readouterr()
+    assert err.startswith(f"nmpcbench: error: {f}: ") and err.count("\n") == 1, err
+    assert message in err and "Traceback" not in err, err
+    assert out == ""
+
+
+def test_a_usable_baseline_of_one_figure_checks(measurement, tmp_path, capsys):
+    """The control: one good figure, within its band."""
+    f = tmp_path / "baseline.json"
+    f.write_text(json.dumps(_baseline()))
+    assert main(["check", str(measurement), "--baseline", str(f)]) == 0
+    out = capsys.readouterr().out
+    assert f"check: all 1 figures within their bands (baseline {f})" in out
+
+
+def test_the_committed_baseline_loads():
+    from benchmarks.regress.baseline import BASELINE_PATH, load_baseline
+
+    assert len(load_baseline(BASELINE_PATH)["figures"]) > 0

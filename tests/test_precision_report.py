@@ -1,4 +1,4 @@
-"""The work-precision analysis and its report section, on hand-made tables (issue 10).
+"""The work-precision analysis and its report section, on hand-made tables.
 
 Every table here is written by hand, so each expected figure can be read off the test: the ratio at
 equal accuracy (and "no setup reaches it"), the fastest setup at an accuracy level, a failed step

@@ -254,14 +254,6 @@ def test_bad_timing_options_are_one_line(extra, message, tmp_path, capsys) -> No
     assert not out.exists()
 
 
-def test_measure_refuses_absurd_repeats(tmp_path, capsys) -> None:
-    out = tmp_path / "m"
-    assert main(["measure", "--out", str(out), "--repeats", "1000000000", "--quiet"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["nmpcbench: error: --repeats must be between 1 and 100, got 1000000000"]
-    assert not out.exists()
-
-
 def test_summary_carries_the_interval_columns(tmp_path) -> None:
     out = tmp_path / "r"
     argv = ["run", "eight", "--solver", "rcprop", "--solver", "rti", "--set", "duration=1"]

@@ -1,10 +1,10 @@
-"""Random scenario files and ``--set`` values at the loading and planning stage (issue "Nothing
-lost, nothing mixed", done-when: a fuzz test).
+"""Random scenario files, ``--set`` values and engine and study options at the loading and
+planning stage.
 
 Every plan goes through ``nmpcbench run ... --dry-run``, which checks the whole sweep as a real run
-does, prints the plan and writes nothing (the flag this suite asks for). Whatever the input, the
-answer is exit 0 (a valid plan) or one line ``nmpcbench: error: ...`` with exit 2; never a
-traceback, never a file written. A NaN or an infinity anywhere in the input is always refused.
+does, prints the plan and writes nothing (``test_plan.py``). Whatever the input, the answer is
+exit 0 (a valid plan) or one line ``nmpcbench: error: ...`` with exit 2; never a traceback, never
+a file written. A NaN or an infinity anywhere in the input is always refused.
 """
 
 from __future__ import annotations
@@ -330,24 +330,18 @@ def _dry_run(argv, folder: Path):
     return res
 
 
-def test_dry_run_prints_the_plan_and_writes_nothing(tmp_path):
-    res = _dry_run(["run", "eight", "--solver", "rcprop", "--set", "Np=6,8"], tmp_path)
-    assert res.code == 0, f"nmpcbench run --dry-run: exit {res.code}: {res.err.strip()}"
-    assert "eight" in res.out and "rcprop" in res.out and "8" in res.out, res.out
-
-
-#: The issue's own cases come first, then the random ones.
+#: Known cases first (a NaN in a file, overlapping axes, odd numbers), then the random ones.
 KNOWN = {
-    "scenario file": dict(
-        scenario=("duration = 0.2\nQ = [nan, 1.0, 1.0, 1.0, 1.0, 1.0]\n", True),
-        sets=(["Np:Nc=6:3,8:4", "Np=10"], False),
-        solvers=["rcprop"],
-    ),
-    "built-in scenario": dict(
-        scenario="eight",
-        sets=(["actuator_gain=[inf,1,1]", "duration=1e300", "T=1e-300"], True),
-        solvers=["rcprop"],
-    ),
+    "scenario file": {
+        "scenario": ("duration = 0.2\nQ = [nan, 1.0, 1.0, 1.0, 1.0, 1.0]\n", True),
+        "sets": (["Np:Nc=6:3,8:4", "Np=10"], False),
+        "solvers": ["rcprop"],
+    },
+    "built-in scenario": {
+        "scenario": "eight",
+        "sets": (["actuator_gain=[inf,1,1]", "duration=1e300", "T=1e-300"], True),
+        "solvers": ["rcprop"],
+    },
 }
 
 
@@ -429,26 +423,3 @@ def test_random_engine_and_study_options_are_a_plan_or_one_line(tmp_path, monkey
         )(check)
     )
     run()
-
-
-@pytest.mark.parametrize(
-    "flags, message",
-    [
-        (["--repeats", "0"], "--repeats must be between 1 and 100, got 0"),
-        (["--repeats", "1000000000"], "--repeats must be between 1 and 100, got 1000000000"),
-        (["--repeats", "5", "--max-rounds", "4"], "--max-rounds must be between --repeats (5)"),
-        (["--block", "0"], "--block must be >= 1, got 0"),
-        (["--duration", "0"], "--duration must be > 0, got 0"),
-        (["--duration", "-1"], "--duration must be > 0, got -1"),
-        (["--duration", "1e300"], "--max-steps"),
-        (["--duration", "nan"], "duration"),
-        (["--cpu", "4096"], "--cpu must be one of this process's CPUs"),
-    ],
-)
-def test_measure_refuses_bad_counts_in_one_line(flags, message, tmp_path):
-    """``measure`` has no dry run: its bad counts are refused before anything is measured."""
-    out = tmp_path / "m"
-    res = cli(["measure", "--out", out, "--quiet", *flags], timeout=30)
-    assert res.code == 2 and len(res.lines) == 1, res.err[-2000:]
-    assert res.lines[0].startswith(ERROR_PREFIX) and message in res.lines[0], res.lines
-    assert not out.exists()

@@ -1,21 +1,26 @@
-"""Every bad input is one line: exit 2, ``nmpcbench: error: ...``, no traceback, nothing written.
+"""Bad input is one line: exit 2, ``nmpcbench: error: ...`` saying what and where, no traceback,
+nothing written.
 
-Issue "Nothing lost, nothing mixed", cases 5 (built-in scenario names), 6 (NaN, inf and numbers out
-of range), 7 (tracebacks, plans too large to be meant) and 9 (overlapping sweeps, values cut in
-messages). Each test runs the command line in-process in an empty working folder and checks that
-the folder is exactly as it was afterwards.
+Arguments and scenario files: unknown names, malformed TOML, numbers that are not finite or out of
+range, values merely odd, plans too large to be meant, two sweep axes naming one key, huge values
+(cut in the message), control characters and new lines, a replay source that cannot run the
+scenario; a file or folder in the working directory does not hide a built-in scenario. Each test
+runs the command line in-process in an empty working folder and checks that the folder is exactly
+as it was afterwards. The results folder (``--out``): ``test_store.py``; random input:
+``test_input_fuzz.py``.
 """
 
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 from guarantees_helpers import (
+    ERROR_PREFIX,
     QUICK_RUN,
     TINY,
     TINY_RUN,
@@ -49,7 +54,76 @@ def scenario_file(folder: Path, text: str, name: str = "mine.toml") -> Path:
     return f
 
 
-# -- 6. numbers: finite and in range, from --set and from scenario files -------------------------
+# -- names, syntax and values the command line and scenario files refuse --------------------------
+BAD = [
+    (["run", "nosuch"], "unknown scenario 'nosuch'"),
+    (["run", "eight", "--solver", "nosuch"], "unknown solver 'nosuch'"),
+    (["run", "eight", "--set", "bogus=1"], "unknown key 'bogus'"),
+    (["run", "eight", "--set", "Np=abc"], "Np must be an integer"),
+    (["run", "eight", "--set", "T=0"], "T must be > 0"),
+    (["run", "eight", "--set", "T=-0.1"], "T must be > 0"),
+    (["run", "eight", "--set", "Nc=7"], "Nc must be in 1..Np"),
+    (["run", "eight", "--set", "R=[-1,0,0]"], "R must be non-negative"),
+    (["run", "eight", "--set", "Q=[1,2]"], "Q must be a list of 6 numbers"),
+    (["run", "eight", "--set", "rcprop.I_max=0"], "rcprop.I_max must be >= 1"),
+    (["run", "eight", "--set", "rcprop.bogus=1"], "unknown option rcprop.bogus"),
+    (["run", "eight", "--set", "nosolver.x=1"], "unknown solver 'nosolver'"),
+    (["run", "eight", "--set", "constraints=hard"], "rcprop has no hard constraints"),
+    (
+        ["run", "eight", "--solver", "gauss_newton", "--set", "constraints=hard"],
+        "gauss_newton has no hard constraints",
+    ),
+    (["run", "eight", "--set", "constraints=soft"], "constraints must be none | penalty | hard"),
+    (["run", "eight", "--set", "Np:Nc=6:3,20"], "has 1 values for 2 keys"),
+    (["run", "eight", "--set", "Np"], "expected KEY=V1,V2"),
+    (["run", "/no/such/file.toml"], "does not exist"),
+    (["run", "eight", "eight"], "scenario eight is named twice"),
+    (["run", "eight", "--set", "reference=x.csv"], "needs quotes"),
+    (["run", "eight", "--resume"], "--resume needs --out"),
+    (["run"], "the following arguments are required"),
+    (["frobnicate"], "invalid choice"),
+]
+
+
+
+
+@pytest.mark.parametrize("argv,message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_is_one_line_and_exit_2(argv, message, cwd):
+    out = ["--out", cwd / "out"] if argv[:1] == ["run"] and len(argv) > 1 else []
+    line = refused([*argv, *([] if "--resume" in argv else out)], cwd)
+    assert message in line, line
+
+
+@pytest.mark.parametrize(
+    "content,message",
+    [
+        ("T = [", "malformed TOML"),
+        ("T = 0.05\nfoo = 1\n", "unknown key 'foo'"),
+        ("[solvers.nosuch]\nx = 1\n", "solvers.nosuch"),
+        ("[solvers.rcprop]\nI_max = 0.5\n", "rcprop.I_max must be int"),
+        ("Np = true\n", "Np must be an integer"),
+    ],
+)
+def test_malformed_scenario_files(content, message, cwd):
+    f = scenario_file(cwd, content)
+    line = refused(["run", f, "--out", cwd / "o"], cwd, str(f))
+    assert message in line, line
+
+
+def test_no_traceback_from_the_console_script(cwd):
+    p = subprocess.run(
+        [sys.executable, "-m", "benchmarks", "run", "eight", "--set", "T=0"],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        check=False,
+    )
+    assert p.returncode == 2
+    assert p.stderr.strip() == "nmpcbench: error: eight with T=0: T must be > 0, got 0.0"
+    assert list(cwd.iterdir()) == []
+
+
+# -- numbers: finite and in range, from --set and from scenario files ----------------------------
 #: (key, TOML value) that must be refused; ``SOLVER.OPTION`` is ``[solvers.SOLVER]`` in a file.
 NOT_FINITE = [
     ("Q", "[nan, 1.0, 1.0, 1.0, 1.0, 1.0]"),
@@ -67,7 +141,7 @@ OUT_OF_RANGE = [
     ("Q", "[1e308, 1.0, 1.0, 1.0, 1.0, 1.0]"),
     ("mu", "1e308"),
     ("paper_table", "-3"),
-    ("seed", "-1"),  # a traceback today (numpy's generator refuses it mid-run)
+    ("seed", "-1"),  # numpy's generator would refuse it mid-run
     ("period", "1e-300"),  # one step against an infinite reference
 ]
 
@@ -115,7 +189,7 @@ def _refused_number(form, key, value, cwd):
         refused(["run", f, *TINY, "--out", cwd / "out"], cwd, option, str(f))
 
 
-# -- 7. crashes on input that is merely odd ------------------------------------------------------
+# -- input that is merely odd ---------------------------------------------------------------------
 NESTED = "[" * 5000 + "]" * 5000
 
 
@@ -135,81 +209,15 @@ def test_a_scenario_file_of_5000_nested_arrays_is_one_line(cwd):
     refused(["run", f, *TINY, "--out", cwd / "out"], cwd, str(f))
 
 
-def _immutable_folder(cwd: Path) -> Path:
-    """An empty folder that even root cannot write into (``chattr +i``), or, where the file system
-    has no such attribute, a path that cannot be created either."""
-    d = cwd / "readonly"
-    d.mkdir()
-    ok = (
-        shutil.which("chattr")
-        and subprocess.run(["chattr", "+i", str(d)], capture_output=True, check=False).returncode
-        == 0
-    )
-    if ok:
-        return d
-    d.rmdir()
-    return Path("/proc/self/readonly")
-
-
-@pytest.mark.parametrize(
-    "kind", ["a file", "/dev/null", "below a file", "/proc/self/foo", "a read-only folder"]
-)
-def test_an_out_that_cannot_be_written_is_one_line(kind, cwd):
-    (cwd / "afile").write_text("mine\n")
-    out = {
-        "a file": cwd / "afile",
-        "/dev/null": Path("/dev/null"),
-        "below a file": cwd / "afile" / "sub",
-        "/proc/self/foo": Path("/proc/self/foo"),
-    }.get(kind)
-    if kind == "a read-only folder":
-        out = _immutable_folder(cwd)
-    try:
-        refused([*TINY_RUN, "--out", out], cwd, (str(out), out.name))
-    finally:
-        if kind == "a read-only folder" and out.is_relative_to(cwd):
-            subprocess.run(["chattr", "-i", str(out)], check=False)
-    assert (cwd / "afile").read_text() == "mine\n"
-
-
-def test_a_deleted_working_directory_is_one_line(cwd, monkeypatch):
-    gone = cwd / "gone"
-    gone.mkdir()
-    monkeypatch.chdir(gone)
-    gone.rmdir()
-    res = cli(TINY_RUN)  # the default results folder is under the (deleted) working directory
-    assert_one_line_error(res)
-
-
-def test_a_deleted_working_directory_does_not_lose_the_run_silently(cwd, monkeypatch):
-    """With an absolute --out the run either works (every step solved) or is refused up front;
-    today its solver cannot be built and the run is recorded as a build failure, exit 0."""
-    gone = cwd / "gone"
-    gone.mkdir()
-    out = cwd / "out"
-    monkeypatch.chdir(gone)
-    gone.rmdir()
-    res = cli([*TINY_RUN, "--out", out])
-    assert "Traceback" not in res.err, res.err
-    if res.code == 2:
-        assert_one_line_error(res)
-        assert not out.exists()
-    else:
-        assert res.code == 0, res.err
-        assert res.lines == [], f"warnings instead of a run: {res.err}"
-        steps = pd.read_csv(out / "steps.csv")
-        assert len(steps) == 4 and steps["success"].astype(bool).all()
-
-
-# -- 7. plans too large to be meant: refused before anything runs, naming the limit --------------
+# -- plans too large to be meant: refused before anything runs, naming the limit -----------------
 def _values(n: int, start: int = 0) -> str:
     return ",".join(str(i) for i in range(start, start + n))
 
 
 OVERSIZED = {
-    # 1e12 closed-loop steps: a MemoryError traceback today, run.json left behind
+    # 1e12 closed-loop steps: more than the memory holds
     "steps: duration=1e9, T=1e-3": [*QUICK_RUN, "--set", "duration=1e9", "--set", "T=1e-3"],
-    # a million runs: planned one by one today, for minutes
+    # a million runs: minutes of planning alone
     "runs: 1000 x 1000 sweep": [
         *TINY_RUN,
         "--set",
@@ -217,9 +225,9 @@ OVERSIZED = {
         "--set",
         f"rcprop.I_max={_values(1000, 1)}",
     ],
-    # a horizon of 100000: CasADi builds for minutes, memory grows
+    # a horizon of 100000: minutes of CasADi building, and its memory
     "horizon: Np=100000": [*TINY_RUN, "--set", "Np=100000"],
-    # measure: 2e13 steps; a traceback today, a partial folder left behind
+    # measure: 2e13 steps
     "measure --duration 1e12": [
         "measure",
         "eight",
@@ -236,7 +244,8 @@ OVERSIZED = {
 
 @pytest.mark.parametrize("argv", list(OVERSIZED.values()), ids=list(OVERSIZED))
 def test_plans_too_large_to_be_meant_are_refused_naming_the_limit(argv, cwd, tmp_path_factory):
-    """In a forked child killed after 2 s: today some of these spend minutes in compiled code."""
+    """In a forked child killed after 2 s: let through, some of these would spend minutes in
+    compiled code, out of an alarm's reach."""
     err = tmp_path_factory.mktemp("stderr") / "err.txt"
     before = snapshot(cwd)
     res = cli_in_child([*argv, "--out", cwd / "out"], err, timeout=2.0)
@@ -245,7 +254,7 @@ def test_plans_too_large_to_be_meant_are_refused_naming_the_limit(argv, cwd, tmp
     assert_unchanged(before, cwd, "the working folder")
 
 
-# -- 9. sweeps: two axes naming one key; long values cut in messages -----------------------------
+# -- sweeps: two axes naming one key; long values cut in messages --------------------------------
 @pytest.mark.parametrize(
     "sets,key",
     [
@@ -275,7 +284,7 @@ def test_a_huge_value_is_cut_in_the_message(form, cwd):
         refused(["run", f, *TINY, "--out", cwd / "out"], cwd, "Q", max_len=500)
 
 
-# -- 5. a file or folder in the working directory does not hide a built-in scenario --------------
+# -- a file or folder in the working directory does not hide a built-in scenario -----------------
 def _steps(out: Path) -> int:
     return len(pd.read_csv(out / "steps.csv"))
 
@@ -284,7 +293,7 @@ def _steps(out: Path) -> int:
 def test_a_builtin_name_wins_over_the_working_directory(decoy, cwd):
     if decoy == "folder":
         (cwd / "eight").mkdir()
-    else:  # a plain file named like a built-in; loaded silently instead of it today
+    else:  # a plain file named like a built-in, which must not be loaded instead of it
         (cwd / "eight").write_text("Np = 8\nT = 0.1\n")
     res = cli([*TINY_RUN, "--out", cwd / "out"])
     assert res.code == 0, res.err
@@ -293,7 +302,7 @@ def test_a_builtin_name_wins_over_the_working_directory(decoy, cwd):
 
 @pytest.mark.parametrize("spelling", ["./eight", "eight.toml"])
 def test_a_path_still_names_a_file(spelling, cwd):
-    """A slash or a .toml suffix makes the argument a path (holds today)."""
+    """A slash or a .toml suffix makes the argument a path."""
     (cwd / spelling).write_text("Np = 8\nT = 0.1\n")
     res = cli(["run", spelling, *TINY, "--out", cwd / "out"])
     assert res.code == 0, res.err
@@ -348,3 +357,40 @@ def test_a_replay_source_without_hard_constraints_is_refused_at_planning(how, cw
     else:
         argv = ["run", "eight", "--set", "duration=0.2", "--set", "constraints=hard", *how, *solver]
     refused(argv, cwd, "the replay source rcprop has no hard constraints", timeout=20)
+
+
+# -- measure: its bad counts are refused before anything is measured --------------------------------
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--repeats", "0"], "--repeats must be between 1 and 100, got 0"),
+        (["--repeats", "1000000000"], "--repeats must be between 1 and 100, got 1000000000"),
+        (
+            ["--repeats", "5", "--max-rounds", "4"],
+            "--max-rounds must be between --repeats (5) and 100, got 4",
+        ),
+        (["--block", "0"], "--block must be >= 1, got 0"),
+        (["--duration", "0"], "--duration must be > 0, got 0.0"),
+        (["--duration", "-1"], "--duration must be > 0, got -1.0"),
+        (
+            ["--duration", "1e300"],
+            (
+                "eight with duration=1e+300: 1e+300 s at T = 0.05 s is 2e+301 steps, above the "
+                "limit of 1000000 (raise it with --max-steps)"
+            ),
+        ),
+        (
+            ["--duration", "nan"],
+            "eight with duration=nan: duration must be a finite number, got nan",
+        ),
+    ],
+)
+def test_measure_refuses_bad_counts_in_one_line(flags, message, cwd):
+    line = refused(["measure", "--out", cwd / "m", "--quiet", *flags], cwd, timeout=30)
+    assert line == f"{ERROR_PREFIX} {message}"
+
+
+def test_measure_refuses_a_cpu_it_cannot_run_on(cwd):
+    line = refused(["measure", "--out", cwd / "m", "--quiet", "--cpu", "4096"], cwd, timeout=30)
+    assert line.startswith(f"{ERROR_PREFIX} --cpu must be one of this process's CPUs [")
+    assert line.endswith("], got 4096")
