@@ -1,8 +1,7 @@
-"""The command line end to end: ``list``, the trace pass, ``python -m benchmarks`` with reference
-workers, and a machine that differs from the usual (no home folder, a compiler that fails)."""
+"""The command line end to end: ``list``, the trace pass, and a machine that differs from the usual
+(no home folder, a compiler that fails). ``python -m benchmarks`` with reference workers:
+``test_resume.py``; its one-line errors: ``test_input.py``."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -46,35 +45,6 @@ def test_trace_pass_fills_iteration_times_without_changing_the_loop(tmp_path):
     cols = ["x", "y", "ax", "ay", "iterations"]
     sa, sb = (pd.read_csv(tmp_path / d / "steps.csv") for d in "ab")
     pd.testing.assert_frame_equal(sa[cols], sb[cols])
-
-
-def test_module_entry_point_with_reference_workers(tmp_path):
-    """``python -m benchmarks`` with spawned reference workers (they must not rerun the command)."""
-    out = tmp_path / "m"
-    p = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "benchmarks",
-            "run",
-            "eight",
-            "--solver",
-            "rcprop",
-            "--set",
-            "duration=0.3",
-            "--jobs",
-            "2",
-            "--quiet",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    assert p.returncode == 0, p.stderr
-    steps = pd.read_csv(out / "steps.csv")
-    assert len(steps) == 6 and steps["reference_cost"].notna().all()
 
 
 def test_no_home_folder_caches_in_a_temporary_folder_and_says_so(tmp_path, monkeypatch, capsys):

@@ -175,7 +175,7 @@ def test_a_failing_report_leaves_the_previous_one(small_results, tmp_path: Path,
     before = _with_previous_report(folder)
     stray = folder / f"{TMP_PREFIX}999999999"  # left by a report that was killed
     (stray / report.FIGURES_DIR).mkdir(parents=True)
-    monkeypatch.setattr(draw, "draw_figures", _failing_after(2, RuntimeError("drawing failed")))
+    monkeypatch.setattr(draw, "draw_figures", _failing_after(1, RuntimeError("drawing failed")))
     with pytest.raises(RuntimeError, match="drawing failed"):
         report.write_report(folder)
     assert_unchanged(before, folder)  # neither its own temporary folder nor the stray one left

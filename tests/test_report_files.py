@@ -3,15 +3,13 @@ non-empty PNG figures named without user text, the report swapped in whole, the 
 the same folder; and the drawing and typesetting beneath them (the canvas, log axes, PNG streams,
 cut lists and cells).
 
-``reported`` is the committed ``small_results`` folder reported once, whole, through the command
-line; ``long_text_study`` a work-precision study run and reported here, its scenario given a
-300-character description.
+Every test reads one report, ``reported``: a work-precision study run here, its scenario given a
+300-character description, reported once, whole, through the command line.
 """
 
 from __future__ import annotations
 
 import re
-import shutil
 import zlib
 from pathlib import Path
 
@@ -26,18 +24,27 @@ from benchmarks.store import ResultsFolder
 
 
 @pytest.fixture(scope="module")
-def reported(small_results: Path, tmp_path_factory) -> Path:
-    """``small_results`` reported once, whole, through the command line."""
+def reported(tmp_path_factory) -> Path:
+    """A work-precision study without the suboptimality reference (RCPROP and IPOPT on eight for
+    0.2 s, each over a ladder of one rung), its scenario given a 300-character description full
+    of slashes, reported once, whole, through the command line."""
     from benchmarks.report import canvas
 
-    folder = tmp_path_factory.mktemp("reported") / "run"
-    shutil.copytree(small_results, folder)
+    out = tmp_path_factory.mktemp("reported") / "study"
+    text = "a/b " * 75
+    study = ["--precision", "--ladder", "rcprop.I_max=5", "--ladder", "ipopt.tol=1e-4"]
+    res = cli(
+        [*TINY_RUN, "--solver", "ipopt", *study, "--set", f'description="{text}"', "--out", out],
+        timeout=300,
+    )
+    assert res.code == 0, res.err[-3000:]
     dpi, canvas.DPI = canvas.DPI, 40  # the same drawing, fewer pixels: a faster test
     try:
-        assert main(["report", str(folder), "--jobs", "1"]) == 0
+        res = cli(["report", out, "--jobs", "1"], timeout=300)
     finally:
         canvas.DPI = dpi
-    return folder
+    assert res.code == 0 and res.err == "", res.err[-3000:]
+    return out
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
@@ -214,34 +221,14 @@ def test_a_log_axis_of_more_than_three_decades_has_no_minor_ticks(top, minor_tic
 
 
 # -- figure file names hold no user text -----------------------------------------------------------
-@pytest.fixture(scope="module")
-def long_text_study(tmp_path_factory) -> Path:
-    """A work-precision study without the suboptimality reference, its scenario given a
-    300-character description full of slashes, reported with its figures (one run and one
-    report serve the two tests below)."""
-    out = tmp_path_factory.mktemp("long") / "study"
-    text = "a/b " * 75
-    study = ["--precision", "--ladder", "rcprop.I_max=5", "--ladder", "ipopt.tol=1e-4"]
-    res = cli(
-        [*TINY_RUN, "--solver", "ipopt", *study, "--set", f'description="{text}"', "--out", out],
-        timeout=300,
-    )
-    assert res.code == 0, res.err[-3000:]
-    res = cli(["report", out, "--jobs", "1"], timeout=300)
-    assert res.code == 0 and res.err == "", res.err[-3000:]
-    return out
-
-
-def test_figure_names_do_not_grow_with_a_long_description(long_text_study):
-    links = figure_links((long_text_study / "report.md").read_text(encoding="utf-8"))
-    assert links and all((long_text_study / rel).is_file() for rel in links)
+def test_figure_names_do_not_grow_with_a_long_description(reported):
+    links = figure_links((reported / "report.md").read_text(encoding="utf-8"))
+    assert links and all((reported / rel).is_file() for rel in links)
     assert max(len(Path(rel).name) for rel in links) <= 40, links
     assert not any("a_b" in rel or "description" in rel for rel in links), links
 
 
-def test_a_precision_study_without_suboptimality_reports_without_an_accuracy_axis(
-    long_text_study,
-):
-    md = (long_text_study / "report.md").read_text(encoding="utf-8")
+def test_a_precision_study_without_suboptimality_reports_without_an_accuracy_axis(reported):
+    md = (reported / "report.md").read_text(encoding="utf-8")
     assert md.count("No replayed step here has a finite suboptimality") == 2  # study, profile
-    assert "![Figure" in md and all((long_text_study / rel).is_file() for rel in figure_links(md))
+    assert "![Figure" in md and all((reported / rel).is_file() for rel in figure_links(md))

@@ -8,6 +8,8 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -18,7 +20,6 @@ from guarantees_helpers import (
     ROOT,
     TINY,
     TINY_RUN,
-    Child,
     assert_one_line_error,
     assert_unchanged,
     cli,
@@ -100,20 +101,25 @@ def alive(pid):
 
 
 def test_kill_and_resume(cwd):
-    """SIGKILL a sweep after its first finished run (it cannot release anything: its lock file
-    stays, its reference workers die with it); --resume then finishes it as a fresh run would
-    have run it, redoing no finished run."""
+    """``python -m benchmarks run`` with spawned reference workers (``--jobs 2``), SIGKILLed after
+    its first finished run: the workers solved that run's references (they do not rerun the
+    command) and die with it; it cannot release anything (its lock file stays). --resume then
+    finishes the sweep as a fresh run would have run it, redoing no finished run."""
     out = cwd / "swept"
-    # the sweep in a forked copy of this process, a real separate process as an `nmpcbench run`
-    # is (`python -m benchmarks` itself: test_cli), without a fresh interpreter's imports;
-    # --jobs 2: reference workers, which must die with the killed sweep
-    proc = Child([*SWEEP, "--jobs", "2", "--out", out], cwd.parent / f"{cwd.name}.err")
+    err = cwd.parent / f"{cwd.name}.err"
+    with open(err, "w") as f:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "benchmarks", *SWEEP, "--jobs", "2", "--out", out],
+            stdout=subprocess.DEVNULL,
+            stderr=f,
+        )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
-        assert proc.poll() is None, f"the sweep ended before it was killed: {proc.err}"
+        assert proc.poll() is None, f"the sweep ended before it was killed: {err.read_text()}"
         time.sleep(0.01)
     workers = children(proc.pid)
     proc.kill()
+    proc.wait()
     # its reference workers do not outlive it
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and any(alive(w) for w in workers):
@@ -122,6 +128,9 @@ def test_kill_and_resume(cwd):
     assert (out / LOCK_FILE).is_file()  # left behind by the killed writer
     done_before = {p.name for p in (out / "runs").glob("*.json")}
     assert 1 <= len(done_before) < 4, "the kill came too late to test anything"
+    for mark in done_before:  # every step of a finished run has its reference cost
+        steps = pd.read_csv(out / "runs" / mark.replace(".json", ".steps.csv"))
+        assert len(steps) == STEPS and steps["reference_cost"].notna().all()
     mtimes = {
         p.name: p.stat().st_mtime_ns
         for p in (out / "runs").iterdir()
