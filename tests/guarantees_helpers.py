@@ -1,10 +1,9 @@
-"""Helpers of the ``test_guarantees_*`` suites: the command line in-process, the one-line-error
-rule, snapshots of what is on disk, and concurrent writers.
+"""Helpers of the suites that hold the command line to what it guarantees: the command in-process,
+the one-line-error rule, snapshots of what is on disk, and concurrent and killed writers.
 
-These suites touch only the command line (``benchmarks.cli.main``) and files on disk, never an
-internal module, so they hold however the package is laid out. The project's rule for bad input:
-ONE line on stderr starting with ``nmpcbench: error:``, exit status 2, no traceback, nothing
-written.
+They use only the command line (``benchmarks.cli.main``) and files on disk, never an internal
+module, so they hold however the package is laid out. The project's rule for bad input: ONE line
+on stderr starting with ``nmpcbench: error:``, exit status 2, no traceback, nothing written.
 
 Concurrent writers and killed writers are forked copies of the test process calling
 ``benchmarks.cli.main`` (real separate processes, as two ``nmpcbench`` commands are, without the
@@ -207,17 +206,23 @@ def fork(body: Callable[[], int]) -> int:
 
 
 class Child:
-    """``nmpcbench ARGV`` in a forked copy of this process; its stderr goes to a file."""
+    """``nmpcbench ARGV`` in a forked copy of this process; its stderr goes to a file. With
+    ``session``, in a session (and process group) of its own, as a terminal's job is: a signal to
+    the group (``os.killpg(child.pid, ...)``) reaches the command and every process it starts."""
 
-    def __init__(self, argv: Sequence[str], err_path: Path, gate: int | None = None) -> None:
+    def __init__(
+        self, argv: Sequence[str], err_path: Path, gate: int | None = None, session: bool = False
+    ) -> None:
         self.argv = [str(a) for a in argv]
         self.err_path = Path(err_path)
         self.code: int | None = None
-        self.pid = fork(lambda: self._command(gate))
+        self.pid = fork(lambda: self._command(gate, session))
 
-    def _command(self, gate: int | None) -> int:
+    def _command(self, gate: int | None, session: bool) -> int:
         """In the child: the command with pytest's signal handlers undone, stdout to /dev/null,
         stderr (and any traceback) to the file."""
+        if session:
+            os.setsid()
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -291,9 +296,9 @@ def figure_links(markdown: str) -> list[str]:
 
 
 def cli_in_child(argv: Sequence[str], err_path: Path, timeout: float) -> Result:
-    """``nmpcbench ARGV`` in a forked child killed after ``timeout`` seconds: for commands that may
-    spend minutes in compiled code today (building a 100000-stage problem), out of an alarm's
-    reach."""
+    """``nmpcbench ARGV`` in a forked child killed after ``timeout`` seconds: for commands that,
+    let through, would spend minutes in compiled code (building a 100000-stage problem), out of an
+    alarm's reach."""
     child = Child(argv, err_path)
     if not wait_for(lambda: child.poll() is not None, timeout, 0.005):
         child.kill()
