@@ -65,3 +65,11 @@ def test_a_failing_compiler_is_named_with_its_exit_status(tmp_path, monkeypatch,
     assert "build failed" in err and "with /bin/false failed (exit status 1): no output" in err
     status = pd.read_csv(Path(tmp_path / "out" / "summary.csv"))["run_status"].iloc[0]
     assert status.startswith("build failed")
+
+
+def test_a_run_without_quiet_draws_its_progress_bar(tmp_path, capsys):
+    """Every other test runs quiet: this one draws the bar, which counts steps of every round."""
+    argv = [a for a in TINY_RUN if a != "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err.replace("\r", "\n")
+    assert "12/12" in err and "step/s" in err and "group 1/1 done" in err, err
