@@ -40,9 +40,10 @@ bench-precision: $(STAMP)
 	$(NMPC) report $(PRECISION_OUT)
 
 ## test: the correctness suite (no timing assertions), one pytest worker per core (pytest-xdist;
-## each test file stays on one worker, so its module fixtures are built once)
+## each test file stays on one worker, so its module fixtures are built once, and the report's
+## files share one: tests/conftest.py)
 test: $(STAMP)
-	$(PY) -m pytest -q -n auto --dist loadfile
+	$(PY) -m pytest -q -n auto --dist loadgroup
 
 ## test-data: rewrite the small results folders the report's tests read (tests/data/results-*),
 ## after a change to the results folder's schema

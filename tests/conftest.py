@@ -71,3 +71,25 @@ def replayed_results() -> Path:
     """RCPROP replaying its own closed loop on ``eight`` for 0.2 s (what ``--precision-from``
     reads); of the same commit and machine as ``tiny_results``."""
     return _committed("results-replayed")
+
+
+#: Test files that share what a test process warms up once (matplotlib and its fonts, the drawing
+#: modules, fpdf2, pypdf and Pillow): one unit of work between them, run by one worker.
+SHARED_WORKER = {
+    "test_report.py": "report",
+    "test_report_files.py": "report",
+    "test_report_failures.py": "report",
+    "test_precision_report.py": "report",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    """The units of work ``make test`` hands its workers (pytest-xdist's ``--dist loadgroup``):
+    a test file each, so that its module fixtures are built once, the files of
+    :data:`SHARED_WORKER` one unit between them."""
+    if not getattr(config.option, "loadgroup", False):  # set in each worker by pytest-xdist
+        return
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            name = item.path.name
+            item.add_marker(pytest.mark.xdist_group(SHARED_WORKER.get(name, name)))

@@ -206,23 +206,17 @@ def fork(body: Callable[[], int]) -> int:
 
 
 class Child:
-    """``nmpcbench ARGV`` in a forked copy of this process; its stderr goes to a file. With
-    ``session``, in a session (and process group) of its own, as a terminal's job is: a signal to
-    the group (``os.killpg(child.pid, ...)``) reaches the command and every process it starts."""
+    """``nmpcbench ARGV`` in a forked copy of this process; its stderr goes to a file."""
 
-    def __init__(
-        self, argv: Sequence[str], err_path: Path, gate: int | None = None, session: bool = False
-    ) -> None:
+    def __init__(self, argv: Sequence[str], err_path: Path, gate: int | None = None) -> None:
         self.argv = [str(a) for a in argv]
         self.err_path = Path(err_path)
         self.code: int | None = None
-        self.pid = fork(lambda: self._command(gate, session))
+        self.pid = fork(lambda: self._command(gate))
 
-    def _command(self, gate: int | None, session: bool) -> int:
+    def _command(self, gate: int | None) -> int:
         """In the child: the command with pytest's signal handlers undone, stdout to /dev/null,
         stderr (and any traceback) to the file."""
-        if session:
-            os.setsid()
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)

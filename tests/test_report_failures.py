@@ -247,34 +247,28 @@ def test_ctrl_c_of_a_report_drawing_in_worker_processes_is_one_line(
 ):
     """Ctrl-C reaches the whole process group, the drawing workers too (while they import the
     drawing modules, or draw): only the command answers, in one line, and the previous report
-    stays. The command runs in a process group of its own, as a terminal's job does: a fresh
-    interpreter while its workers import (as ``nmpcbench report`` starts), a forked copy of this
-    process once they draw (the same command, without a fresh interpreter's imports)."""
+    stays."""
     folder = _copy(replayed_results, tmp_path / "out")
     old = _with_previous_report(folder)
-    argv = ["report", folder, "--jobs", "2"]
-    if when == "workers-importing":
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "benchmarks", *map(str, argv)],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-            start_new_session=True,
-        )
-        ready = lambda: len(_children(proc.pid)) >= 2
-    else:
-        proc = Child(argv, tmp_path / "stderr", session=True)
-        ready = lambda: bool(list(folder.glob(f"{TMP_PREFIX}*/{report.FIGURES_DIR}/*.png")))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "benchmarks", "report", str(folder), "--jobs", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # a process group of its own, as a terminal's job is
+    )
+
+    def ready() -> bool:
+        if when == "workers-importing":
+            return len(_children(proc.pid)) >= 2
+        return bool(list(folder.glob(".report-tmp-*/figures/*.png")))
+
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not ready():
         time.sleep(0.002)
     os.killpg(proc.pid, signal.SIGINT)
-    if when == "workers-importing":
-        err = proc.communicate(timeout=60)[1]
-        code = proc.returncode
-    else:
-        code, err = proc.wait(60), proc.err
-    assert code == 130, err[-3000:]
+    err = proc.communicate(timeout=60)[1]
+    assert proc.returncode == 130, err[-3000:]
     assert err.splitlines() == [
         f"nmpcbench: interrupted; the previous report in {folder} is unchanged"
     ], err[-3000:]
