@@ -1,4 +1,5 @@
-"""Shared test set-up: a third-party solver distribution on the path, as if it were installed.
+"""Shared test set-up: a third-party solver distribution on the path, as if it were installed; the
+committed results folders the report's tests read; the units of work of ``make test``.
 
 ``tests/plugin_dist`` holds the package ``nmpcbench_toy`` and its distribution metadata (an entry
 point in the ``nmpcbench.solvers`` group). With it on ``sys.path`` the registry finds ``toy_lbfgs``

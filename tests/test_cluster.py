@@ -386,7 +386,7 @@ def test_a_server_that_is_not_a_scheduler_is_one_line_at_once(tmp_path, monkeypa
 
     server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
     threading.Thread(target=server.serve_forever, daemon=True).start()
-    monkeypatch.setattr(cluster_mod, "HANDSHAKE_TIMEOUT_S", 0.5)
+    monkeypatch.setattr(cluster_mod, "HANDSHAKE_TIMEOUT_S", 0.1)
     address = f"tcp://127.0.0.1:{server.server_address[1]}"
     try:
         t0 = time.monotonic()
