@@ -68,8 +68,9 @@ def test_a_failing_compiler_is_named_with_its_exit_status(tmp_path, monkeypatch,
 
 
 def test_a_run_without_quiet_draws_its_progress_bar(tmp_path, capsys):
-    """Every other test runs quiet: this one draws the bar, which counts steps of every round."""
+    """Every other test runs quiet: this one draws the bar, which counts the steps of every round
+    (3 rounds of 4 steps, more when a disturbed block is timed again) and then the group done."""
     argv = [a for a in TINY_RUN if a != "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "out")]) == 0
     err = capsys.readouterr().err.replace("\r", "\n")
-    assert "12/12" in err and "step/s" in err and "group 1/1 done" in err, err
+    assert "/12 [" in err and "step/s" in err and "group 1/1 done" in err, err
