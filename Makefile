@@ -40,13 +40,19 @@ bench-precision: $(STAMP)
 	$(NMPC) report $(PRECISION_OUT)
 
 ## bench-problems: one scenario of every model of the library (docs/models.md) with the solvers of
-## make bench, each solver on the form of the limits it takes (constraints = "native"), then one
-## report: per problem its tables, tracking and limits, and the performance profile across them
+## make bench, each solver on the form of the limits it takes (constraints = "native"), as a
+## work-precision study on short ladders whose rungs run on replayed states only; then one report:
+## per problem its tables, tracking, limits and work-precision diagram, and the performance
+## profile across the problems (a ladder of a solver not in PROBLEM_SOLVERS is left out)
 PROBLEM_SCENARIOS ?= eight_constrained cartpole_balance navigation quadrotor chain_mass_3 cstr
 PROBLEM_SOLVERS   ?= $(BENCH_SOLVERS)
+PROBLEM_LADDERS   ?= rcprop.I_max=5,50,200 ipopt.tol=1e-3,1e-6 active_set.max_iter=1,3 \
+	active_set.tol_du=1e-4 gauss_newton.max_iter=1,3 gauss_newton.tol=1e-4
 PROBLEMS_OUT ?= results/problems-$(shell date +%Y%m%d-%H%M%S)
 bench-problems: $(STAMP)
-	$(NMPC) run $(PROBLEM_SCENARIOS) $(addprefix --solver ,$(PROBLEM_SOLVERS)) --out $(PROBLEMS_OUT)
+	$(NMPC) run $(PROBLEM_SCENARIOS) $(addprefix --solver ,$(PROBLEM_SOLVERS)) --precision \
+		--replay-only $(foreach l,$(PROBLEM_LADDERS),$(if $(filter $(firstword $(subst ., ,$l)),\
+		$(PROBLEM_SOLVERS)),--ladder $l)) --out $(PROBLEMS_OUT)
 	$(NMPC) report $(PROBLEMS_OUT)
 
 ## test: the correctness suite (no timing assertions), one pytest worker per core (pytest-xdist;

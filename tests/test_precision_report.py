@@ -454,6 +454,20 @@ def test_a_step_above_the_threshold_is_unsolved() -> None:
     assert P.PROFILE_THRESHOLD == 1e-3
 
 
+def test_the_profile_by_study_shows_each_study_apart() -> None:
+    from benchmarks.report.precision_section import _profile_by_study
+
+    one = _two_solvers([True] * 4, [1e-5] * 4)
+    other = one.assign(scenario="cartpole_balance")
+    # on the second study RCPROP stays above the threshold: IPOPT solves it alone
+    other.loc[other["solver"] == "rcprop", "suboptimality"] = 1e-2
+    ratios = P.profile_ratios(pd.concat([one, other], ignore_index=True))
+    table = "\n".join(_profile_by_study(ratios))
+    assert "| eight | 4 | 100% / 100% | 0% / 100% |" in table
+    assert "| cartpole_balance | 4 | 0% / 0% | 100% / 100% |" in table
+    assert _profile_by_study(P.profile_ratios(one)) == []  # one study: the pooled table says it
+
+
 # -- the section and the verdict ----------------------------------------------------------------
 
 

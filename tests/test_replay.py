@@ -143,6 +143,18 @@ def test_the_precision_plan_varies_each_solver_alone():
     assert by["suboptimality=false;rcprop.I_max=5", "rcprop"].scenario.suboptimality is False
 
 
+def test_a_replay_only_study_runs_no_closed_loop_beyond_the_defaults():
+    ladders = {"rcprop": {"I_max": (1, 5)}, "ipopt": {"tol": (1e-2,)}}
+    runs = plan(
+        ["eight"], ["rcprop", "ipopt"], [], precision=Precision(ladders=ladders, closed_loop=False)
+    )
+    keys = {(r.settings, r.solver) for r in runs}
+    assert not any("suboptimality=false" in t for t, _ in keys)
+    assert {("default", "rcprop"), ("replay=ipopt", "ipopt")} <= keys
+    assert ("replay=ipopt;rcprop.I_max=5", "rcprop") in keys
+    assert len(runs) == 4 + 2 + 1
+
+
 def test_declared_ladders_are_used_and_replaced_option_by_option():
     p = Precision(ladders={"gauss_newton": {"tol": (1e-3,)}})
     ladder = p.ladder("gauss_newton")

@@ -125,6 +125,12 @@ def add_run(sub: argparse._SubParsersAction) -> None:
         help="with --precision: the solver whose closed loop is replayed (default: ipopt)",
     )
     p.add_argument(
+        "--replay-only",
+        action="store_true",
+        help="with --precision: run the rungs on replayed states only, without a closed loop "
+        "each (the closed-loop panel then shows the default setups)",
+    )
+    p.add_argument(
         "--out", metavar="DIR", help="results folder (default: a new one under results/)"
     )
     p.add_argument(
@@ -180,8 +186,8 @@ def _precision(args: argparse.Namespace):
     from benchmarks.harness.plan import Precision, parse_ladder
 
     if not args.precision:
-        if args.ladder or args.replay_source != "ipopt":
-            raise ConfigError("--ladder and --replay-source need --precision")
+        if args.ladder or args.replay_source != "ipopt" or args.replay_only:
+            raise ConfigError("--ladder, --replay-source and --replay-only need --precision")
         return None
     ladders: dict = {}
     for expr in args.ladder:
@@ -189,7 +195,7 @@ def _precision(args: argparse.Namespace):
         if option in ladders.get(solver, {}):
             raise ConfigError(f"--ladder {expr}: {solver}.{option} is given twice")
         ladders.setdefault(solver, {})[option] = values
-    return Precision(args.replay_source, ladders)
+    return Precision(args.replay_source, ladders, closed_loop=not args.replay_only)
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -157,11 +157,14 @@ class Precision:
 
     ``source``: the solver whose closed loop is replayed. ``ladders``: ``{solver: {option:
     values}}`` replacing the solvers' declared ladders (``info.ladder`` of each backend) option by
-    option.
+    option. ``closed_loop``: each setup also runs in closed loop without the reference (the
+    closed-loop panel's points); without it the rungs run on replayed states only, and the panel
+    has the default setups' closed loops alone.
     """
 
     source: str = "ipopt"
     ladders: dict[str, dict[str, tuple[Any, ...]]] = field(default_factory=dict)
+    closed_loop: bool = True
 
     def ladder(self, solver: str) -> dict[str, tuple[Any, ...]]:
         """``solver``'s accuracy ladder: its declared one, with this study's replacements."""
@@ -186,17 +189,20 @@ def _precision_entries(
     """The runs of a work-precision study, per point of the scenario sweep: every solver at its
     own options in closed loop (``default``: the report's tables), replayed (``replay``), and in
     closed loop without the reference (the closed-loop panel's base); then each rung of each
-    solver's ladder, replayed and in closed loop without the reference, for that solver alone."""
+    solver's ladder, replayed and in closed loop without the reference, for that solver alone.
+    Without ``precision.closed_loop`` neither the rungs nor the defaults run that extra closed
+    loop."""
     replay = {"replay": precision.source}
-    loop = {"suboptimality": False}
+    loops = [{"suboptimality": False}] if precision.closed_loop else []
     out: list[tuple[dict[str, Any], list[str]]] = []
     for p in points:
-        out += [(p, names), ({**p, **replay}, names), ({**p, **loop}, names)]
+        out += [(p, names), ({**p, **replay}, names), *(({**p, **lp}, names) for lp in loops)]
         for solver in names:
             for option, values in precision.ladder(solver).items():
                 for v in values:
                     rung = {f"{solver}.{option}": v}
-                    out += [({**p, **replay, **rung}, [solver]), ({**p, **loop, **rung}, [solver])]
+                    out += [({**p, **replay, **rung}, [solver])]
+                    out += [({**p, **lp, **rung}, [solver]) for lp in loops]
     return out
 
 

@@ -34,6 +34,7 @@ from benchmarks.report.precision import (
     PRECISION_FLOOR,
     PROFILE_THRESHOLD,
     REPLAY,
+    STUDY_KEY,
     EqualAccuracy,
     closed_loop_points,
     equal_accuracy,
@@ -277,6 +278,29 @@ def _profile_table(ratios: pd.DataFrame) -> list[str]:
     )
 
 
+def _profile_by_study(ratios: pd.DataFrame) -> list[str]:
+    """Per study, each solver's share of its steps on which it was the fastest (τ = 1) and the
+    share it solved at all: the pooled profile weighs a study by its number of steps, so a short
+    study's result could hide behind a long one's. Empty for a single study."""
+    studies = ratios.index.droplevel("step").unique()
+    if len(studies) < 2:
+        return []
+    rows = []
+    for key in studies:
+        part = ratios.xs(key, level=STUDY_KEY, drop_level=True)
+        cells = []
+        for solver in ratios.columns:
+            rho = profile_curve(part[solver].to_numpy(float), [1.0, math.inf])
+            cells.append(f"{fmt_pct(rho[0])} / {fmt_pct(rho[1])}")
+        rows.append([where(key[0], key[1]), len(part), *cells])
+    return md_table(
+        "Performance profile by study: the share of its steps on which each solver was the fastest "
+        "solver that solved the step / the share it solved at all",
+        ["study", "steps", *(display_name(s) for s in ratios.columns)],
+        rows,
+    )
+
+
 #: Said instead of a diagram, the equal-accuracy lines and a profile where no replayed step has a
 #: finite suboptimality: every one of them places a setup by its accuracy.
 NO_ACCURACY_AXIS = (
@@ -386,6 +410,7 @@ def section_precision(
             "",
         ]
         lines += _profile_table(ratios)
+        lines += _profile_by_study(ratios)
         add(
             _figure(
                 "performance-profile",
