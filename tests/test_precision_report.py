@@ -497,6 +497,12 @@ def test_the_section_and_the_verdict_with_replayed_steps() -> None:
     source = "replaying IPOPT (IP)'s closed loop at its default options"
     assert f"At equal accuracy on eight, {source}: IPOPT (IP)" in ipopt_t1
     assert "8.0× (no interval)" in ipopt_t1
+    # the equal-accuracy sentence answers the average claim once, not the max claim beside it
+    assert sum("At equal accuracy on eight" in c for c in claims[:2]) == 1
+    max_t1 = claims[1]
+    assert "max time ratio" in max_t1 and "At equal accuracy" not in max_t1
+    assert "both maxima are the runs' cold first steps" in max_t1
+    assert "over the warm steps (the second on) the max ratio is 20.0" in max_t1
     assert "No replayed steps of eight_constrained" not in verdict  # it did not run at all
     assert "Fastest at each accuracy level, eight" in verdict
 
@@ -563,7 +569,7 @@ def test_a_bench_report_carries_the_equal_accuracy_lines_of_another_study() -> N
     joined = "\n".join(section_verdict(Run(bench.results, load_paper(), study.results)))
     assert UNEQUAL not in joined
     assert "the report of the work-precision study hand-made (same commit and machine)" in joined
-    assert joined.count("At equal accuracy on eight") >= 2
+    assert joined.count("At equal accuracy on eight") == 2  # under Table 1's two average claims
 
 
 def test_a_study_of_another_commit_is_refused(tmp_path, monkeypatch) -> None:

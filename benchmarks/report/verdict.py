@@ -87,7 +87,7 @@ def section_verdict(run: Run) -> list[str]:
         )
         lines += [
             (
-                "Beside each speed claim, the ratio at equal accuracy on replayed states: the "
+                "Under each average claim, the ratio at equal accuracy on replayed states: the "
                 "benchmark's median time at the median suboptimality of RCPROP's default, from a "
                 "fit of its setups' times monotone in accuracy, over RCPROP's, with the same fit "
                 f"of the intervals (the rule and the figures: {rules})."
@@ -142,9 +142,16 @@ def verdict_line(run: Run, claim: dict[str, Any], wp: Any = None) -> str:
         assert settings is not None  # scenarios_of_table keeps only scenarios that ran
         where = scen + ("" if settings == "default" else f" ({settings})")
         parts.append(f"Measured on {where}: {_measured(run, claim, scen, settings)}.")
-    if claim["kind"] == "speed" and wp is not None and not wp.empty:
+    if _answers_equal_accuracy(claim) and wp is not None and not wp.empty:
         parts += [_equal_accuracy(wp, claim["solver"], scen) for scen in scenarios]
     return head + " " + " ".join(parts)
+
+
+def _answers_equal_accuracy(claim: dict[str, Any]) -> bool:
+    """Whether the equal-accuracy sentence answers ``claim``: it compares median times, so it
+    stands under the claims judged by a median ratio (the average claims), once each, and not
+    under a max claim."""
+    return claim["kind"] == "speed" and claim.get("judged_by", claim["metric"]) == "ratio_median"
 
 
 def _equal_accuracy(wp: Any, solver: str, scenario: str) -> str:
@@ -309,4 +316,35 @@ def _measured_speed(run: Run, claim: dict[str, Any], scenario: str, settings: st
     words = speed_words(ci, int(claim["paper"]))
     if judge not in INTERVAL_COLUMNS:
         words += f" (a {_STATISTIC.get(judge, judge)} ratio has no interval)"
+    if metric == "ratio_max":
+        words += _cold_max(run, scenario, settings, solver)
     return f"{text}: {words}"
+
+
+def _warm_max(run: Run, scenario: str, settings: str, solver: str) -> float:
+    """The largest step time of a run's closed loop after its first (cold) step, in s."""
+    d = run.steps
+    sel = (d["scenario"] == scenario) & (d["settings"] == settings) & (d["solver"] == solver)
+    if "mode" in d:
+        sel &= d["mode"] != "replay"
+    t = d.loc[sel & (d["step"] > 0), "solve_time_s"].to_numpy(float)
+    return float(t.max()) if len(t) else math.nan
+
+
+def _cold_max(run: Run, scenario: str, settings: str, solver: str) -> str:
+    """For a max claim: which of the two runs' maxima is its cold first step, and the max ratio
+    over the warm steps (from the second on) beside it."""
+    cold = []
+    for s in (solver, "rcprop"):
+        row = run.row(scenario, settings, s)
+        if row is not None and float(row["time_cold_s"]) >= float(row["time_max_s"]):
+            cold.append(display_name(s))
+    warm = _warm_max(run, scenario, settings, solver) / _warm_max(run, scenario, settings, "rcprop")
+    if not math.isfinite(warm):
+        return ""
+    which = {
+        0: "; neither max is a cold first step",
+        1: f"; the max of {cold[0]} is its cold first step",
+        2: "; both maxima are the runs' cold first steps",
+    }[len(cold)]
+    return f"{which}, and over the warm steps (the second on) the max ratio is {fmt_ratio(warm)}"
