@@ -44,12 +44,13 @@ def markdown(small_results: Path) -> str:
 
 
 SECTIONS = [
-    "## 1. Run",
+    "## 1. Summary",
     "## 2. Verdict",
     "## 3. The paper's tables",
     "## 4. Settings",
     "## 5. Figures",
     "## 6. Known limitations",
+    "## 7. Run",
 ]
 
 
@@ -296,7 +297,7 @@ def test_the_verdict_line_judges_by_the_interval(small_results: Path, lo, hi, wo
     assert f"judged by the median ratio {point:.1f}× [{lo:.1f}, {hi:.1f}]: {words}." in line
     # one number never decides: the max claim has no interval
     line = verdict_line(run, _claim("ipopt", "ratio_max"))
-    assert line.endswith("no interval: not decided (a max ratio has no interval).")
+    assert "no interval: not decided (a max ratio has no interval); both maxima are the" in line
 
 
 def test_a_ratio_over_failed_steps_decides_nothing_even_with_an_interval(small_results) -> None:
@@ -319,8 +320,12 @@ def test_tables_print_each_median_with_its_interval(small_results: Path) -> None
     assert "In brackets: 95% bootstrap over 12 blocks of 40 steps;" in text  # run.json's words
 
 
-def test_the_header_prints_the_noise_and_warns(small_results: Path) -> None:
-    from benchmarks.report.header import section_header
+def test_the_run_section_prints_the_noise_and_the_summary_warns(small_results: Path) -> None:
+    from benchmarks.report.header import section_run
+    from benchmarks.report.summary_section import section_summary
+
+    def section_header(run, generated):  # the summary (its warnings) and the run section
+        return section_summary(run) + section_run(run, generated)
 
     quiet = "\n".join(section_header(_timed(small_results, TIMED, rounds="5, interleaved"), "now"))
     assert "- Timing, rounds: 5, interleaved" in quiet

@@ -1,4 +1,5 @@
-"""Section 1 of the report: the title, the run's provenance (run.json) and its completeness.
+"""The report's title, and its last section: the run's provenance (run.json), its measurement and
+its completeness (the summary, section 1, lists what is missing).
 
 The measurement says how each step was timed (run.json's ``timing`` entries ``rounds``, ``block``,
 ``probe`` and ``interval``), how noisy the runs were (``noise_rel`` and ``disturbed_share`` of
@@ -29,11 +30,14 @@ RESOLVE_WARN = 1e-6
 MEASUREMENT_KEYS = ("rounds", "block", "probe", "interval")
 
 
-def section_header(run: Run, generated: str) -> list[str]:
-    """Title, the run's provenance (run.json) and what is missing from the folder."""
-    meta = run.meta
+#: The run section's heading: the last of the report (the summary comes first).
+RUN_TITLE = "## 7. Run"
+
+
+def section_title(run: Run) -> list[str]:
+    """The report's title and the paper it reproduces."""
     paper = run.paper["paper"]
-    lines = [
+    return [
         f"# NMPC solver benchmark: report of {run.name}",
         "",
         (
@@ -41,9 +45,13 @@ def section_header(run: Run, generated: str) -> list[str]:
             f"doi {paper['doi']}."
         ),
         "",
-        "## 1. Run",
-        "",
     ]
+
+
+def section_run(run: Run, generated: str) -> list[str]:
+    """The run's provenance (run.json), how it was measured and whether it is complete."""
+    meta = run.meta
+    lines = [RUN_TITLE, ""]
     machine = meta.machine
     mem = num(machine["memory_gib"])  # NaN where the OS does not tell
     cores = machine["cores"]  # None where the OS does not tell
@@ -119,30 +127,51 @@ def measurement(run: Run) -> list[str]:
             f"(over {len(disturbed)} runs)"
         )
     lines = ["**Measurement.**", "", *bullets(items)]
-    flagged = [(v, r) for v, r in disturbed if v > DISTURBED_WARN]
+    warnings = noise_warnings(run)
+    if warnings:
+        lines += ["The summary's warnings about this measurement: section 1.", ""]
+    return lines
+
+
+def noise_warnings(run: Run) -> list[str]:
+    """A warning for each reason not to trust a run's ratios: disturbed steps above
+    :data:`DISTURBED_WARN`, a re-solve above :data:`RESOLVE_WARN`."""
+    out = []
+    flagged = [(v, r) for v, r in _column(run, "disturbed_share") if v > DISTURBED_WARN]
     if flagged:
         runs = ", ".join(f"{_run_name(r)} ({fmt_pct(v)})" for v, r in flagged)
         plural = "s" if len(flagged) > 1 else ""
-        warning = (
+        out.append(
             f"**Warning: more than {fmt_pct(DISTURBED_WARN)} of the steps without an undisturbed "
             f"solve** in {len(flagged)} run{plural}: {runs}. The machine stayed disturbed through "
             "every round of those blocks; their times and ratios should not be trusted: rerun "
             "them on a quieter machine, or with a larger --max-rounds."
         )
-        lines += [warning, ""]
     moved = [(v, r) for v, r in _column(run, "resolve_max_du") if v > RESOLVE_WARN]
     if moved:
         runs = ", ".join(f"{_run_name(r)} ({fmt_sig(v, 2)})" for v, r in moved)
-        warning = (
+        out.append(
             "**Warning: re-solved steps differ from the closed loop's** by more than "
             f"{RESOLVE_WARN:g} in an input, in {runs}: what was re-timed was not what the closed "
             "loop solved."
         )
-        lines += [warning, ""]
-    return lines
+    return out
 
 
 def completeness(run: Run) -> list[str]:
+    """The run section's completeness: the count of finished runs, or where the summary lists
+    what is missing."""
+    planned = run.meta.planned
+    lines = ["**Completeness.**", ""]
+    if completeness_problems(run):
+        return lines + ["Incomplete or with failed steps: the list is in section 1.", ""]
+    return lines + [
+        f"Complete: every one of the {len(planned)} planned runs finished, with no failed step.",
+        "",
+    ]
+
+
+def completeness_problems(run: Run) -> list[str]:
     """What is missing: unfinished runs, disagreeing tables, absent solvers, failed steps, runs."""
     meta = run.meta
     planned = meta.planned
@@ -188,10 +217,4 @@ def completeness(run: Run) -> list[str]:
             f"Failed steps: {solver} on {scen}/{sett}: {len(d)} of {counts[key]} ({statuses}); "
             "they keep their measured time in every statistic."
         )
-    lines = ["**Completeness.**", ""]
-    if problems:
-        return lines + bullets(problems)
-    return lines + [
-        f"Complete: every one of the {len(planned)} planned runs finished, with no failed step.",
-        "",
-    ]
+    return problems

@@ -56,20 +56,13 @@ def section_verdict(run: Run) -> list[str]:
         "## 2. Verdict",
         "",
         (
-            "One line per claim of the paper: its words in quotes, the paper's figure, then "
-            "this run's. Ratios are a benchmark's time per step over RCPROP's in the same "
-            "scenario and settings of this run, truncated as the paper prints them and to one "
-            "decimal. The paper prints its ratios as truncated whole numbers of its own times "
-            "(0.0121 / 0.0014 = 8.6 is printed 8), so a claim printed N stands for the range "
-            "[N, N+1). A speed claim is judged by the 95% interval of the measured ratio, never "
-            'by one number: "reproduced" when the interval overlaps the paper\'s range; "larger '
-            'than the paper\'s" or "smaller than the paper\'s" when it lies entirely above or '
-            "below it, with the factor (the interval's midpoint over the range's nearest end); "
-            '"contradicted" when it lies entirely at or below 1 (RCPROP not faster); "no '
-            'interval: not decided" where the run has none. An average claim is judged by the '
-            "median ratio's interval (a mean of step times has none: a few slow steps, the cold "
-            "first one or an interruption, move it), a max claim has no interval (a maximum is "
-            f"one step). {run.interval_note}"
+            "One line per claim of the paper: its words, the paper's figure (a truncated whole "
+            "ratio N stands for [N, N+1)), this run's ratio with its 95% interval, and the "
+            'verdict: "reproduced" (the interval overlaps the paper\'s range), "larger" or '
+            '"smaller than the paper\'s" (with the factor), "contradicted" (RCPROP not faster), '
+            'or "not decided" (no interval, or failed steps). An average claim is judged by the '
+            "median ratio's interval; a max claim, one step, has none. The rules in full: the "
+            "repository's `docs/report.md`."
         ),
         "",
     ]

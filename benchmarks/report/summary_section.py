@@ -1,0 +1,165 @@
+"""Section 1 of the report: one screen that says what was measured, before any claim is judged.
+
+Per scenario (and per value of a swept scenario key) and solver: the median time per step and the
+ratio to RCPROP, each with its 95% interval; suboptimality (median, p95, max over the successful
+steps); the converged share and the failed steps; the largest limit breach; the tracking errors.
+Above the table, where the run was made and what a reader must know before trusting a figure
+(missing runs, failed steps, a noisy machine: :func:`~benchmarks.report.header.completeness` and
+:func:`~benchmarks.report.header.measurement` say it in full in the run section).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from benchmarks.report.fmt import (
+    DASH,
+    fmt_ms_ci,
+    fmt_pct,
+    fmt_ratio_ci,
+    fmt_rms,
+    fmt_sig,
+    md_table,
+)
+from benchmarks.report.header import completeness_problems, noise_warnings
+from benchmarks.report.model import Run
+from benchmarks.report.names import display_name
+from benchmarks.store.keys import option_owner
+
+TITLE = "## 1. Summary"
+#: Scenario keys whose sweep points are not a scenario's own settings in the summary: a study's
+#: replayed and reference-free twins (their tables are the work-precision section's).
+_STUDY_KEYS = ("replay", "suboptimality")
+#: Said where a scenario imposes no limit, instead of a breach of limits nobody set.
+NOT_IMPOSED = "not imposed"
+
+
+def summary_settings(run: Run, scenario: str) -> list[str]:
+    """The settings of ``scenario`` the summary shows: its main settings, and every point of a
+    sweep of scenario keys (``Np=20``); not a solver option's rung nor a study's replayed twin."""
+    main = run.main_settings(scenario)
+    out = [] if main is None else [main]
+    for settings in run.ran_settings(scenario):
+        point = run.point(settings)
+        own = all(option_owner(k) is None and k not in _STUDY_KEYS for k in point)
+        if own and settings not in out:
+            out.append(settings)
+    return out
+
+
+def _subopt_p95(run: Run, scenario: str, settings: str, solver: str) -> float:
+    """The p95 suboptimality over a run's successful closed-loop steps that have one."""
+    d = run.steps
+    sel = (d["scenario"] == scenario) & (d["settings"] == settings) & (d["solver"] == solver)
+    sel &= d["success"].astype(bool)
+    if "mode" in d:
+        sel &= d["mode"] != "replay"
+    v = d.loc[sel, "suboptimality"].to_numpy(float)
+    v = v[np.isfinite(v)]
+    return float(np.percentile(v, 95)) if len(v) else math.nan
+
+
+def _breach(run: Run, scenario: str, settings: str, row: dict[str, Any]) -> str:
+    if run.params(scenario, settings).get("constraints") == "none":
+        return NOT_IMPOSED
+    return fmt_sig(row["max_violation"], 2)
+
+
+def _tracking(run: Run, scenario: str, settings: str, row: dict[str, Any]) -> str:
+    view = run.view(scenario, settings)
+    parts = []
+    for c in view.tracked:
+        unit = view.units.get(c)
+        value = fmt_rms(row.get(f"rms_{c}"))
+        parts.append(f"{view.symbol(c)} {value}" + (f" {unit}" if unit else ""))
+    return ", ".join(parts) or DASH
+
+
+def _share(count: Any, steps: Any) -> str:
+    return fmt_pct(float(count) / float(steps)) if steps else DASH
+
+
+def summary_rows(run: Run) -> list[list[str]]:
+    """One row per (scenario, settings, solver) of :func:`summary_settings`."""
+    rows = []
+    for scenario in run.scenarios:
+        for settings in summary_settings(run, scenario):
+            where = scenario + ("" if settings == "default" else f" ({settings})")
+            for solver in run.solvers:
+                row = run.row(scenario, settings, solver)
+                if row is None:
+                    continue
+                iv = run.interval
+                subopt = " / ".join(
+                    fmt_pct(v)
+                    for v in (
+                        row["subopt_median"],
+                        _subopt_p95(run, scenario, settings, solver),
+                        row["subopt_max"],
+                    )
+                )
+                failed = int(row["failures"])
+                rows.append(
+                    [
+                        where,
+                        display_name(solver),
+                        fmt_ms_ci(
+                            row["time_median_s"], iv(scenario, settings, solver, "time_median_s")
+                        ),
+                        fmt_ratio_ci(
+                            row["ratio_median"], iv(scenario, settings, solver, "ratio_median")
+                        ),
+                        subopt,
+                        _share(row["converged_steps"], row["steps"]),
+                        f"{failed} of {int(row['steps'])}" if failed else "0",
+                        _breach(run, scenario, settings, row),
+                        _tracking(run, scenario, settings, row),
+                    ]
+                )
+    return rows
+
+
+def section_summary(run: Run) -> list[str]:
+    """The summary: where and when, what to know first, and the table of every solver's figures."""
+    meta = run.meta
+    machine = meta.machine
+    commit = (meta.git_commit or "")[:10] or "not recorded"
+    n_runs = len(run.results.records)
+    lines = [
+        TITLE,
+        "",
+        (
+            f"{n_runs} runs of {len(run.scenarios)} scenarios and {len(run.solvers)} solvers, "
+            f"measured on {machine['cpu']} ({machine['cores']} cores) at commit {commit}, "
+            f"{meta.started[:10] if meta.started else 'date not recorded'}; the run's provenance "
+            "and measurement are in its last section, the timing rules in the repository's "
+            "`docs/timing.md`."
+        ),
+        "",
+    ]
+    problems = completeness_problems(run) + noise_warnings(run)
+    if problems:
+        lines += ["**Before trusting a figure.**", ""]
+        lines += [f"- {p}" for p in problems] + [""]
+    lines += md_table(
+        "Every solver at a glance: median time per step and its ratio to RCPROP's in the same "
+        "scenario, with 95% intervals; suboptimality against the tight reference; the largest "
+        "limit breach in the limit's unit; the RMS tracking errors (eq. 22).",
+        [
+            "scenario",
+            "solver",
+            "median (ms)",
+            "ratio to RCPROP",
+            "suboptimality median / p95 / max",
+            "converged",
+            "failed",
+            "largest breach",
+            "RMS error",
+        ],
+        summary_rows(run),
+        note=run.interval_note,
+    )
+    return lines
