@@ -1,5 +1,9 @@
-"""Section 4 of the report: every scenario parameter, every solver option that differs from its
-default, the choices the paper left open, and the timing rules, all as run.json records them.
+"""Section 4 of the report: what differs between the runs, as run.json records it.
+
+The scenarios' parameters that differ between scenarios (and a few that say what a problem is),
+each scenario's setups (the sweep points of its runs, a precision study's rungs once each, however
+many ways they ran), and every solver option that differs from its default. What is the same in
+every run stays in ``run.json``; the fixed rules live in the repository's docs.
 """
 
 from __future__ import annotations
@@ -27,24 +31,29 @@ _PROSE_KEYS = ("title", "description")
 
 
 def section_settings(run: Run) -> list[str]:
-    """Every scenario parameter, non-default solver option, open choice and the timing rules."""
+    """What differs between the runs: the scenarios' parameters that differ (and the headline
+    ones), each scenario's setups, every solver option that differs from its default; the fixed
+    rules (timing, the timed regions, the choices) are the repository's docs and section 6."""
     lines = ["## 4. Settings", "", "### Scenarios", ""]
     lines += scenario_settings(run)
     lines += ["### Solver options that differ from their defaults", ""]
     lines += solver_options(run)
-    lines += ["### Choices the paper left open", ""]
-    lines += md_table(
-        "Choices the paper left open, with this run's values (reasons in section 6).",
-        ["choice", "value"],
-        [[k, fmt_value(v["value"])] for k, v in run.meta.choices.items()],
+    lines += timed_regions(run)
+    blas = (
+        f" BLAS/OpenMP pools seen during the sweep: {fmt_value(run.meta.timing_blas)}."
+        if run.meta.timing_blas
+        else ""
     )
-    lines += ["### Timing", ""]
-    lines += [f"- {k}: {fmt_value(v)}" for k, v in run.meta.timing.items()]
-    if run.meta.timing_blas:
-        blas = fmt_value(run.meta.timing_blas)
-        lines.append(f"- BLAS/OpenMP pools seen during the sweep: {blas}")
-    lines += [""] + timed_regions(run)
-    return lines + [""]
+    lines += [
+        (
+            "How every step was timed (the timer, threads, garbage collection, rounds, blocks, "
+            "the probe, the intervals) is the repository's `docs/timing.md`, this run's figures "
+            "of it section 7; the choices the paper left open, with their reasons, are in "
+            f"section 6; every parameter of every run is in the folder's `run.json`.{blas}"
+        ),
+        "",
+    ]
+    return lines
 
 
 def _median_of(run: Run, solver: str, column: str) -> float | None:
@@ -56,145 +65,165 @@ def _median_of(run: Run, solver: str, column: str) -> float | None:
 
 
 def timed_regions(run: Run) -> list[str]:
-    """Per solver: what its timed call holds, its fixed per-call cost, and its median step on the
-    harness's clock and on its own."""
+    """Per solver: its fixed per-call cost, and its median step on the harness's clock and on
+    its own (what each timed call holds: the repository's ``docs/timing.md``)."""
     body = []
     for name in run.solvers:
-        info = run.solver_info(name)
         call = _median_of(run, name, "call_cost_s")
         body.append(
             [
                 name,
-                escaped(info.get("timed_region") or NOT_RECORDED),
                 DASH if call is None else fmt_sig(call * 1e6),
                 fmt_ms(_median_of(run, name, "time_median_s")),
                 fmt_ms(_median_of(run, name, "solver_time_median_s")),
             ]
         )
-    return [
-        "### What each solver's timer holds",
-        "",
-        (
-            "The timer is the same call for every solver; what that call holds is each call "
-            "path's own. The fixed per-call cost is the median of timed solves of a trivial step "
-            "(at rest on a reference at rest, the start already optimal: the solver returns after "
-            "its first optimality test), taken over the scenarios at their main settings (those "
-            "of the tables); what a step costs beyond it is the solver's work. The last two "
-            "columns are the median step, likewise, on the harness's clock and on the solver's "
-            "own (CasADi's t_wall_total; none for the compiled loops)."
-        ),
-        "",
-        *md_table(
-            "What the timed call holds, per solver.",
-            [
-                "solver",
-                "timed region",
-                "fixed per-call cost (µs)",
-                "median step (ms)",
-                "median step, own clock (ms)",
-            ],
-            body,
-        ),
-    ]
+    return md_table(
+        "Per solver, the median over the scenarios' main settings of its fixed per-call cost "
+        "(a trivial step: at rest, the start already optimal) and of its median step, on the "
+        "harness's clock and on its own (CasADi's t_wall_total; none for the compiled loops).",
+        ["solver", "fixed per-call cost (µs)", "median step (ms)", "median step, own clock (ms)"],
+        body,
+    )
 
 
 def solver_options(run: Run) -> list[str]:
-    """The table of options that differ from their defaults, per solver and settings, then each
-    solver's notes and defaults."""
+    """The table of options that differ from their defaults, per solver and setup (a rung's own
+    option is its setup's name, so it is not repeated), then each solver's notes and defaults."""
     body: list[list[str]] = []
     notes = []
     for name in run.solvers:
         info = run.solver_info(name)
-        rows = [
-            [name, settings, k, fmt_value(v)]
-            for settings, opts in info["non_default"].items()
-            for k, v in flatten(opts).items()
-        ]
+        rows = []
+        for settings, opts in info["non_default"].items():
+            point = run.point(settings) if settings in run.points else {}
+            for k, v in flatten(opts).items():
+                if f"{name}.{k}" in point:  # the setup's own override: its label says it
+                    continue
+                row = [name, setup_of(point), k, fmt_value(v)]
+                if row not in rows:
+                    rows.append(row)
         by_settings = info.get("native_by_settings") or {}
+        own: list[list[str]] = []
+        for settings, native in by_settings.items():
+            if any(k.startswith(f"{name}.") for k in run.points.get(settings, {})):
+                continue  # a rung of this solver: its native options follow from its option
+            setup = setup_of(run.point(settings)) if settings in run.points else settings
+            for k, v in flatten(native).items():
+                row = [name, setup, f"native {k}", fmt_value(v)]
+                if flatten(info["native"]).get(k) != v and row not in own:
+                    own.append(row)
+        every = "every other setup" if own else "every setup"
         rows += [
-            [
-                name,
-                "every other settings" if by_settings else "every settings",
-                f"native {k}",
-                fmt_value(v),
-            ]
-            for k, v in flatten(info["native"]).items()
+            [name, every, f"native {k}", fmt_value(v)] for k, v in flatten(info["native"]).items()
         ]
-        rows += [
-            [name, settings, f"native {k}", fmt_value(v)]
-            for settings, native in by_settings.items()
-            for k, v in flatten(native).items()
-            if flatten(info["native"]).get(k) != v
-        ]
-        body += rows or [[name, "every settings", "(none: every option at its default)", ""]]
+        rows += own
+        body += rows or [[name, "every setup", "(none: every option at its default)", ""]]
         if info["notes"]:
             notes.append(f"{name}: {info['notes']}")
         if info["defaults"]:
             notes.append(f"{name} defaults: {fmt_value(flatten(info['defaults']))}")
     lines = md_table(
-        "Solver options that differ from their defaults (native: passed to the backend as is).",
-        ["solver", "settings", "option", "value"],
+        "Solver options that differ from their defaults (native: passed to the backend as is; "
+        "a setup's own option is in its name).",
+        ["solver", "setup", "option", "value"],
         body,
     )
     return lines + (bullets(notes) if notes else [])
 
 
-def _shared(run: Run, scenario: str) -> tuple[dict[str, str], list[str]]:
-    """A scenario's parameters as printed (the same in every settings, else "varies (below)"),
-    and the parameters that vary."""
+def _shared(run: Run, scenario: str) -> dict[str, str]:
+    """A scenario's parameters as printed: the same in every settings of it, else "varies"."""
     dicts = [flatten(run.params(scenario, s)) for s in run.settings_of(scenario)]
     keys: list[str] = list(dict.fromkeys(k for d in dicts for k in d))
     common: dict[str, str] = {}
-    varying = []
     for k in keys:
         values = {fmt_value(d.get(k, NOT_RECORDED)) for d in dicts}  # a nested key may be absent
-        if len(values) == 1:
-            common[k] = next(iter(values))
-        else:
-            common[k] = "varies (below)"
-            varying.append(k)
-    return common, varying
+        common[k] = next(iter(values)) if len(values) == 1 else VARIES
+    return common
+
+
+#: Printed for a parameter that differs between the settings of one scenario (its setups say how).
+VARIES = "varies (setups below)"
+#: Parameters shown for every scenario even where they are the same in all: what a problem is.
+HEADLINE_KEYS = ("model", "T", "Np", "Nc", "constraints", "duration")
+#: Sweep keys of a study's twins: one setup runs replayed and in closed loop under them.
+_RUN_KEYS = ("replay", "suboptimality")
 
 
 def scenario_settings(run: Run) -> list[str]:
-    """One table of every parameter (rows) of every scenario (columns), then what varies."""
-    shared: dict[str, dict[str, str]] = {}
-    varying: dict[str, list[str]] = {}
-    for scenario in run.scenarios:
-        shared[scenario], varying[scenario] = _shared(run, scenario)
+    """The scenarios (title and description), a table of the parameters that differ between
+    them (and :data:`HEADLINE_KEYS`), then the setups of each scenario."""
+    shared = {scenario: _shared(run, scenario) for scenario in run.scenarios}
     lines = bullets(
         f"{s}: {escaped(shared[s]['title'])} ({escaped(shared[s]['description'])})"
         for s in run.scenarios
     )
     keys = list(dict.fromkeys(k for c in shared.values() for k in c if k not in _PROSE_KEYS))
+    keys = [k for k in keys if k != "name" and (k in HEADLINE_KEYS or _differs(shared, k))]
+    # what varies with the setups (a study's ways of running, a solver's rungs) the setups say
+    keys = [
+        k
+        for k in keys
+        if not (
+            (k in _RUN_KEYS or k.startswith("solvers."))
+            and any(shared[s].get(k) == VARIES for s in run.scenarios)
+        )
+    ]
     if keys:
         lines += md_table(
-            "Scenario parameters (every settings of a scenario, unless marked as varying).",
+            "Scenario parameters that differ between the scenarios, and what each problem is "
+            "(every other parameter is the same in every scenario: run.json).",
             ["parameter", *run.scenarios],
             [[k] + [shared[s].get(k, DASH) for s in run.scenarios] for k in keys],
         )
-    for scenario in run.scenarios:
-        lines += _varying_table(run, scenario, shared[scenario], varying[scenario])
+    lines += _setups(run)
     return lines
 
 
-def _varying_table(
-    run: Run, scenario: str, shared: dict[str, Any], varying: list[str]
-) -> list[str]:
-    settings = run.settings_of(scenario)
-    override_keys = list(dict.fromkeys(k for s in settings for k in run.point(s)))
-    cols = varying + [k for k in override_keys if k not in varying and k not in shared]
-    if len(settings) < 2 or not cols:
-        return []
-    body = []
-    for s in settings:
-        d = flatten(run.params(scenario, s))
-        over = run.point(s)
-        cells = [
-            fmt_value(d[k]) if k in d else value_text(over[k]) if k in over else "default"
-            for k in cols
-        ]
-        body.append([s, *cells])
-    return md_table(
-        f"Scenario {scenario}: parameters that vary between settings.", ["settings", *cols], body
-    )
+def _differs(shared: dict[str, dict[str, str]], key: str) -> bool:
+    values = {c.get(key, DASH) for c in shared.values()}
+    return len(values) > 1 or VARIES in values
+
+
+def setup_of(point: Any) -> str:
+    """A sweep point's setup: its overrides without those that only say how a setup ran
+    (:data:`_RUN_KEYS`), as its label prints them; "default" for none."""
+    over = {k: v for k, v in point.items() if k not in _RUN_KEYS}
+    return ";".join(f"{k}={value_text(v)}" for k, v in over.items()) or "default"
+
+
+def _ways(point: Any) -> str:
+    if point.get("replay"):
+        return "replayed"
+    if point.get("suboptimality") is False:
+        return "closed loop without the reference"
+    return "closed loop"
+
+
+def _setup_rows(run: Run, scenario: str) -> list[list[str]]:
+    ways: dict[str, list[str]] = {}
+    for settings in run.settings_of(scenario):
+        way = _ways(run.point(settings))
+        ways.setdefault(setup_of(run.point(settings)), [])
+        if way not in ways[setup_of(run.point(settings))]:
+            ways[setup_of(run.point(settings))].append(way)
+    return [[setup, ", ".join(w)] for setup, w in ways.items()]
+
+
+def _setups(run: Run) -> list[str]:
+    """One row per setup of a scenario, with the ways it ran; one table for the scenarios whose
+    setups are the same; nothing where every scenario has the default setup alone."""
+    tables: dict[tuple[tuple[str, ...], ...], list[str]] = {}
+    for scenario in run.scenarios:
+        rows = _setup_rows(run, scenario)
+        if rows != [["default", "closed loop"]]:
+            tables.setdefault(tuple(tuple(r) for r in rows), []).append(scenario)
+    lines: list[str] = []
+    for rows, scenarios in tables.items():
+        lines += md_table(
+            f"Setups of {', '.join(scenarios)}: each sweep point once, and how it ran.",
+            ["setup", "ran"],
+            [list(r) for r in rows],
+        )
+    return lines
