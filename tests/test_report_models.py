@@ -219,3 +219,32 @@ def test_closed_loop_points_hold_the_rms_of_every_models_states() -> None:
     assert cl.loc["cartpole_balance", "rms_theta"] == pytest.approx(0.2)
     assert cl.loc["eight", "rms_y"] == pytest.approx(0.2)
     assert np.isnan(cl.loc["eight", "rms_p"]) and np.isnan(cl.loc["cartpole_balance", "rms_x"])
+
+
+def test_runs_of_two_models_in_turn_append_to_the_folders_step_table(
+    mixed: Path, tmp_path: Path
+) -> None:
+    """A run whose columns the step table holds already is appended in the table's layout; only a
+    run with new columns rewrites it. Either way the table is the one rebuilt from runs/."""
+    src = ResultsFolder(mixed)
+    cart = [r for r in src.records() if r.key.scenario == "cartpole_balance"]
+    robot = [r for r in src.records() if r.key.scenario == "eight"]
+    # cartpole, then the robot (new columns: a rewrite), then cartpole again (appended)
+    order = [cart[0], *robot, *cart[1:]]
+    assert len(cart) >= 2 and len(order) == len(cart) + len(robot)
+    dst = ResultsFolder(tmp_path / "copy")
+    dst.write_meta(src.read_meta())
+    rewrites: list[str] = []
+    whole = dst._rewrite_table
+    dst._rewrite_table = lambda name: (rewrites.append(name), whole(name))  # type: ignore[method-assign]
+    for i, r in enumerate(order):
+        steps, iters = src.run_tables(r)
+        dst.write_run(
+            r.key, i, steps, iters, point=r.point, run_status=r.run_status,
+            build_time_s=r.build_time_s, signals=r.signals,
+        )
+    # the robot's first run alone brought new step columns (summary.csv, a row a run, is small)
+    assert [n for n in rewrites if n != "summary.csv"] == ["steps.csv"]
+    appended = (dst.path / "steps.csv").read_text()
+    dst.rebuild()
+    assert appended == (dst.path / "steps.csv").read_text()

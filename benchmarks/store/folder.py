@@ -262,9 +262,14 @@ class ResultsFolder:
             f = self.path / name
             if f.exists():
                 head, text = text.split("\n", 1)
-                if _header(f) != head:  # a run of another model: its signal columns differ
-                    self._rewrite_table(name)
-                    continue
+                file_head = _header(f)
+                if file_head != head:  # a run of another model: its signal columns differ
+                    columns = file_head.split(",")
+                    if name != STEPS_CSV or not set(steps.columns) <= set(columns):
+                        self._rewrite_table(name)  # new columns: the table whole, their union
+                        continue
+                    # the table holds every column of this run already: its rows in that layout
+                    text = csv_text(steps.reindex(columns=columns)).split("\n", 1)[1]
             with open(f, "a", encoding="utf-8") as out:
                 out.write(text)
         return record
