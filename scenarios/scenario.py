@@ -51,7 +51,10 @@ class Scenario:
     drawn from ``seed``, the same for every solver) and ``actuator_gain`` (the plant applies this
     times the commanded input). ``replay``: empty for a closed loop; a solver's name to solve, instead,
     the recorded (state, reference window) sequence of that solver's closed loop on the same scenario
-    (:mod:`benchmarks.harness.replay`): every solver then solves the same problems.
+    (:mod:`benchmarks.harness.replay`): every solver then solves the same problems. How tracking is
+    judged: ``settle_s``, the seconds from the start that the settled RMS errors leave out (the
+    start-up transient); ``lost_track``, a bound on each state's tracking error ``|x - x_ref|`` in
+    its unit (0: none), whose passing ends a closed loop as lost (:meth:`track_bounds`).
     """
 
     name: str
@@ -68,6 +71,8 @@ class Scenario:
     actuator_gain: tuple[float, ...] = checked((1.0,) * 3, size="nu", plant=True)
     seed: int = checked(0, ge=0)  # of the noise: the same sequence for every solver
     replay: str = checked("")  # "": closed loop; a solver's name: replay its closed loop's states
+    settle_s: float = checked(0.0, ge=0)  # s: rms_settled_<state> leaves out t < settle_s
+    lost_track: tuple[float, ...] = checked((0.0,) * 6, size="nx", ge=0, note="0: no bound")
     solvers: dict[str, dict[str, Any]] = field(default_factory=dict)
     weights: dict[str, dict[str, tuple[float, ...]]] = field(default_factory=dict)
 
@@ -98,6 +103,20 @@ class Scenario:
             f.metadata.get("plant") and getattr(self, f.name) != _sized_default(f, sizes)
             for f in dataclasses.fields(self)
         )
+
+    def track_bounds(self) -> np.ndarray:
+        """The bound ``lost_track`` puts on each state's tracking error, in the state's unit;
+        infinity where it sets none (0)."""
+        b = np.asarray(self.lost_track, dtype=float)
+        return np.where(b > 0, b, np.inf)
+
+    def lost_track_bounds(self) -> dict[str, float]:
+        """The states ``lost_track`` bounds, with their bounds (for a run's mark)."""
+        return {
+            name: float(b)
+            for name, b in zip(self.model.state_names, self.lost_track, strict=True)
+            if b > 0
+        }
 
     def problem(self, solver: str | None = None) -> ProblemSpec:
         """The problem ``solver`` gets: the scenario's, with its own weights if ``[weights.solver]``,
@@ -184,6 +203,7 @@ class Scenario:
             sc = cls(name=name, spec=spec, **kw)
             if sc.replay:
                 solver_class(sc.replay)  # an unknown solver: one line naming the known ones
+            _check_start(sc)
             if not sc.period >= spec.T:
                 raise ConfigError(
                     f"period must be >= T (at least one sample a period), got {sc.period:g} with "
@@ -208,6 +228,20 @@ class Scenario:
             else:
                 data[key] = value
         return Scenario.from_dict(self.name, data, where)
+
+
+def _check_start(sc: Scenario) -> None:
+    """Refuse a ``lost_track`` bound that the start already passes: the closed loop would end at
+    its first step."""
+    error = np.abs(np.asarray(sc.q0, dtype=float) - sc.reference_trajectory(1)[0])
+    beyond = np.flatnonzero(error > sc.track_bounds())
+    if len(beyond):
+        i = beyond[0]
+        name = sc.model.state_names[i]
+        raise ConfigError(
+            f"lost_track: q0 is {error[i]:g} from the reference in {name} at t = 0, beyond its "
+            f"bound {sc.lost_track[i]:g}"
+        )
 
 
 def _own_fields() -> list[dataclasses.Field]:

@@ -58,8 +58,14 @@ def test_obstacle_is_outside_the_disc_in_square_metres() -> None:
     m = Navigation()
     assert m.path([0.0, 0.5, 0.0], [0, 0]) == [pytest.approx(0.75)]  # inside by r^2 - 0.25
     assert m.path([2.0, 0.0, 1.0], [0, 0]) == [pytest.approx(-3.0)]
-    v = m.violation(np.array([[0.0, 0.5, 0.0], [3.0, 0.0, 0.0]]), np.array([[3.5, 0.0], [0, 0]]))
+    states, inputs = np.array([[0.0, 0.5, 0.0], [3.0, 0.0, 0.0]]), np.array([[3.5, 0.0], [0, 0]])
+    v = m.violation(states, inputs)
     np.testing.assert_allclose(v, [0.75, 0.0])  # the larger breach: 0.75 m^2 against 0.5 m/s
+    # the tables report each apart, in its own unit
+    assert m.limit_units() == {"u_max": "m/s", "obstacle": "m^2"}
+    got = m.breaches(states, inputs)
+    np.testing.assert_allclose(got["u_max"], [0.5, 0.0])
+    np.testing.assert_allclose(got["obstacle"], [0.75, 0.0])
 
 
 def test_a_negative_radius_is_refused_in_one_line() -> None:

@@ -240,6 +240,10 @@ def chain_class(n_mass: int) -> type[ChainMass]:
         inputs=tuple(Signal(f"u{c}", "m/s", f"velocity {c} of the end mass") for c in "xyz"),
         parameters=Parameters,
         limits=Limits,
+        limit_groups={
+            "umax": ("ux", "uy", "uz"),
+            "y_wall": tuple(f"y{i}" for i in range(1, M + 2)),
+        },
         tracked=positions,
         references=("rest",),
         defaults={

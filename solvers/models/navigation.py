@@ -92,6 +92,7 @@ class Navigation(Model):
         parameters=Parameters,
         limits=Limits,
         path=(Signal("obstacle", "m^2", "r^2 - squared distance to the obstacle's centre"),),
+        limit_groups={"u_max": ("ux", "uy")},
         tracked=("x", "y", "theta"),
         references=("setpoint",),
         defaults={

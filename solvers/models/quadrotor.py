@@ -126,6 +126,7 @@ class Quadrotor(Model):
         ),
         parameters=Parameters,
         limits=Limits,
+        limit_groups={"thrust": ("T1", "T2"), "v_max": ("x_dot", "z_dot")},
         tracked=("x", "z", "theta"),
         references=("setpoint", "figure8"),
         defaults={

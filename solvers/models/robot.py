@@ -90,8 +90,25 @@ class Robot(Model):
             Signal("atheta", "rad/s^2", "angular acceleration"),
         ),
         limits=Limits,
+        # the tables report a breach per limit of eq. 13, named after its scenario key
+        limit_groups={
+            "vmax": ("vx", "vy"),
+            "wmax": ("omega",),
+            "atmax": ("ax", "ay"),
+            "anmax": ("atheta",),
+        },
         tracked=("x", "y", "theta"),
         references=("eight", "eight_heading"),
+        defaults={
+            # the start-up transient of the figure eights: from 5 s on, every converged solver's
+            # position errors are at their level of the rest of the run
+            # (docs/paper.md#metrics-eq-22)
+            "settle_s": 5.0,
+            # a position error of 1 m is the size of the figure itself (eq. 21's y amplitude,
+            # twice eq. 23's x amplitude) and three times the largest start of the scenarios
+            # (0.35 m); the heading is not bounded
+            "lost_track": (1.0, 1.0, 0.0, 0.0, 0.0, 0.0),
+        },
         handwritten_gradient=True,
     )
 

@@ -4,7 +4,8 @@ A model is a :class:`Model` subclass whose ``info`` (a frozen :class:`ModelInfo`
 its states and inputs (names and units), its physical parameters with their nominal values (a
 dataclass of checked fields, set in a scenario's ``[model]`` table), its limits (a dataclass of
 checked fields, set as flat scenario keys), the names and units of its nonlinear path constraints,
-the states whose tracking error the tables report, the references it offers, and the defaults of
+how its limits are grouped for the tables (each group of one unit), the states whose tracking
+error the tables report, the references it offers, and the defaults of
 the scenario keys it needs other values for (sampling time, horizons, weights, initial state).
 
 Its methods are the mathematics, each written once for numbers and CasADi symbols alike (``lib`` is
@@ -30,6 +31,8 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal, get_args
 
 import numpy as np
+
+from solvers.errors import ConfigError
 
 Integrator = Literal["euler", "rk4"]
 INTEGRATORS: tuple[str, ...] = get_args(Integrator)
@@ -82,10 +85,16 @@ class ModelInfo:
         limits: a frozen dataclass of checked fields: the values :meth:`Model.bounds` and
             :meth:`Model.path` read (flat scenario keys).
         path: one :class:`Signal` per row of :meth:`Model.path` (its name and unit).
+        limit_groups: the limits whose largest breaches the tables report together: a group's
+            name -> the states, inputs and path constraints it holds, all of one unit (the
+            robot's ``vmax`` holds ``vx`` and ``vy``, in m/s); a limited signal of no group is a
+            group of its own, named after it (:meth:`Model.limit_groups`).
         tracked: the states whose RMS tracking error the tables report.
         references: the reference names :meth:`Model.reference` accepts (the first is the default).
         defaults: the scenario keys this model needs other defaults for than the robot's (``T``,
-            ``Np``, ``Nc``, ``Q``, ``Q0``, ``R``, ``mu``, ``q0``, ``period``, ``constraints``, ...).
+            ``Np``, ``Nc``, ``Q``, ``Q0``, ``R``, ``mu``, ``q0``, ``period``, ``constraints``, ...),
+            and how its tracking is judged: ``settle_s`` (none left out by default) and
+            ``lost_track`` (no bound by default), which the robot sets too.
         handwritten_gradient: whether ``rcprop.gradient = "handwritten"`` (the paper's costate
             recursion, written for this model alone) exists.
     """
@@ -98,10 +107,34 @@ class ModelInfo:
     parameters: type = NoFields
     limits: type = NoFields
     path: tuple[Signal, ...] = ()
+    limit_groups: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     tracked: tuple[str, ...] = ()
     references: tuple[str, ...] = ("setpoint",)
     defaults: Mapping[str, Any] = field(default_factory=dict)
     handwritten_gradient: bool = False
+
+    def __post_init__(self) -> None:
+        units = self.units
+        seen: set[str] = set()
+        for group, names in self.limit_groups.items():
+            unknown = [n for n in names if n not in units]
+            if unknown or not names:
+                raise ConfigError(
+                    f"model {self.name!r}: limit group {group!r} names no signal "
+                    f"{', '.join(unknown) or '(empty)'}"
+                )
+            if len({units[n] for n in names}) > 1:
+                raise ConfigError(f"model {self.name!r}: limit group {group!r} mixes units")
+            if seen & set(names):
+                raise ConfigError(
+                    f"model {self.name!r}: {', '.join(sorted(seen & set(names)))} in two groups"
+                )
+            seen |= set(names)
+
+    @property
+    def units(self) -> dict[str, str]:
+        """The unit of every state, input and path constraint, by name."""
+        return {s.name: s.unit for s in (*self.states, *self.inputs, *self.path)}
 
     @property
     def nx(self) -> int:
@@ -193,16 +226,55 @@ class Model(abc.ABC):
         return np.array(self.step(x, u, T, integrator), dtype=float)
 
     # -- limits in physical units ------------------------------------------------------------
-    def violation(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-        """Per row of ``states`` (``n x nx``) and ``inputs`` (``n x nu``): the largest breach of a
-        box limit or a path constraint, in the unit of that limit, 0 when within."""
+    def limit_groups(self) -> dict[str, tuple[str, ...]]:
+        """The groups of limits the tables report a breach of, in order: each declared group
+        (:attr:`ModelInfo.limit_groups`) with its signals that have a limit, then every other
+        state and input with a finite bound and every path constraint, each a group of its own
+        named after it."""
         b = self.bounds()
-        parts = [
-            np.maximum(states - b.x_hi, b.x_lo - states),
-            np.maximum(inputs - b.u_hi, b.u_lo - inputs),
-        ]
-        if self.info.path:
+        info = self.info
+        limited = [info.state_names[i] for i in b.state_rows()]
+        limited += [info.input_names[i] for i in b.input_rows()]
+        limited += [p.name for p in info.path]
+        out: dict[str, tuple[str, ...]] = {}
+        for group, names in info.limit_groups.items():
+            held = tuple(n for n in names if n in limited)
+            if held:
+                out[group] = held
+        grouped = {n for names in info.limit_groups.values() for n in names}
+        out.update({n: (n,) for n in limited if n not in grouped})
+        return out
+
+    def limit_units(self) -> dict[str, str]:
+        """The unit of each group of :meth:`limit_groups` (that of its signals)."""
+        units = self.info.units
+        return {group: units[names[0]] for group, names in self.limit_groups().items()}
+
+    def breaches(self, states: np.ndarray, inputs: np.ndarray) -> dict[str, np.ndarray]:
+        """Per group of :meth:`limit_groups` and per row of ``states`` (``n x nx``) and
+        ``inputs`` (``n x nu``): the largest breach of a limit of the group, in the group's unit,
+        0 when within."""
+        b = self.bounds()
+        states, inputs = np.asarray(states, dtype=float), np.asarray(inputs, dtype=float)
+        info = self.info
+        parts = {
+            **dict(zip(info.state_names, np.maximum(states - b.x_hi, b.x_lo - states).T)),
+            **dict(zip(info.input_names, np.maximum(inputs - b.u_hi, b.u_lo - inputs).T)),
+        }
+        if info.path:
             h = [np.asarray(self.path(x, u), dtype=float) for x, u in zip(states, inputs)]
-            parts.append(np.array(h, dtype=float).reshape(len(states), -1))
-        out = np.concatenate(parts, axis=1)
-        return np.maximum(0.0, np.max(out, axis=1)) if out.shape[1] else np.zeros(len(states))
+            rows = np.array(h, dtype=float).reshape(len(states), -1)
+            parts.update(zip((p.name for p in info.path), rows.T))
+        return {
+            group: np.maximum(0.0, np.max([parts[n] for n in names], axis=0))
+            for group, names in self.limit_groups().items()
+        }
+
+    def violation(self, states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        """Per row of ``states`` (``n x nx``) and ``inputs`` (``n x nu``): the largest breach of
+        any group of :meth:`breaches` (of a box limit or a path constraint), 0 when within. The
+        groups' units differ: this says whether a limit was broken, :meth:`breaches` by how much."""
+        groups = self.breaches(states, inputs)
+        if not groups:
+            return np.zeros(len(states))
+        return np.max(np.array(list(groups.values())), axis=0)
