@@ -1,6 +1,7 @@
 """Closed loops against the harness's reference figures and an independent loop, cross-backend
 agreement, failed steps."""
 
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -10,6 +11,7 @@ from benchmarks.harness.closed_loop import run_closed_loop
 from benchmarks.harness.optimum import Optimum
 from scenarios import load
 from solvers.base import NoOptions, Solver, SolveResult, SolverInfo, Status
+from solvers.errors import ConfigError
 from solvers.problem.ocp import OCP
 from solvers.registry import SOLVERS, register
 
@@ -113,6 +115,75 @@ def test_constrained_loop_nearly_respects_the_limits(loops):
     # exterior penalties allow small breaches; a prototype measured about 0.002 m/s^2 at mu = 100
     assert loops["eight_constrained", "ipopt"]["violation"].max() < 5e-3
     assert loops["eight", "ipopt"]["violation"].max() > 1.0  # unconstrained: far beyond
+
+
+def test_each_group_of_limits_has_its_breach_in_its_unit(loops):
+    from solvers.models.robot import Robot
+
+    # vx 2.5 m/s (vmax 2), omega 3.5 rad/s (wmax 3), ax -1.5 m/s^2 (atmax 1): three groups broken
+    states = np.array([[0, 0, 0, 2.5, 0, 3.5], [0, 0, 0, 0, 0, 0]], dtype=float)
+    inputs = np.array([[-1.5, 0, 0], [0, 0, 0]], dtype=float)
+    robot = Robot()
+    got = robot.breaches(states, inputs)
+    assert robot.limit_units() == {
+        "vmax": "m/s", "wmax": "rad/s", "atmax": "m/s^2", "anmax": "rad/s^2"
+    }
+    np.testing.assert_allclose(np.array(list(got.values())), [[0.5, 0], [0.5, 0], [0.5, 0], [0, 0]])
+    np.testing.assert_allclose(robot.violation(states, inputs), [0.5, 0.0])
+    # a loop's step table holds every group's breach, ``violation`` the largest of them
+    d = loops["eight_constrained", "ipopt"]
+    groups = d[[f"violation_{g}" for g in got]].to_numpy()
+    np.testing.assert_array_equal(d["violation"].to_numpy(), groups.max(axis=1))
+    assert d["violation_atmax"].max() > 0 and d["violation_vmax"].max() == 0  # it brushes atmax
+
+
+def test_converged_loops_stay_well_inside_the_lost_track_bound(loops):
+    # the robot's bound is 1 m on x and y; a converged solver's largest position error is its
+    # start's offset from the reference (0.35 m), after which it closes in
+    for (scenario, solver), d in loops.items():
+        sc = load(scenario)
+        assert sc.lost_track == (1.0, 1.0, 0.0, 0.0, 0.0, 0.0) and len(d) == sc.n_steps
+        for c in ("x", "y"):
+            assert (d[c] - d[c + "_ref"]).abs().max() <= 0.35 + 1e-12, (scenario, solver, c)
+
+
+def test_a_loop_that_loses_the_track_stops_there_as_lost_track():
+    # RCPROP at one iteration a step leaves the figure eight of eight_constrained (RMS Mx 5.48 m
+    # over the whole period): its position error passes 1 m at t = 4.05 s (step 81)
+    sc = load("eight_constrained").with_overrides(
+        {"duration": 5.0, "suboptimality": False, "rcprop.I_max": 1}, "test"
+    )
+    out = run_closed_loop(sc, "rcprop", "test", OCP(sc.problem("rcprop")), None)
+    assert out.run_status == "lost_track" and math.isnan(out.call_cost_s)
+    d = out.steps
+    err = np.maximum((d["x"] - d["x_ref"]).abs(), (d["y"] - d["y_ref"]).abs()).to_numpy()
+    assert len(d) == 82 < sc.n_steps and d["t"].iloc[-1] == pytest.approx(4.05)
+    assert err[-1] > 1.0 and (err[:-1] <= 1.0).all()  # its last row is the first beyond the bound
+    # without the bound (0: none) the same loop runs on to its end
+    free = sc.with_overrides({"lost_track": [0.0] * 6}, "test")
+    out = run_closed_loop(free, "rcprop", "test", OCP(free.problem("rcprop")), None)
+    assert out.run_status == "done" and len(out.steps) == sc.n_steps
+
+
+def test_the_settled_rms_leaves_out_the_start_up_transient(loops):
+    from benchmarks.store import RunKey
+    from benchmarks.store.summary import summarize_run
+
+    d = loops["eight_constrained", "ipopt"]
+    assert load("eight_constrained").settle_s == 5.0 and load("cartpole_balance").settle_s == 0
+    row = summarize_run(d, RunKey("eight_constrained", "default", "ipopt"), 0.0, "done", settle_s=5)
+    late = d[d["t"] >= 5.0]
+    for c in ("x", "y", "theta"):
+        assert row[f"rms_{c}"] == pytest.approx(rms(d, c))  # eq. 22: every step
+        assert row[f"rms_settled_{c}"] == pytest.approx(rms(late, c))
+    # the start (0.35 m off) dominates eq. 22; after 5 s the loop tracks to about a millimetre
+    assert row["rms_y"] > 0.06 and row["rms_settled_y"] < 2e-3
+
+
+def test_a_lost_track_bound_the_start_already_passes_is_refused():
+    message = r"^test: lost_track: q0 is 0.35 from the reference in x at t = 0, beyond its bound"
+    with pytest.raises(ConfigError, match=message):
+        load("eight").with_overrides({"lost_track": [0.3, 1.0, 0, 0, 0, 0]}, "test")
 
 
 def test_suboptimality_against_the_reference():

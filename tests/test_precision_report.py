@@ -71,7 +71,7 @@ def _steps(
     d["suboptimality"] = subopt
     d["success"] = success if success is not None else [True] * n
     d["converged"] = d["success"]
-    d["status"] = ["ok" if s else "error" for s in d["success"]]
+    d["status"] = ["converged" if s else "error" for s in d["success"]]
     if mode is not None:
         d["mode"] = mode
     return d

@@ -181,6 +181,7 @@ def _steps(solver: str, wall: float, own: float) -> pd.DataFrame:
     n = 4
     return pd.DataFrame(
         {
+            "t": [0.05 * j for j in range(n)],
             "solve_time_s": [wall] * n,
             "solver_time_s": [own] * n,
             "success": [True] * n,

@@ -83,7 +83,7 @@ def test_the_reproduction_runs_resumes_and_reports_the_description(tmp_path, mon
     }
     assert [list(m) for m in marks.values()] == [schema.RUN_MARK_KEYS] * 4
     meta = json.loads((out / "run.json").read_text(encoding="utf-8"))
-    assert meta["schema_version"] == schema.SCHEMA_VERSION == 6
+    assert meta["schema_version"] == schema.SCHEMA_VERSION == 7
     assert meta["points"] == points
     summary = pd.read_csv(out / "summary.csv", dtype=str)
     assert list(summary["settings"]) == [A_B, A_B, C, C]

@@ -271,7 +271,9 @@ def _print_summary(summary) -> None:
     if summary.empty:
         print("no runs finished")
         return
-    rms = [c for c in summary.columns if c.startswith("rms_")]
+    from benchmarks.store.summary import tracked_in
+
+    rms = [f"rms_{c}" for c in tracked_in(summary.columns)]  # eq. 22's, not the settled ones
     t = summary[[c for p in SUMMARY_PRINTED for c in (rms if p == "rms_*" else [p])]].copy()
     t["time_median_s"] = (t["time_median_s"] * 1e6).round(1)
     t["time_max_s"] = (t["time_max_s"] * 1e6).round(0)

@@ -10,7 +10,10 @@ heavy runs between two timed steps.
 A step whose solve raises or returns an unusable input is recorded as a failure (its time counts, its
 status says why) and the plant gets the first input of the warm start, i.e. the previous plan
 shifted (the usual fallback of a real controller). A run whose plant state becomes non-finite stops
-there and is marked aborted; the steps before are kept.
+there and is marked aborted; the steps before are kept. A closed loop whose plant state is further
+from the reference than the scenario's ``lost_track`` bound in some state stops after solving that
+step (its last row) and is marked ``lost_track``: a controller that lost the track is a failed run,
+and the steps after would only measure how it diverges.
 
 A scenario with ``replay`` set runs the same loop over another solver's recorded states instead of
 a plant (:mod:`benchmarks.harness.replay`; the recordings are kept by whoever runs the loops and
@@ -33,7 +36,7 @@ from benchmarks.harness import interrupts
 from benchmarks.harness.optimum import Optima
 from benchmarks.harness.replay import Recording, Replays
 from benchmarks.harness.step_table import assess, model_step_columns, step_rows
-from benchmarks.store.schema import ITERATION_COLUMNS
+from benchmarks.store.schema import ITERATION_COLUMNS, LOST_TRACK, RUN_DONE
 from scenarios import Scenario
 from solvers.base import Solver, SolveResult
 from solvers.problem.ocp import OCP
@@ -47,7 +50,7 @@ class RunOutput:
     steps: pd.DataFrame
     iterations: pd.DataFrame
     build_time_s: float
-    run_status: str  # "done" or "aborted: <why>"
+    run_status: str  # "done", "lost_track" or "aborted: <why>"
     options: dict[str, Any] = field(default_factory=dict)
     native_options: dict[str, Any] = field(default_factory=dict)
     returned: list[np.ndarray] = field(default_factory=list)  # each step's returned input
@@ -213,8 +216,9 @@ class Loop:
         self.warm: np.ndarray | None = None
         self.returned: list[np.ndarray] = []
         self.inputs: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
-        self.run_status = "done"
-        self.ended = False  # the plant state became non-finite: no further step
+        self.run_status = RUN_DONE
+        self.ended = False  # the plant state became non-finite or lost the track: no further step
+        self.bounds = sc.track_bounds()  # on |state - reference| (inf: none)
 
     @property
     def steps_done(self) -> int:
@@ -252,6 +256,10 @@ class Loop:
                 self.on_step()
             if rec is not None:
                 continue
+            if np.any(np.abs(q - window[0]) > self.bounds):
+                self.run_status = LOST_TRACK
+                self.ended = True
+                break
             self.warm = ocp.shift(plan)
             self.q = ocp.model.plant_step(q, self.gain * u_apply, sc.spec.T, sc.spec.integrator)
             if not np.all(np.isfinite(self.q)):
@@ -295,7 +303,7 @@ class Loop:
         steps, trace_rows = step_rows(self.done, self.refs, solver, sc, key, self.mode)
         if len(steps):
             steps["solve_time_s"] = np.fmin.reduce(timings, axis=1) * 1e-9
-        measured = call_cost_too and self.run_status == "done" and not self.traced
+        measured = call_cost_too and self.run_status == RUN_DONE and not self.traced
         cost_s = call_cost(solver, ocp) if measured else math.nan
         returned = self.returned
         windows = [self.refs[j : j + self.Np + 1] for j in range(len(returned))]

@@ -29,7 +29,7 @@ from benchmarks.harness.optimum import OptimumPool, wants_workers
 from benchmarks.harness.plan import RunSpec
 from benchmarks.harness.timing import TimingPlan
 from benchmarks.store import Results, ResultsFolder, RunKey, RunMeta, RunRecord, SweepPoint
-from benchmarks.store.meta import Signals, signals_of
+from benchmarks.store.meta import Signals, Tracking
 from benchmarks.store.provenance import (
     blas_info,
     fingerprint_difference,
@@ -295,11 +295,8 @@ class Executor:
         try:
             with threadpool_limits(limits=1):
                 meta.timing_blas = blas_info()
-                signals = {
-                    r.key: signals_of(r.scenario.model, r.scenario.problem(r.solver).constraints)
-                    for r in runs
-                }
-                self._run_all(todo, folder, records, fps, natives, position, signals)
+                marks = {r.key: r.mark() for r in runs}
+                self._run_all(todo, folder, records, fps, natives, position, marks)
             finished = True
         finally:  # run.json and summary.csv once per invocation, never per run
             meta.done = [k for k in meta.planned if k in {rec.key for rec in records}]
@@ -324,7 +321,7 @@ class Executor:
         fps: dict[RunKey, dict[str, Any]],
         natives: dict[RunKey, dict[str, Any]],
         position: dict[RunKey, int],
-        signals: dict[RunKey, Signals],
+        marks: dict[RunKey, tuple[Signals, Tracking]],
     ) -> None:
         """Run the groups ``todo``, writing each one's runs as it ends (a group killed half-way
         leaves nothing of itself), appending their marks to ``records``."""
@@ -352,7 +349,8 @@ class Executor:
                         fingerprint=fps[done.key],
                         where=out.where,
                         timing=done.timing,
-                        signals=signals[done.key],
+                        signals=marks[done.key][0],
+                        tracking=marks[done.key][1],
                     )
                 )
 

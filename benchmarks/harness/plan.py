@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from benchmarks.store.keys import RunKey, SweepPoint, option_owner
+from benchmarks.store.meta import Signals, Tracking, signals_of
 from benchmarks.store.summary import RATIO_BASE
 from scenarios import Scenario, load
 from solvers.checks import SHOWN_CHARS
@@ -49,6 +50,13 @@ class RunSpec:
     @property
     def key(self) -> RunKey:
         return RunKey(self.scenario.name, self.settings, self.solver)
+
+    def mark(self) -> tuple[Signals, Tracking]:
+        """What its mark records of its model (the form of the limits its solver solves) and of
+        the rules its tracking is judged by."""
+        sc = self.scenario
+        signals = signals_of(sc.spec.system, sc.problem(self.solver).constraints)
+        return signals, Tracking(sc.settle_s, sc.lost_track_bounds())
 
 
 def split_top(text: str, sep: str) -> list[str]:

@@ -14,7 +14,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from benchmarks.store.schema import ITERATION_COLUMNS, KEY_COLUMNS, step_columns
+from benchmarks.store.schema import (
+    ITERATION_COLUMNS,
+    KEY_COLUMNS,
+    VIOLATION_PREFIX,
+    step_columns,
+)
 
 if TYPE_CHECKING:
     from benchmarks.harness.optimum import Optima
@@ -27,11 +32,11 @@ if TYPE_CHECKING:
 REF_COST_FLOOR = 1e-12
 
 
-def violations(states: np.ndarray, u: np.ndarray, sc: Scenario) -> np.ndarray:
-    """Per row: the largest breach of the model's limits (eq. 13 for the robot) by a state (a row
-    of ``states``, ``n x nx``) and the input applied with it (the same row of ``u``), in the unit
-    of that limit, 0 when within."""
-    return sc.spec.system.violation(states, u)
+def violations(states: np.ndarray, u: np.ndarray, sc: Scenario) -> dict[str, np.ndarray]:
+    """Per group of the model's limits (eq. 13 for the robot: ``vmax`` .. ``anmax``) and per row:
+    the largest breach of a limit of the group by a state (a row of ``states``, ``n x nx``) and the
+    input applied with it (the same row of ``u``), in the group's unit, 0 when within."""
+    return sc.spec.system.breaches(states, u)
 
 
 #: A limit is active at a plan when its value is within this of its bound (relative to the bound
@@ -86,7 +91,12 @@ def active_changes(sets: list[frozenset[tuple[int, str]] | None], Np: int) -> np
 
 def model_step_columns(sc: Scenario) -> list[str]:
     """The step table's columns for ``sc``'s model."""
-    return step_columns(sc.model.state_names, sc.model.input_names)
+    return step_columns(sc.model.state_names, sc.model.input_names, _groups(sc))
+
+
+def _groups(sc: Scenario) -> list[str]:
+    """The groups of ``sc``'s model's limits."""
+    return list(sc.spec.system.limit_groups())
 
 
 def step_rows(
@@ -130,8 +140,9 @@ def step_rows(
     info = sc.model
     states, inputs = info.state_names, info.input_names
     n = len(done)
+    cols = model_step_columns(sc)
     if not n:
-        return pd.DataFrame(columns=step_columns(states, inputs)), trace_rows
+        return pd.DataFrame(columns=cols), trace_rows
     q = np.array([d[0] for d in done], dtype=float)
     u = np.array([d[2] for d in done], dtype=float)
     results = [d[4] for d in done]
@@ -152,14 +163,18 @@ def step_rows(
     for c in ("cost", "reference_cost", "suboptimality", "grad_inf"):
         columns[c] = np.full(n, np.nan)
     columns["kkt"] = kkts
-    columns["violation"] = violations(q, u, sc)
+    breaches = violations(q, u, sc)
+    columns["violation"] = (
+        np.max(np.array(list(breaches.values())), axis=0) if breaches else np.zeros(n)
+    )
+    columns.update({VIOLATION_PREFIX + g: v for g, v in breaches.items()})
     columns["active"] = np.zeros(n, dtype=np.int64)  # set by assess, after the loop
     columns["active_changed"] = np.zeros(n, dtype=bool)
     columns["success"] = np.array([r.success for r in results], dtype=bool)
     columns["converged"] = np.array([r.converged for r in results], dtype=bool)
     columns["status"] = [r.status.value for r in results]
     columns["mode"] = mode
-    return pd.DataFrame(columns, index=pd.RangeIndex(n))[step_columns(states, inputs)], trace_rows
+    return pd.DataFrame(columns, index=pd.RangeIndex(n))[cols], trace_rows
 
 
 def assess(

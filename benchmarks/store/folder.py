@@ -35,7 +35,7 @@ from benchmarks.store.files import (
     write_text,
 )
 from benchmarks.store.keys import DEFAULT_SETTINGS, RunKey, SweepPoint
-from benchmarks.store.meta import RunMeta, RunRecord, Signals, read_json
+from benchmarks.store.meta import RunMeta, RunRecord, Signals, Tracking, read_json
 from benchmarks.store.schema import (
     ITERATION_COLUMNS,
     ITERATIONS_CSV,
@@ -182,7 +182,7 @@ class ResultsFolder:
         """
         paths = [self.runs / f"{record.id}.{suffix}" for suffix in ("steps.csv", "iterations.csv")]
         sig = record.signals
-        steps = read_table(paths[0], step_columns(sig.states, sig.inputs))
+        steps = read_table(paths[0], step_columns(sig.states, sig.inputs, sig.limits))
         iters = read_table(paths[1], ITERATION_COLUMNS)
         mark = self.runs / f"{record.id}.json"
         redo = f"delete {mark} to run it again with --resume"
@@ -215,6 +215,7 @@ class ResultsFolder:
         where: dict[str, str] | None = None,
         timing: dict[str, float] | None = None,
         signals: Signals | None = None,
+        tracking: Tracking | None = None,
     ) -> RunRecord:
         """Write one finished run (at sweep point ``point``, whose label ``key.settings`` is) and
         bring the folder's three tables up to date.
@@ -223,9 +224,11 @@ class ResultsFolder:
         half-written run does not count; then its rows are appended to steps.csv,
         iterations.csv and summary.csv (ratios over a RCPROP run written earlier by this object;
         :meth:`write_summary` at the end of an invocation rewrites summary.csv whole).
+
+        Raises:
+            ResultsError: a step in no category, before anything of the run is written
+                (:func:`~benchmarks.store.summary.categories`: a bug, never a result).
         """
-        self.runs.mkdir(parents=True, exist_ok=True)
-        signals = signals or Signals()
         record = RunRecord(
             key=key,
             point=point,
@@ -237,14 +240,14 @@ class ResultsFolder:
             call_cost_s=call_cost_s,
             options=dict(options or {}),
             native_options=dict(native_options or {}),
-            summary=summarize_run(
-                steps, key, build_time_s, run_status, call_cost_s, timing, signals.tracked
-            ),
             fingerprint=dict(fingerprint or {}),
             where=dict(where or {}),
             timing=dict(timing or {}),
-            signals=signals,
+            signals=signals or Signals(),
+            tracking=tracking or Tracking(),
         )
+        record.summary = _summarize(steps, record)
+        self.runs.mkdir(parents=True, exist_ok=True)
         # each table is formatted once: the same text is the run's file and its rows in the folder's
         # table (formatting floats is most of the cost of writing a run)
         texts = {STEPS_CSV: csv_text(steps), ITERATIONS_CSV: csv_text(iters)}
@@ -306,11 +309,7 @@ class ResultsFolder:
             steps.append(s)
             if len(i):
                 iters.append(i)
-            rows.append(
-                summarize_run(
-                    s, r.key, r.build_time_s, r.run_status, r.call_cost_s, r.timing, r.signals.tracked
-                )
-            )
+            rows.append(_summarize(s, r))
         return Results(
             path=self.path,
             meta=meta,
@@ -361,6 +360,12 @@ def _reason(e: BaseException) -> str:
     return str(e).splitlines()[0] if str(e) else type(e).__name__
 
 
+def _summarize(steps: pd.DataFrame, r: RunRecord) -> dict[str, Any]:
+    """The summary row of run ``r`` (its mark) from its steps."""
+    args = (r.key, r.build_time_s, r.run_status, r.call_cost_s, r.timing, r.signals.tracked)
+    return summarize_run(steps, *args, r.tracking.settle_s)
+
+
 def _header(path: Path) -> str:
     with open(path, encoding="utf-8") as f:
         return f.readline().rstrip("\n")
@@ -372,7 +377,7 @@ def _step_union(records: Sequence[RunRecord]) -> list[str]:
         return STEP_COLUMNS
     cols: list[str] = step_columns((), ())
     for r in records:
-        cols = union_step_columns(cols, r.signals.states, r.signals.inputs)
+        cols = union_step_columns(cols, r.signals.states, r.signals.inputs, r.signals.limits)
     return cols
 
 

@@ -119,6 +119,8 @@ class Signals:
     tracked: tuple[str, ...] = tuple(schema.TRACKED)
     units: dict[str, str] = field(default_factory=lambda: dict(ROBOT_UNITS))
     formulation: str = "none"
+    #: its groups of limits (the ``violation_<group>`` columns of its step table), each's unit
+    limits: dict[str, str] = field(default_factory=lambda: dict(ROBOT_LIMITS))
 
     @classmethod
     def from_json(cls, data: Any) -> Signals:
@@ -129,6 +131,7 @@ class Signals:
             tracked=tuple(str(s) for s in data["tracked"]),
             units={str(k): str(v) for k, v in dict(data["units"]).items()},
             formulation=str(data["formulation"]),
+            limits={str(k): str(v) for k, v in dict(data["limits"]).items()},
         )
 
 
@@ -142,11 +145,43 @@ ROBOT_UNITS = dict(
 )
 
 
-def signals_of(info: Any, formulation: str = "none") -> Signals:
-    """What a :class:`~solvers.problem.model.ModelInfo` declares, as a run's mark records it, with
-    the form of the limits (``formulation``) the run's solver solved."""
+#: The robot's groups of limits and their units (eq. 13).
+ROBOT_LIMITS = dict(zip(schema.LIMIT_GROUPS, ["m/s", "rad/s", "m/s^2", "rad/s^2"], strict=True))
+
+
+def signals_of(model: Any, formulation: str = "none") -> Signals:
+    """What a :class:`~solvers.problem.model.Model` declares (its ``info``, its groups of limits),
+    as a run's mark records it, with the form of the limits (``formulation``) the run's solver
+    solved."""
+    info = model.info
     units = {s.name: s.unit for s in (*info.states, *info.inputs, *info.path)}
-    return Signals(info.name, info.state_names, info.input_names, info.tracked, units, formulation)
+    return Signals(
+        info.name,
+        info.state_names,
+        info.input_names,
+        info.tracked,
+        units,
+        formulation,
+        model.limit_units(),
+    )
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """The rules a run's tracking is judged by, its scenario's: ``settle_s``, the seconds from the
+    start that ``rms_settled_<state>`` leaves out; ``lost_track``, the bound on each state's
+    tracking error (state -> bound in its unit; the states without one are not listed) whose
+    passing ends the run as ``lost_track``."""
+
+    settle_s: float = 0.0
+    lost_track: dict[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def from_json(cls, data: Any) -> Tracking:
+        return cls(
+            settle_s=float(data["settle_s"]),
+            lost_track={str(k): float(v) for k, v in dict(data["lost_track"]).items()},
+        )
 
 
 @dataclass
@@ -173,6 +208,8 @@ class RunRecord:
     timing: dict[str, float] = field(default_factory=dict)
     #: its model's names (:class:`Signals`): the signal columns of its step table
     signals: Signals = field(default_factory=lambda: Signals())
+    #: the rules its tracking is judged by (:class:`Tracking`)
+    tracking: Tracking = field(default_factory=lambda: Tracking())
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -204,6 +241,7 @@ class RunRecord:
                 where={str(k): str(v) for k, v in dict(data.get("where") or {}).items()},
                 timing={str(k): _num(v) for k, v in dict(data.get("timing") or {}).items()},
                 signals=Signals.from_json(data["signals"]),
+                tracking=Tracking.from_json(data["tracking"]),
             )
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise ResultsError(f"{where}: malformed run mark ({type(e).__name__}: {e})") from None
