@@ -109,6 +109,8 @@ _PARAMS = {
     "paper_table": "1",
     "constraints": "none",
     "weights": {"Q": [1.0], "R": [0.1]},
+    "T": 0.05,
+    "settle_s": 0.0,
     "vmax": 1.0,
     "wmax": 1.0,
     "atmax": 1.0,
@@ -120,14 +122,15 @@ _PARAMS = {
 }
 
 
-def _run(steps: pd.DataFrame) -> Run:
+def _run(steps: pd.DataFrame, ended: dict[tuple[str, str], str] | None = None) -> Run:
     """A Run over hand-made steps: run.json as small as the report reads, summaries as the store
-    computes them."""
+    computes them; ``ended``: the run status of (settings, solver), ``done`` for the others."""
     keys = [RunKey(*k) for k in steps[schema.KEY_COLUMNS].drop_duplicates().itertuples(False)]
     rows = []
     for k in keys:
         d = steps[(steps["scenario"] == k.scenario) & (steps["settings"] == k.settings)]
-        rows.append(summarize_run(d[d["solver"] == k.solver], k, 0.0, "done"))
+        status = (ended or {}).get((k.settings, k.solver), "done")
+        rows.append(summarize_run(d[d["solver"] == k.solver], k, 0.0, status))
     meta = RunMeta(
         command=["nmpcbench", "run", "eight"],
         started="2026-01-01T00:00:00Z",
@@ -226,6 +229,30 @@ def test_closed_loop_points_count_a_setup_once() -> None:
     assert rc.loc["I_max=5", "rms_y"] == pytest.approx(0.03)
     ip = cl[cl["solver"] == "ipopt"].set_index("setup")  # only with the reference: that one
     assert ip.loc["default", "rms_x"] == pytest.approx(0.005)
+
+
+def test_a_setup_that_lost_the_track_is_a_failed_run_and_not_on_the_panel() -> None:
+    # RCPROP at I_max = 5 in closed loop lost the track, its RMS over the steps before it stopped
+    # the lowest of the study: the table says the run failed, the panel leaves it out
+    steps = _precision_steps()
+    lost = "rcprop.I_max=5;suboptimality=false"
+    m = steps["settings"] == lost
+    steps.loc[m, "x"] = steps.loc[m, "x_ref"] + 1e-3
+    run = _run(steps, {(lost, "rcprop"): "lost_track"})
+    cl = P.closed_loop_points(P.precision_steps(run), run.summary).set_index(["solver", "setup"])
+    assert cl.loc[("rcprop", "I_max=5"), "run_status"] == "lost_track"
+    assert cl["rms_x"].idxmin() == ("rcprop", "I_max=5")  # it would have won Mx
+    assert (cl.drop(index=("rcprop", "I_max=5"))["run_status"] == "done").all()
+    lines, figures = section_precision(run)
+    text = "\n".join(lines)
+    table = lines[lines.index("**Closed loop, eight: RMS position errors per setup**") :]
+    row = next(ln for ln in table if ln.startswith("| RCPROP | I_max=5 | 0.500"))
+    assert row.endswith("| 0.0010 | 0.0300 | not imposed | run lost the track | 10 |")
+    (panel,) = [f for f in figures if f.drawer == "closed_loop_panel"]
+    drawn = panel.args[0]
+    assert "I_max=5" not in set(drawn.loc[drawn["solver"] == "rcprop", "setup"])
+    assert len(drawn) == len(cl) - 1
+    assert "1 setup whose run failed (lost the track) not drawn: the table lists them." in text
 
 
 # -- the rules ---------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ from benchmarks.cli import main
 from benchmarks.report import draw
 from benchmarks.report.document import build
 from benchmarks.report.figures import figure_name
+from benchmarks.report.fmt import fmt_sig
 from benchmarks.report.model import Run, load_paper
 from benchmarks.store import ResultsFolder, schema
 
@@ -236,13 +237,21 @@ TIMED = {
 }
 
 
-def _timed(folder: Path, timed: dict[str, dict[str, float]], failed: str = "", **meta_timing: str):
+def _timed(
+    folder: Path,
+    timed: dict[str, dict[str, float]],
+    failed: str = "",
+    lost: str = "",
+    **meta_timing: str,
+):
     """The folder as read, its summary rows given the repeated timing's columns by hand (``timed``
-    per solver) and no failed step but one of solver ``failed``, run.json's ``timing`` given
-    ``meta_timing``."""
+    per solver) and no failed step but one of solver ``failed``, the run of solver ``lost`` lost
+    the track with the lowest RMS errors of all, run.json's ``timing`` given ``meta_timing``."""
     res = ResultsFolder(folder).read()
     summary = res.summary.copy()
     summary["failures"] = (summary["solver"] == failed).astype(int)
+    rms = [c for c in summary.columns if c.startswith("rms_")]
+    summary.loc[summary["solver"] == lost, ["run_status", *rms]] = ["lost_track"] + [0.0] * len(rms)
     for solver, values in timed.items():
         for col, v in values.items():
             summary.loc[summary["solver"] == solver, col] = v
@@ -305,6 +314,58 @@ def test_a_ratio_over_failed_steps_decides_nothing_even_with_an_interval(small_r
     run = _timed(small_results, TIMED, failed="rcprop")
     line = verdict_line(run, _claim("ipopt", "ratio_mean"))
     assert "[45.1, 52.0]: not decided, failed steps (RCPROP 1)." in line
+
+
+def _row(text: str, label: str) -> list[str]:
+    """The cells after the first of the table row labelled ``label``."""
+    (line,) = [ln for ln in text.splitlines() if ln.startswith(f"| {label} |")]
+    return [c.strip() for c in line.strip("|").split(" | ")][1:]
+
+
+def test_a_run_that_lost_the_track_is_a_failed_run_and_never_the_best(small_results) -> None:
+    from benchmarks.report.tables import section_tables
+    from benchmarks.report.verdict import verdict_line
+
+    run = _timed(small_results, TIMED, lost="ipopt")  # IPOPT's RMS made the lowest of the run
+    claims = load_paper()["claims"]
+    (rms_claim,) = [c for c in claims if c["table"] == 1 and c["kind"] == "rms_close"]
+    line = verdict_line(run, rms_claim)
+    assert line.endswith(
+        "Measured on eight (duration=1.0): not measured (every benchmark lost the track: ipopt)."
+    )
+    line = verdict_line(run, _claim("ipopt", "ratio_mean"))
+    assert line.endswith("[45.1, 52.0]: not decided, lost the track (IPOPT (IP)).")
+    text = "\n".join(section_tables(run))
+    # the paper's columns: RCPROP paper, here, IPOPT paper, here, active set paper, here
+    assert _row(text, "Mx (m)")[3] == "0.0000 (lost track)"
+    lost = "failed: lost the track at step 19 (t = 0.95 s)"
+    assert _row(text, "Run")[1::2] == ["done", lost, "—"]
+    # RCPROP lost it: its claim does not hold, whatever its figures
+    line = verdict_line(_timed(small_results, TIMED, lost="rcprop"), rms_claim)
+    assert line.endswith("Measured on eight (duration=1.0): does not hold: RCPROP lost the track.")
+
+
+def test_breaches_per_limit_in_their_units_not_imposed_where_none_is(small_results) -> None:
+    from benchmarks.report.tables import section_tables
+
+    res = ResultsFolder(small_results).read()
+    summary = res.summary.set_index("solver")
+    text = "\n".join(section_tables(Run(res, load_paper())))
+    labels = ["vmax (m/s)", "wmax (rad/s)", "atmax (m/s²)", "anmax (rad/s²)"]
+    for label in labels:  # eight has constraints = "none": nothing asked to keep the limits
+        assert _row(text, f"Largest breach, {label}")[1::2] == ["not imposed"] * 2 + ["—"]
+    assert "Largest limit breach" not in text
+    # the same steps, solved with the limits as penalties: each group's breach in its unit
+    records = [
+        dataclasses.replace(r, signals=dataclasses.replace(r.signals, formulation="penalty"))
+        for r in res.records
+    ]
+    text = "\n".join(section_tables(Run(dataclasses.replace(res, records=records), load_paper())))
+    for label, g in zip(labels, schema.LIMIT_GROUPS, strict=True):
+        want = [fmt_sig(summary.loc[s, f"max_violation_{g}"], 2) for s in ("rcprop", "ipopt")]
+        assert _row(text, f"Largest breach, {label}")[1:4:2] == want
+    ipopt = summary.loc["ipopt"]
+    assert ipopt["max_violation_atmax"] > 10 > ipopt["max_violation_anmax"]  # not one number
 
 
 def test_tables_print_each_median_with_its_interval(small_results: Path) -> None:

@@ -22,6 +22,7 @@ from guarantees_helpers import cli, figure_links
 
 from benchmarks.report.document import Document, build
 from benchmarks.report.figures import figure_name
+from benchmarks.report.fmt import fmt_sig
 from benchmarks.report.precision import closed_loop_points, precision_steps
 from benchmarks.store import ResultsFolder
 from benchmarks.store.keys import SweepPoint
@@ -96,7 +97,12 @@ def test_a_cartpole_report_tables_its_tracked_states(cartpole: Path, cartpole_do
     assert not any(r.startswith("RMS error v") for r in rows)  # tracked states only
     # constraints = "native": IPOPT takes |F| <= 80 hard, RCPROP its exterior penalty
     assert rows["Limits solved as"] == ["penalty", "hard"]
-    assert rows["Failed steps"] == ["0 of 3", "0 of 3"]
+    # every step in one category, none failed (converged / ... / failed of steps)
+    categories = rows["Steps converged / acceptable / budget exhausted / stalled / failed"]
+    assert [c.endswith(" / 0 of 3") for c in categories] == [True, True]
+    assert [sum(map(int, c.split(" of ")[0].split(" / "))) for c in categories] == [3, 3]
+    breach = [fmt_sig(summary.loc[s, "max_violation_F"], 2) for s in ("rcprop", "ipopt")]
+    assert rows["Largest breach, F (N)"] == breach  # its one limit, |F| <= Fmax, in newtons
     # nothing of the robot or its paper: no table, claim, position or limit keys of its own
     assert "### Table" not in md and "Mx (m)" not in md and "NMPCPROP" not in md
     assert "No scenario of this run is of the paper's robot (its models: cartpole)" in md

@@ -22,6 +22,7 @@ from benchmarks.report.publish import FIGURES_DIR
 from benchmarks.report.signals import ModelView
 from benchmarks.report.style import SUBOPT_FLOOR, solver_style
 from benchmarks.store.keys import value_text
+from benchmarks.store.schema import RUN_DONE
 
 
 @dataclass
@@ -341,17 +342,21 @@ def _merge_covarying(swept: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
 
 
 def sweep_figures(run: Run, scenario: str) -> list[Figure]:
-    """One figure per swept parameter: median time and RMS errors against it, per solver."""
+    """One figure per swept parameter: median time and RMS errors against it, per solver; a failed
+    run (lost the track, aborted) has no RMS point, so that it never wins the panel."""
     s = run.summary[run.summary["scenario"] == scenario]
     view = run.view(scenario)
     # the robot's Mx, My are the drawer's own; another model's tracked states by name
     rms = [(f"rms_{c}", view.rms_label(c)) for c in view.rms_states]
     kw = {} if view.is_robot else {"rms": rms}
+    done = s["run_status"] == RUN_DONE
+    s = s.assign(**{c: s[c].where(done) for c, _ in rms})
+    failed = "" if done.all() else " A run that failed (lost the track) has no RMS point."
     return [
         Figure(
             figure_name("sweep", scenario, param.split(" ")[0]),
             f"Median time per step and {view.rms_errors} against {param}, scenario "
-            f"{scenario}, per solver; beyond the paper.",
+            f"{scenario}, per solver; beyond the paper.{failed}",
             "sweep",
             (s, run.solvers, param, values),
             kw,

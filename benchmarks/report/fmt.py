@@ -12,6 +12,9 @@ from typing import Any
 
 DASH = "—"
 NOT_RECORDED = "not recorded"
+#: What a largest breach prints as where the run's problem has no limits (``constraints = "none"``):
+#: the breach is measured against the model's limits all the same, but nothing asked to keep them.
+NOT_IMPOSED = "not imposed"
 #: What an interval prints as where the run has none (timed once, or a folder without the columns).
 NO_INTERVAL = "no interval"
 

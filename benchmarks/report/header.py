@@ -17,7 +17,7 @@ import shlex
 from benchmarks.report.fmt import NOT_RECORDED, bullets, escaped, fmt_pct, fmt_sig, num
 from benchmarks.report.model import Run
 from benchmarks.report.names import PAPER_SOLVERS
-from benchmarks.store.schema import KEY_COLUMNS, RUNS_DIR
+from benchmarks.store.schema import KEY_COLUMNS, LOST_TRACK, RUN_DONE, RUNS_DIR
 
 #: A run more of whose steps than this had no solve between two calm readings of the machine's probe
 #: is flagged: its fastest solves may all be disturbed ones (pyperf warns at 10% noise alike).
@@ -176,7 +176,14 @@ def completeness(run: Run) -> list[str]:
         if not run.ran(scen):
             problems.append(f"Scenario {scen} was planned but no run of it finished.")
     for r in run.results.records:
-        if r.run_status != "done":
+        if r.run_status == LOST_TRACK:
+            bounds = ", ".join(f"{s} {b:g}" for s, b in r.tracking.lost_track.items())
+            problems.append(
+                f"Run {'/'.join(r.key)} lost the track (status {LOST_TRACK}): its tracking error "
+                f"passed the scenario's bound (lost_track: {bounds}) at its last step, where it "
+                "stopped; a failed run."
+            )
+        elif r.run_status != RUN_DONE:
             problems.append(f"Run {'/'.join(r.key)} ended with status {r.run_status}.")
     steps = run.steps
     counts = steps.groupby(KEY_COLUMNS, sort=False).size()

@@ -80,7 +80,7 @@ _MACHINE_KEYS = ("cpu", "cores", "memory_gib", "os", "python")
 _SOLVER_KEYS = ("defaults", "notes", "options", "non_default", "native")
 _CHOICE_KEYS = ("value", "why")
 #: (noise_std, actuator_gain: see plant_off_nominal; the robot's limit keys in a robot's dict)
-_PARAM_KEYS = ("title", "description", "paper_table", "constraints", "weights")
+_PARAM_KEYS = ("title", "description", "paper_table", "constraints", "weights", "T", "settle_s")
 
 
 def check_schema(

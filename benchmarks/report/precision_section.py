@@ -28,6 +28,7 @@ from benchmarks.report.fmt import (
 )
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
+from benchmarks.report.outcomes import CLOSED_LOOP_HEADER, closed_loop_cells, drawn
 from benchmarks.report.precision import (
     ACCURACY_LEVELS,
     BASE_SOLVER,
@@ -248,20 +249,21 @@ def _wp_table(title: str, wp: pd.DataFrame, note: str) -> list[str]:
     return md_table(title, [*header, "p95 subopt.", "failed", "steps"], rows, note=note)
 
 
-def _cl_table(title: str, cl: pd.DataFrame, note: str, rms: list[tuple[str, str]]) -> list[str]:
+def _cl_table(title: str, cl: pd.DataFrame, run: Run, scenario: str) -> list[str]:
+    rms, ends = run.view(scenario).rms_columns(), closed_loop_cells(run, scenario)
     rows = [
         [
             display_name(r["solver"]),
             r["setup"],
             fmt_ms_ci(r["time_median_s"], interval_of(r, "time_median_lo_s", "time_median_hi_s")),
             *(f"{r[col]:.4f}" for col, _ in rms),
-            fmt_pct(r["failure_rate"]),
+            *ends(r),
             int(r["steps"]),
         ]
         for r in cl.to_dict("records")
     ]
-    header = ["solver", "setup", "median (ms)", *(name for _, name in rms), "failed", "steps"]
-    return md_table(title, header, rows, note=note)
+    header = ["solver", "setup", "median (ms)", *(name for _, name in rms)]
+    return md_table(title, [*header, *CLOSED_LOOP_HEADER, "steps"], rows, note=run.interval_note)
 
 
 def _profile_table(ratios: pd.DataFrame) -> list[str]:
@@ -380,16 +382,17 @@ def section_precision(
             view = run.view(scenario)
             errors = view.rms_errors
             title = f"Closed loop, {name}: {errors} per setup"
-            lines += _cl_table(title, cl, run.interval_note, view.rms_columns())
-            if view.rms_states:  # a model that tracks no state has no panel
+            lines += _cl_table(title, cl, run, scenario)
+            points, failed = drawn(cl)  # a failed run (lost the track) is not drawn
+            if view.rms_states and not points.empty:  # a model that tracks no state has no panel
                 panels = "Mx (left) and My (right)" if view.is_robot else "(one panel each)"
                 add(
                     _figure(
                         figure_name("closed-loop-rms", scenario, study),
                         f"Closed loop, {name}: {errors} {panels} against median time per step, "
-                        "one point per setup, default setups ringed.",
+                        f"one point per setup, default setups ringed.{failed}",
                         "closed_loop_panel",
-                        cl,
+                        points,
                         order,
                         **({} if view.is_robot else {"rms": view.rms_log_axes()}),
                     )

@@ -40,6 +40,11 @@ ROBOT_LIMIT_KEYS = ("vmax", "wmax", "atmax", "anmax")
 _ROBOT_POSITIONS = ("x", "y")
 
 
+def _powers(unit: str) -> str:
+    """A unit with its powers as superscripts (``m/s^2`` -> ``m/s²``)."""
+    return unit.replace("^2", "²").replace("^3", "³")
+
+
 def model_name(params: Mapping[str, Any]) -> str:
     """The model a parameter dict of run.json names: ``model`` as a name or as a table with a
     ``name``; the robot where there is none (a scenario's default)."""
@@ -56,6 +61,8 @@ class ModelView:
     inputs: tuple[str, ...]
     tracked: tuple[str, ...]
     units: Mapping[str, str] = field(default_factory=dict)
+    #: its groups of limits and each's unit, as its runs' marks record them
+    limits: Mapping[str, str] = field(default_factory=dict)
 
     @classmethod
     def of(cls, signals: Signals) -> ModelView:
@@ -63,8 +70,9 @@ class ModelView:
         if signals.model == ROBOT:
             units = _ROBOT_UNITS
         else:
-            units = {k: v.replace("^2", "²").replace("^3", "³") for k, v in signals.units.items()}
-        return cls(signals.model, signals.states, signals.inputs, signals.tracked, units)
+            units = {k: _powers(v) for k, v in signals.units.items()}
+        limits = {g: _powers(u) for g, u in signals.limits.items()}
+        return cls(signals.model, signals.states, signals.inputs, signals.tracked, units, limits)
 
     @classmethod
     def unknown(cls, model: str) -> ModelView:
@@ -91,6 +99,11 @@ class ModelView:
     def rms_label(self, name: str) -> str:
         """How a table row names the RMS error of ``name``: ``RMS error p (m)``."""
         return self.label(name, "RMS error ")
+
+    def limit_label(self, group: str) -> str:
+        """How a table row names a group of limits: ``vmax (m/s)``."""
+        unit = self.limits.get(group)
+        return f"{group} ({unit})" if unit else group
 
     @property
     def rms_states(self) -> tuple[str, ...]:

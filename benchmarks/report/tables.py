@@ -23,6 +23,8 @@ from benchmarks.report.fmt import (
 )
 from benchmarks.report.model import Run
 from benchmarks.report.names import PAPER_SOLVERS, display_name
+from benchmarks.report.outcomes import any_failed, breach, outcome, tracking
+from benchmarks.store.schema import CATEGORY_COLUMNS, SETTLED_PREFIX
 
 Row = dict[str, Any]
 #: (label, the paper's figure of a solver, the measured figure of a solver and its summary row)
@@ -105,9 +107,9 @@ def _paper_rows(run: Run, table: dict[str, Any], scenario: str, settings: str) -
             paper_exact("ratio_mean"),
             ratio("ratio_mean", fmt_ratio),
         ),
-        ("Mx (m)", paper("rms_x", fmt_paper_rms), col("rms_x", fmt_rms)),
-        ("My (m)", paper("rms_y", fmt_paper_rms), col("rms_y", fmt_rms)),
-        ("Mθ (rad)", paper("rms_theta", fmt_paper_rms), col("rms_theta", fmt_rms)),
+        ("Mx (m)", paper("rms_x", fmt_paper_rms), tracking(col("rms_x", fmt_rms))),
+        ("My (m)", paper("rms_y", fmt_paper_rms), tracking(col("rms_y", fmt_rms))),
+        ("Mθ (rad)", paper("rms_theta", fmt_paper_rms), tracking(col("rms_theta", fmt_rms))),
     ]
 
 
@@ -117,12 +119,17 @@ def _measured_rows(
     def col(name: str, fmt: Callable[[Any], str]) -> Callable[[str, Row], str]:
         return lambda s, r: fmt(r[name])
 
-    def of_steps(name: str) -> Callable[[str, Row], str]:
-        return lambda s, r: f"{fmt_int(r[name])} of {fmt_int(r['steps'])}"
-
     def with_interval(metric: str, fmt: Callable[[Any, Any], str]) -> Callable[[str, Row], str]:
         return lambda s, r: fmt(r[metric], run.interval(scenario, settings, s, metric))
 
+    def categories(s: str, r: Row) -> str:  # every step in exactly one, so they sum to steps
+        counts = " / ".join(fmt_int(r[c]) for c in CATEGORY_COLUMNS.values())
+        return f"{counts} of {fmt_int(r['steps'])}"
+
+    view = run.view(scenario, settings)
+    settle = float(run.params(scenario, settings)["settle_s"])
+    named = " / ".join(c.replace("_", " ") for c in CATEGORY_COLUMNS)
+    ended = outcome(run, scenario, settings)
     return [
         ("Median time / step (ms) [95% interval]", with_interval("time_median_s", fmt_ms_ci)),
         ("p95 time / step (ms)", col("time_p95_s", fmt_ms)),
@@ -138,13 +145,19 @@ def _measured_rows(
         ("Iterations / step, mean", col("iterations_mean", fmt_sig)),
         ("Suboptimality, median", col("subopt_median", fmt_pct)),
         ("Suboptimality, max", col("subopt_max", fmt_pct)),
-        ("Converged steps", of_steps("converged_steps")),
-        ("Budget-exhausted steps", col("budget_exhausted_steps", fmt_int)),
-        ("Failed steps", of_steps("failures")),
-        (
-            "Largest limit breach (unit of the limit)",
-            col("max_violation", lambda v: fmt_sig(v, 2)),
+        (f"Steps {named}", categories),
+        *(
+            (
+                f"{view.rms_label(c)} from t = {settle:g} s",
+                tracking(col(SETTLED_PREFIX + c, fmt_rms)),
+            )
+            for c in view.tracked
         ),
+        *(
+            (f"Largest breach, {view.limit_label(g)}", breach(run, scenario, settings, g))
+            for g in view.limits
+        ),
+        *([("Run", ended)] if any_failed(run, scenario, settings) else []),
         ("Build time (s)", col("build_time_s", fmt_sig)),
     ]
 
@@ -169,7 +182,7 @@ def measured_table(run: Run, scenario: str) -> list[str]:
         ("Max time ratio", ratio("ratio_max")),
         ("Average time / step (ms)", col("time_mean_s", fmt_ms)),
         ("Average time ratio", ratio("ratio_mean")),
-        *((view.rms_label(c), col(f"rms_{c}", fmt_rms)) for c in view.tracked),
+        *((view.rms_label(c), tracking(col(f"rms_{c}", fmt_rms))) for c in view.tracked),
         *_measured_rows(run, scenario, settings),
         ("Limits solved as", lambda s, r: run.formulation(scenario, settings, s)),
     ]

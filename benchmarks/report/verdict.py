@@ -35,6 +35,7 @@ from benchmarks.report.precision import (
 )
 from benchmarks.report.precision_section import TITLE, describe_equal_accuracy, describe_fastest
 from benchmarks.report.precision_section import where as study_name
+from benchmarks.store.schema import LOST_TRACK
 
 _AXIS_UNIT = {"x": "m", "y": "m", "theta": "rad"}
 _AXIS_SYM = {"x": "Mx", "y": "My", "theta": "Mθ"}
@@ -179,14 +180,23 @@ def _measured(run: Run, claim: dict[str, Any], scenario: str, settings: str) -> 
     peers = {s: p for s, p in peers.items() if p is not None}
     if rc is None or not peers:
         return "not measured (RCPROP and a benchmark must both run)"
+    # a run that lost the track is a failed run: never the best benchmark, never RCPROP's figure
+    lost = [s for s, p in peers.items() if p["run_status"] == LOST_TRACK]
+    if rc["run_status"] == LOST_TRACK:
+        return "does not hold: RCPROP lost the track"
+    peers = {s: p for s, p in peers.items() if s not in lost}
+    if not peers:
+        return f"not measured (every benchmark lost the track: {', '.join(lost)})"
 
     def as_rms(row: dict[str, Any]) -> RMS:
         return {a: num(row[f"rms_{a}"]) for a in _AXIS_UNIT}
 
     text, verdict = rms_judgement(claim, as_rms(rc), {s: as_rms(p) for s, p in peers.items()})
-    missing = [s for s in BENCHMARKS if s not in peers]
+    missing = [s for s in BENCHMARKS if s not in peers and s not in lost]
     if missing:
         text += f" ({', '.join(missing)} did not run)"
+    if lost:
+        text += f" ({', '.join(lost)} lost the track: left out)"
     return f"{text}: {verdict}"
 
 
@@ -301,6 +311,10 @@ def _measured_speed(run: Run, claim: dict[str, Any], scenario: str, settings: st
             f"{_STATISTIC.get(judge, judge)} ratio "
             + (f"{fmt_ratio(judged)}×" if ci is None else fmt_ratio_ci(judged, ci))
         )
+    ended = {s: row["run_status"] for s, row in rows.items()}  # type: ignore[index]
+    lost = [display_name(s) for s, status in ended.items() if status == LOST_TRACK]
+    if lost:  # a failed run's times are over the steps before it stopped
+        return f"{text}: not decided, lost the track ({', '.join(lost)})"
     failed = {s: int(row["failures"]) for s, row in rows.items()}  # type: ignore[index]
     if any(failed.values()):
         # a failed solve is never counted as a fast one: a ratio over failed steps decides nothing

@@ -2,7 +2,8 @@
 
 :func:`work_precision` gives per setup of the replayed steps the median and p95 time per step
 against the median and p95 suboptimality, and the failure rate; :func:`closed_loop_points` per
-setup of the closed-loop steps the RMS position tracking against the median time. Where
+setup of the closed-loop steps the RMS position tracking against the median time, with how its
+run ended and its largest breach of each group of limits. Where
 summary.csv has a run's median time and its interval (the repeated timing), they are taken from
 there (:data:`SUMMARY_TIMES`), else from the steps.
 """
@@ -27,6 +28,7 @@ from benchmarks.report.precision.steps import (
     state_columns,
     step_subopt,
 )
+from benchmarks.store.schema import MAX_VIOLATION_PREFIX, RUN_DONE
 
 
 def _value_order(values: pd.Series) -> list[Any]:
@@ -84,6 +86,31 @@ def finite(value: Any) -> float:
     return v if math.isfinite(v) else math.nan
 
 
+def _outcomes(summary: pd.DataFrame | None) -> dict[tuple[str, str, str], dict[str, Any]]:
+    """(scenario, settings, solver) -> the run's ``run_status`` and its ``max_violation_<group>``
+    columns (summary.csv's)."""
+    if summary is None or summary.empty:
+        return {}
+    cols = ["run_status", *(c for c in summary.columns if c.startswith(MAX_VIOLATION_PREFIX))]
+    keys = zip(summary["scenario"], summary["settings"], summary["solver"], strict=True)
+    rows = summary[cols].to_dict("records")
+    return {tuple(map(str, k)): r for k, r in zip(keys, rows, strict=True)}
+
+
+def _outcome(g: pd.DataFrame, runs: dict[tuple[str, str, str], dict[str, Any]]) -> dict[str, Any]:
+    """How the runs of one setup's steps ``g`` ended: the first status that is not ``done`` (else
+    ``done``), and each group's largest breach over them (NaN where summary.csv has none)."""
+    scenario, solver = str(g["scenario"].iloc[0]), str(g["solver"].iloc[0])
+    found = [runs.get((scenario, str(s), solver)) for s in dict.fromkeys(g["settings"])]
+    rows = [r for r in found if r is not None]
+    failed = [r["run_status"] for r in rows if r["run_status"] != RUN_DONE]
+    out: dict[str, Any] = {"run_status": failed[0] if failed else RUN_DONE}
+    for c in dict.fromkeys(c for r in rows for c in r if c.startswith(MAX_VIOLATION_PREFIX)):
+        values = [finite(r.get(c)) for r in rows]
+        out[c] = max((v for v in values if not math.isnan(v)), default=math.nan)
+    return out
+
+
 def _times(g: pd.DataFrame, runs: dict[tuple[str, str, str], dict[str, float]]) -> dict[str, float]:
     """The median time of one setup's steps ``g`` and its interval and ratio: summary.csv's where
     it has the run's median, else the steps' median, without interval or ratio."""
@@ -138,12 +165,17 @@ def closed_loop_points(frame: pd.DataFrame, summary: pd.DataFrame | None = None)
     """One row per setup of the closed-loop steps of ``frame``: ``time_median_s`` and
     :data:`SUMMARY_TIMES` (as :func:`work_precision` takes them), the RMS error ``rms_<state>``
     of every state of ``frame`` (as summary.csv computes them: the robot's ``rms_x``, ``rms_y`` in
-    m, ...; NaN for a state of another model than the setup's), ``failure_rate``, ``steps``.
-    A setup run both with and without the reference counts once, without it."""
+    m, ...; NaN for a state of another model than the setup's), ``failure_rate``, ``steps``, and
+    from ``summary`` how its run ended (``run_status``: ``done``, ``lost_track``, ...; ``done``
+    where summary.csv lacks the run) and its largest breach of each group of limits
+    (``max_violation_<group>``, in the group's unit). A setup run both with and without the
+    reference counts once, without it."""
     d = frame[frame["mode"] == CLOSED_LOOP]
     states = state_columns(frame)
     rms = [f"rms_{c}" for c in states]
-    cols = [*STUDY_KEY, *SETUP_KEY, "steps", *SUMMARY_TIMES, *rms, "failure_rate"]
+    cols = [*STUDY_KEY, *SETUP_KEY, "steps", *SUMMARY_TIMES, *rms, "failure_rate", "run_status"]
+    if summary is not None:
+        cols += [c for c in summary.columns if c.startswith(MAX_VIOLATION_PREFIX)]
     if d.empty:
         return pd.DataFrame(columns=cols)
     # A precision sweep runs each default setup twice in closed loop: with the reference (for the
@@ -154,6 +186,7 @@ def closed_loop_points(frame: pd.DataFrame, summary: pd.DataFrame | None = None)
     without = {k for k, ref in zip(rows, d["reference"], strict=True) if not ref}
     d = d[[not (ref and k in without) for k, ref in zip(rows, d["reference"], strict=True)]]
     runs = _summary_times(summary)
+    ends = _outcomes(summary)
     rows = []
     for key, g in d.groupby([*STUDY_KEY, *SETUP_KEY], sort=False):
         rows.append(
@@ -166,6 +199,7 @@ def closed_loop_points(frame: pd.DataFrame, summary: pd.DataFrame | None = None)
                     for c in states
                 },
                 "failure_rate": float((~g["success"]).mean()),
+                **_outcome(g, ends),
             }
         )
     return _ordered(pd.DataFrame(rows, columns=cols))
