@@ -346,6 +346,7 @@ def test_a_run_that_lost_the_track_is_a_failed_run_and_never_the_best(small_resu
 
 
 def test_breaches_per_limit_in_their_units_not_imposed_where_none_is(small_results) -> None:
+    from benchmarks.report.fmt import fmt_fraction
     from benchmarks.report.tables import section_tables
 
     res = ResultsFolder(small_results).read()
@@ -366,6 +367,11 @@ def test_breaches_per_limit_in_their_units_not_imposed_where_none_is(small_resul
         assert _row(text, f"Largest breach, {label}")[1:4:2] == want
     ipopt = summary.loc["ipopt"]
     assert ipopt["max_violation_atmax"] > 10 > ipopt["max_violation_anmax"]  # not one number
+    # suboptimality a fraction, as in the precision tables, never a percentage
+    for k in ("median", "max"):
+        cells = _row(text, f"Suboptimality (fraction), {k}")[1:4:2]
+        assert cells == [fmt_fraction(summary.loc[s, f"subopt_{k}"]) for s in ("rcprop", "ipopt")]
+        assert not any("%" in c for c in cells)
 
 
 def test_tables_print_each_median_with_its_interval(small_results: Path) -> None:

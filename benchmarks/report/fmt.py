@@ -122,6 +122,16 @@ def fmt_pct(fraction: Any) -> str:
     return DASH if v is None else fmt_sig(v * 100.0, 2) + "%"
 
 
+def fmt_fraction(value: Any) -> str:
+    """A suboptimality ``(J - J_ref) / J_ref`` as the fraction it is, two significant figures in
+    exponent form (``3.3e-04``; ``0``), as the work-precision tables print it too: its values span
+    from 1e-12 to above 1, which a percentage prints badly."""
+    v = num(value)
+    if v is None:
+        return DASH
+    return "0" if v == 0 else f"{v:.1e}"
+
+
 def fmt_int(value: Any) -> str:
     """A count."""
     v = num(value)

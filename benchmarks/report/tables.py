@@ -9,11 +9,11 @@ from typing import Any
 
 from benchmarks.report.fmt import (
     DASH,
+    fmt_fraction,
     fmt_int,
     fmt_ms,
     fmt_ms_ci,
     fmt_paper_rms,
-    fmt_pct,
     fmt_ratio,
     fmt_ratio_ci,
     fmt_rms,
@@ -143,8 +143,8 @@ def _measured_rows(
         ),
         ("Fixed per-call cost (ms)", col("call_cost_s", fmt_ms)),
         ("Iterations / step, mean", col("iterations_mean", fmt_sig)),
-        ("Suboptimality, median", col("subopt_median", fmt_pct)),
-        ("Suboptimality, max", col("subopt_max", fmt_pct)),
+        ("Suboptimality (fraction), median", col("subopt_median", fmt_fraction)),
+        ("Suboptimality (fraction), max", col("subopt_max", fmt_fraction)),
         (f"Steps {named}", categories),
         *(
             (
