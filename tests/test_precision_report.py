@@ -482,7 +482,7 @@ def test_a_step_above_the_threshold_is_unsolved() -> None:
 
 
 def test_the_profile_by_study_shows_each_study_apart() -> None:
-    from benchmarks.report.precision_section import _profile_by_study
+    from benchmarks.report.profile_section import _profile_by_study
 
     one = _two_solvers([True] * 4, [1e-5] * 4)
     other = one.assign(scenario="cartpole_balance")

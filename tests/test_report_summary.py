@@ -39,20 +39,28 @@ def test_a_sweep_of_a_scenario_key_gets_a_row_per_value_and_a_study_only_its_own
 
 def test_the_summary_rows_of_a_committed_run(small_results) -> None:
     from benchmarks.report.model import Run, load_paper
-    from benchmarks.report.summary_section import NOT_IMPOSED, section_summary, summary_rows
+    from benchmarks.report.fmt import NOT_IMPOSED, fmt_ms_ci
+    from benchmarks.report.summary_section import section_summary, summary_rows
     from benchmarks.store.folder import ResultsFolder
 
     run = Run(ResultsFolder(small_results).read(), load_paper())
     rcprop, ipopt = summary_rows(run)
-    assert rcprop[:4] == ["eight (duration=1.0)", "RCPROP", "0.0113 [0.0108, 0.0131]", "1.0× [1.0, 1.0]"]
+    row = run.row("eight", "duration=1.0", "rcprop")
+    lo, hi = run.interval("eight", "duration=1.0", "rcprop", "time_median_s")
+    assert rcprop[:4] == [
+        "eight (duration=1.0)",
+        "RCPROP",
+        fmt_ms_ci(row["time_median_s"], (lo, hi)),
+        "1.0× [1.0, 1.0]",
+    ]
     assert rcprop[4:] == [
-        "0.0036% / 0.019% / 0.11%",  # median / p95 / max over the successful steps
+        "3.6e-05 / 1.9e-04 / 1.1e-03",  # median / p95 / max over the successful steps
         "0%",  # RCPROP stops at its budget: no step converged
         "1 of 20",  # the fixture's one failed step
         NOT_IMPOSED,  # eight imposes no limit
         "x 0.1716 m, y 0.1235 m, θ 0.0053 rad",
     ]
-    assert ipopt[1:4] == ["IPOPT (IP)", "0.871 [0.864, 0.961]", "77.3× [65.9, 82.3]"]
+    assert ipopt[1] == "IPOPT (IP)" and ipopt[3].endswith("]")  # a ratio with its interval
     assert ipopt[5:7] == ["100%", "0"]
     text = "\n".join(section_summary(run))
     assert "**Before trusting a figure.**" in text

@@ -35,7 +35,6 @@ from benchmarks.report.precision import (
     PRECISION_FLOOR,
     PROFILE_THRESHOLD,
     REPLAY,
-    STUDY_KEY,
     EqualAccuracy,
     closed_loop_points,
     equal_accuracy,
@@ -43,12 +42,12 @@ from benchmarks.report.precision import (
     has_replay,
     one_study,
     precision_steps,
-    profile_curve,
     profile_ratios,
     studies,
     with_fit,
     work_precision,
 )
+from benchmarks.report.profile_section import profile_section
 from benchmarks.report.publish import FIGURES_DIR
 
 TITLE = "## Work-precision and performance profiles"
@@ -266,43 +265,6 @@ def _cl_table(title: str, cl: pd.DataFrame, run: Run, scenario: str) -> list[str
     return md_table(title, [*header, *CLOSED_LOOP_HEADER, "steps"], rows, note=run.interval_note)
 
 
-def _profile_table(ratios: pd.DataFrame) -> list[str]:
-    rows = []
-    for solver in ratios.columns:
-        r = ratios[solver].to_numpy(float)
-        rho = profile_curve(r, [1.0, 2.0, 10.0, math.inf])
-        rows.append([display_name(solver), *(fmt_pct(v) for v in rho)])
-    return md_table(
-        f"Performance profile, {len(ratios)} replayed steps: the fraction each solver solves "
-        "within τ times the best solver's time",
-        ["solver", "fastest (τ = 1)", "τ ≤ 2", "τ ≤ 10", "solved at all"],
-        rows,
-    )
-
-
-def _profile_by_study(ratios: pd.DataFrame) -> list[str]:
-    """Per study, each solver's share of its steps on which it was the fastest (τ = 1) and the
-    share it solved at all: the pooled profile weighs a study by its number of steps, so a short
-    study's result could hide behind a long one's. Empty for a single study."""
-    studies = ratios.index.droplevel("step").unique()
-    if len(studies) < 2:
-        return []
-    rows = []
-    for key in studies:
-        part = ratios.xs(key, level=STUDY_KEY, drop_level=True)
-        cells = []
-        for solver in ratios.columns:
-            rho = profile_curve(part[solver].to_numpy(float), [1.0, math.inf])
-            cells.append(f"{fmt_pct(rho[0])} / {fmt_pct(rho[1])}")
-        rows.append([where(key[0], key[1]), len(part), *cells])
-    return md_table(
-        "Performance profile by study: the share of its steps on which each solver was the fastest "
-        "solver that solved the step / the share it solved at all",
-        ["study", "steps", *(display_name(s) for s in ratios.columns)],
-        rows,
-    )
-
-
 #: Said instead of a diagram, the equal-accuracy lines and a profile where no replayed step has a
 #: finite suboptimality: every one of them places a setup by its accuracy.
 NO_ACCURACY_AXIS = (
@@ -401,28 +363,7 @@ def section_precision(
     if len(ratios.columns) and not _measured(wp_all):
         lines += ["### Performance profile (Dolan and Moré, 2002)", "", NO_ACCURACY_AXIS, ""]
     elif len(ratios.columns):
-        lines += ["### Performance profile (Dolan and Moré, 2002)", ""]
-        lines += [
-            (
-                "Over every replayed step of every scenario, each solver at its default setup: "
-                "for each τ ≥ 1, the fraction of steps on which the solver's time is at most τ "
-                "times the best solver's on that step. A step counts as solved only where the "
-                f"solver succeeded with suboptimality at most {threshold:.0e}; a step no solver "
-                "solved counts against all."
-            ),
-            "",
-        ]
-        lines += _profile_table(ratios)
-        lines += _profile_by_study(ratios)
-        add(
-            _figure(
-                "performance-profile",
-                f"Performance profile over {len(ratios)} replayed steps, default setups: the "
-                f"fraction of steps solved to suboptimality ≤ {threshold:.0e} within τ times the "
-                "best solver's time on the step (log τ).",
-                "performance_profile",
-                ratios,
-                threshold=threshold,
-            )
-        )
+        profile, figure = profile_section(ratios, threshold)
+        lines += profile
+        add(figure)
     return lines, figures

@@ -17,24 +17,26 @@ import numpy as np
 
 from benchmarks.report.fmt import (
     DASH,
+    NOT_IMPOSED,
+    fmt_fraction,
     fmt_ms_ci,
     fmt_pct,
     fmt_ratio_ci,
     fmt_rms,
     fmt_sig,
     md_table,
+    num,
 )
 from benchmarks.report.header import completeness_problems, noise_warnings
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
 from benchmarks.store.keys import option_owner
+from benchmarks.store.schema import LOST_TRACK, MAX_VIOLATION_PREFIX, RUN_DONE
 
 TITLE = "## 1. Summary"
 #: Scenario keys whose sweep points are not a scenario's own settings in the summary: a study's
 #: replayed and reference-free twins (their tables are the work-precision section's).
 _STUDY_KEYS = ("replay", "suboptimality")
-#: Said where a scenario imposes no limit, instead of a breach of limits nobody set.
-NOT_IMPOSED = "not imposed"
 
 
 def summary_settings(run: Run, scenario: str) -> list[str]:
@@ -62,10 +64,19 @@ def _subopt_p95(run: Run, scenario: str, settings: str, solver: str) -> float:
     return float(np.percentile(v, 95)) if len(v) else math.nan
 
 
-def _breach(run: Run, scenario: str, settings: str, row: dict[str, Any]) -> str:
-    if run.params(scenario, settings).get("constraints") == "none":
+def _breach(run: Run, scenario: str, settings: str, solver: str, row: dict[str, Any]) -> str:
+    """The groups of limits the run broke, each by its largest breach in its unit (``0``: none);
+    "not imposed" where the problem the solver solved had no limits."""
+    if run.formulation(scenario, settings, solver) == "none":
         return NOT_IMPOSED
-    return fmt_sig(row["max_violation"], 2)
+    broken = []
+    for group, unit in run.view(scenario, settings).limits.items():
+        v = num(row.get(MAX_VIOLATION_PREFIX + group))
+        if v is not None and v > 0:
+            broken.append(f"{group} {fmt_sig(v, 2)} {unit}")
+    if broken or not run.view(scenario, settings).limits:
+        return ", ".join(broken) or fmt_sig(row["max_violation"], 2)
+    return "0"
 
 
 def _tracking(run: Run, scenario: str, settings: str, row: dict[str, Any]) -> str:
@@ -75,7 +86,18 @@ def _tracking(run: Run, scenario: str, settings: str, row: dict[str, Any]) -> st
         unit = view.units.get(c)
         value = fmt_rms(row.get(f"rms_{c}"))
         parts.append(f"{view.symbol(c)} {value}" + (f" {unit}" if unit else ""))
-    return ", ".join(parts) or DASH
+    lost = " (lost track)" if row["run_status"] == LOST_TRACK else ""
+    return (", ".join(parts) or DASH) + lost
+
+
+def _failed(row: dict[str, Any]) -> str:
+    """The failed steps, and a run that did not end ``done`` (a failed run)."""
+    failed = int(row["failures"])
+    steps = f"{failed} of {int(row['steps'])}" if failed else "0"
+    status = str(row["run_status"])
+    if status == RUN_DONE:
+        return steps
+    return f"{steps}; run {'lost the track' if status == LOST_TRACK else 'failed'}"
 
 
 def _share(count: Any, steps: Any) -> str:
@@ -94,14 +116,13 @@ def summary_rows(run: Run) -> list[list[str]]:
                     continue
                 iv = run.interval
                 subopt = " / ".join(
-                    fmt_pct(v)
+                    fmt_fraction(v)
                     for v in (
                         row["subopt_median"],
                         _subopt_p95(run, scenario, settings, solver),
                         row["subopt_max"],
                     )
                 )
-                failed = int(row["failures"])
                 rows.append(
                     [
                         where,
@@ -114,8 +135,8 @@ def summary_rows(run: Run) -> list[list[str]]:
                         ),
                         subopt,
                         _share(row["converged_steps"], row["steps"]),
-                        f"{failed} of {int(row['steps'])}" if failed else "0",
-                        _breach(run, scenario, settings, row),
+                        _failed(row),
+                        _breach(run, scenario, settings, solver, row),
                         _tracking(run, scenario, settings, row),
                     ]
                 )
@@ -146,8 +167,9 @@ def section_summary(run: Run) -> list[str]:
         lines += [f"- {p}" for p in problems] + [""]
     lines += md_table(
         "Every solver at a glance: median time per step and its ratio to RCPROP's in the same "
-        "scenario, with 95% intervals; suboptimality against the tight reference; the largest "
-        "limit breach in the limit's unit; the RMS tracking errors (eq. 22).",
+        "scenario, with 95% intervals; suboptimality (J - J_ref) / J_ref against the tight "
+        "reference; the largest breach of each group of limits it broke, in the group's unit; "
+        "the RMS tracking errors (eq. 22).",
         [
             "scenario",
             "solver",
