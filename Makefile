@@ -46,8 +46,8 @@ bench-precision: $(STAMP)
 ## profile across the problems (a ladder of a solver not in PROBLEM_SOLVERS is left out)
 PROBLEM_SCENARIOS ?= eight_constrained cartpole_balance navigation quadrotor chain_mass_3 cstr
 PROBLEM_SOLVERS   ?= $(BENCH_SOLVERS)
-PROBLEM_LADDERS   ?= rcprop.I_max=5,50,200 ipopt.tol=1e-3,1e-6 active_set.max_iter=1,3 \
-	active_set.tol_du=1e-4 gauss_newton.max_iter=1,3 gauss_newton.tol=1e-4
+PROBLEM_LADDERS   ?= rcprop.I_max=5,50,200 ipopt.tol=1e-3 active_set.max_iter=1,3 \
+	gauss_newton.max_iter=1,3 gauss_newton.tol=1e-4
 PROBLEMS_OUT ?= results/problems-$(shell date +%Y%m%d-%H%M%S)
 bench-problems: $(STAMP)
 	$(NMPC) run $(PROBLEM_SCENARIOS) $(addprefix --solver ,$(PROBLEM_SOLVERS)) --precision \
