@@ -323,6 +323,15 @@ def _row(text: str, label: str) -> list[str]:
     return [c.strip() for c in line.strip("|").split(" | ")][1:]
 
 
+def _cells(text: str, first: str, solver: str) -> dict[str, str]:
+    """The row of a table whose first two cells are ``first`` and ``solver``, by its header."""
+    lines = text.splitlines()
+    (k,) = [i for i, ln in enumerate(lines) if ln.startswith(f"| {first} | {solver} |")]
+    head = next(lines[j] for j in range(k - 1, -1, -1) if lines[j + 1].startswith("| ---"))
+    split = lambda ln: [c.strip() for c in ln.strip().strip("|").split(" | ")]
+    return dict(zip(split(head), split(lines[k]), strict=True))
+
+
 def test_a_run_that_lost_the_track_is_a_failed_run_and_never_the_best(small_results) -> None:
     from benchmarks.report.tables import section_tables
     from benchmarks.report.verdict import verdict_line
@@ -340,7 +349,9 @@ def test_a_run_that_lost_the_track_is_a_failed_run_and_never_the_best(small_resu
     # the paper's columns: RCPROP paper, here, IPOPT paper, here, active set paper, here
     assert _row(text, "Mx (m)")[3] == "0.0000 (lost track)"
     lost = "failed: lost the track at step 19 (t = 0.95 s)"
-    assert _row(text, "Run")[1::2] == ["done", lost, "—"]
+    where = f"eight ({SETTINGS})"
+    assert _cells(text, where, "IPOPT (IP)")["run"] == lost
+    assert _cells(text, where, "RCPROP")["run"] == "done"
     # RCPROP lost it: its claim does not hold, whatever its figures
     line = verdict_line(_timed(small_results, TIMED, lost="rcprop"), rms_claim)
     assert line.endswith("Measured on eight (duration=1.0): does not hold: RCPROP lost the track.")
@@ -348,42 +359,52 @@ def test_a_run_that_lost_the_track_is_a_failed_run_and_never_the_best(small_resu
 
 def test_breaches_per_limit_in_their_units_not_imposed_where_none_is(small_results) -> None:
     from benchmarks.report.fmt import fmt_fraction
-    from benchmarks.report.tables import section_tables
+    from benchmarks.report.summary_section import section_summary
 
     res = ResultsFolder(small_results).read()
     summary = res.summary.set_index("solver")
-    text = "\n".join(section_tables(Run(res, load_paper())))
-    labels = ["vmax (m/s)", "wmax (rad/s)", "atmax (m/s²)", "anmax (rad/s²)"]
-    for label in labels:  # eight has constraints = "none": nothing asked to keep the limits
-        assert _row(text, f"Largest breach, {label}")[1::2] == ["not imposed"] * 2 + ["—"]
+    where = f"eight ({SETTINGS})"
+    text = "\n".join(section_summary(Run(res, load_paper())))
+    for solver in ("RCPROP", "IPOPT (IP)"):  # eight: constraints = "none", no limit asked for
+        assert _cells(text, where, solver)["largest breach"] == "not imposed"
     assert "Largest limit breach" not in text
     # the same steps, solved with the limits as penalties: each group's breach in its unit
     records = [
         dataclasses.replace(r, signals=dataclasses.replace(r.signals, formulation="penalty"))
         for r in res.records
     ]
-    text = "\n".join(section_tables(Run(dataclasses.replace(res, records=records), load_paper())))
-    for label, g in zip(labels, schema.LIMIT_GROUPS, strict=True):
-        want = [fmt_sig(summary.loc[s, f"max_violation_{g}"], 2) for s in ("rcprop", "ipopt")]
-        assert _row(text, f"Largest breach, {label}")[1:4:2] == want
+    text = "\n".join(section_summary(Run(dataclasses.replace(res, records=records), load_paper())))
+    units = ["m/s", "rad/s", "m/s²", "rad/s²"]
+    for solver, name in (("rcprop", "RCPROP"), ("ipopt", "IPOPT (IP)")):
+        want = ", ".join(
+            f"{g} {fmt_sig(v, 2)} {u}"
+            for g, u in zip(schema.LIMIT_GROUPS, units, strict=True)
+            if (v := summary.loc[solver, f"max_violation_{g}"]) > 0
+        )
+        assert _cells(text, where, name)["largest breach"] == (want or "0")
     ipopt = summary.loc["ipopt"]
     assert ipopt["max_violation_atmax"] > 10 > ipopt["max_violation_anmax"]  # not one number
     # suboptimality a fraction, as in the precision tables, never a percentage
-    for k in ("median", "max"):
-        cells = _row(text, f"Suboptimality (fraction), {k}")[1:4:2]
-        assert cells == [fmt_fraction(summary.loc[s, f"subopt_{k}"]) for s in ("rcprop", "ipopt")]
-        assert not any("%" in c for c in cells)
+    for solver, name in (("rcprop", "RCPROP"), ("ipopt", "IPOPT (IP)")):
+        cell = _cells(text, where, name)["suboptimality median / p95 / max"]
+        median, _, largest = cell.split(" / ")
+        assert [median, largest] == [
+            fmt_fraction(summary.loc[solver, f"subopt_{k}"]) for k in ("median", "max")
+        ]
+        assert "%" not in cell
 
 
-def test_tables_print_each_median_with_its_interval(small_results: Path) -> None:
-    from benchmarks.report.tables import section_tables
+def test_the_summary_prints_each_median_with_its_interval(small_results: Path) -> None:
+    from benchmarks.report.summary_section import section_summary
 
     run = _timed(small_results, TIMED, interval="95% bootstrap over 12 blocks of 40 steps")
-    text = "\n".join(section_tables(run))
-    (row,) = [ln for ln in text.splitlines() if ln.startswith("| Median time ratio [95% interval]")]
-    assert "| 1.0× [1.0, 1.0] |" in row and "× [45.1, 52.0] |" in row
-    (row,) = [ln for ln in text.splitlines() if ln.startswith("| Median time / step (ms) [95%")]
-    assert "[0.0119, 0.0124] |" in row and "[0.571, 0.612] |" in row
+    text = "\n".join(section_summary(run))
+    where = f"eight ({SETTINGS})"
+    rcprop, ipopt = _cells(text, where, "RCPROP"), _cells(text, where, "IPOPT (IP)")
+    assert rcprop["ratio to RCPROP"] == "1.0× [1.0, 1.0]"
+    assert ipopt["ratio to RCPROP"].endswith("× [45.1, 52.0]")
+    assert rcprop["median (ms)"].endswith("[0.0119, 0.0124]")
+    assert ipopt["median (ms)"].endswith("[0.571, 0.612]")
     assert "In brackets: 95% bootstrap over 12 blocks of 40 steps;" in text  # run.json's words
 
 
@@ -422,13 +443,17 @@ def test_a_folder_without_intervals_says_no_interval(small_results: Path, markdo
     interval" where the real run, timed in rounds, prints intervals."""
     from benchmarks.report.verdict import verdict_line
 
-    assert "| Median time ratio [95% interval] | — | 1.0× [1.0, 1.0] |" in markdown
+    summary = markdown.split("## 2.")[0]
+    assert _cells(summary, f"eight ({SETTINGS})", "RCPROP")["ratio to RCPROP"] == "1.0× [1.0, 1.0]"
     assert "- Measurement noise: not recorded (no interval)" not in markdown
     res = ResultsFolder(small_results).read()
     bare = res.summary.drop(columns=schema.TIMING_COLUMNS).assign(failures=0)
     old = dataclasses.replace(res, summary=bare)
     text = build(old, "now").markdown
     assert "(no interval)" in text and "Measurement noise: not recorded (no interval)" in text
+    assert _cells(text.split("## 2.")[0], f"eight ({SETTINGS})", "IPOPT (IP)")["ratio to RCPROP"].endswith(
+        "× (no interval)"
+    )
     line = verdict_line(Run(old, load_paper()), _claim("ipopt", "ratio_mean"))
     point = Run(old, load_paper()).ratio("eight", SETTINGS, "ipopt", "ratio_median")
     assert f"judged by the median ratio {point:.1f}×: no interval: not decided." in line

@@ -83,10 +83,20 @@ def _table(markdown: str, title: str) -> dict[str, list[str]]:
     return rows
 
 
+def _by_solver(text: str, first: str) -> dict[str, dict[str, str]]:
+    """The rows of the one table of ``text`` whose first cell is ``first``, by solver, each by
+    its header."""
+    lines = text.splitlines()
+    split = lambda ln: [c.strip() for c in ln.strip().strip("|").split(" | ")]
+    head = next(split(lines[i]) for i in range(len(lines) - 1) if lines[i + 1].startswith("| ---"))
+    rows = [split(ln) for ln in lines if ln.startswith(f"| {first} |")]
+    return {r[1]: dict(zip(head, r, strict=True)) for r in rows}
+
+
 def test_a_cartpole_report_tables_its_tracked_states(cartpole: Path, cartpole_doc) -> None:
     md = cartpole_doc.markdown
     assert "## 3. The paper's tables beside this run's" in md
-    assert "### Scenario cartpole_balance (model cartpole): measured only" in md
+    assert "Scenario cartpole_balance (model cartpole): no table of the paper has it." in md
     assert "RMS errors of the model's tracked states (p, theta)" in md
     rows = _table(md, TABLE)
     assert rows["figure"] == ["RCPROP here", "IPOPT (IP) here"]
@@ -97,12 +107,17 @@ def test_a_cartpole_report_tables_its_tracked_states(cartpole: Path, cartpole_do
     assert not any(r.startswith("RMS error v") for r in rows)  # tracked states only
     # constraints = "native": IPOPT takes |F| <= 80 hard, RCPROP its exterior penalty
     assert rows["Limits solved as"] == ["penalty", "hard"]
-    # every step in one category, none failed (converged / ... / failed of steps)
-    categories = rows["Steps converged / acceptable / budget exhausted / stalled / failed"]
+    # every step in one category, none failed (converged / ... / failed of steps): the detail
+    where = f"cartpole_balance ({SETTINGS})"
+    detail = _by_solver(md.split("## 4.")[0].split("**Beyond the summary")[1], where)
+    categories = [detail[s]["steps by category"] for s in ("RCPROP", "IPOPT (IP)")]
     assert [c.endswith(" / 0 of 3") for c in categories] == [True, True]
     assert [sum(map(int, c.split(" of ")[0].split(" / "))) for c in categories] == [3, 3]
-    breach = [fmt_sig(summary.loc[s, "max_violation_F"], 2) for s in ("rcprop", "ipopt")]
-    assert rows["Largest breach, F (N)"] == breach  # its one limit, |F| <= Fmax, in newtons
+    # its one limit, |F| <= Fmax, in newtons: the summary's breach (0 where none broke it)
+    first = _by_solver(md.split("## 2.")[0], where)
+    for s, name in (("rcprop", "RCPROP"), ("ipopt", "IPOPT (IP)")):
+        v = summary.loc[s, "max_violation_F"]
+        assert first[name]["largest breach"] == (f"F {fmt_sig(v, 2)} N" if v > 0 else "0")
     # nothing of the robot or its paper: no table, claim, position or limit keys of its own
     assert "### Table" not in md and "Mx (m)" not in md and "NMPCPROP" not in md
     assert "No scenario of this run is of the paper's robot (its models: cartpole)" in md
@@ -132,8 +147,8 @@ def test_a_cartpole_report_has_its_signals_against_time(cartpole_doc: Document) 
 
 def test_a_mixed_folder_has_the_papers_table_for_the_robot_alone(mixed_doc: Document) -> None:
     md = mixed_doc.markdown
-    assert "### Table 1: scenario eight" in md
-    assert "### Scenario cartpole_balance (model cartpole): measured only" in md
+    assert "**Table 1: unconstrained eight-shaped trajectory (simulation), beside scenario eight" in md
+    assert "Scenario cartpole_balance (model cartpole): no table of the paper has it." in md
     assert "### Scenario eight (model" not in md  # the robot's scenario has the paper's table
     rows = _table(md, TABLE)
     assert set(rows) >= {"RMS error p (m)", "RMS error theta (rad)", "Limits solved as"}
@@ -199,7 +214,7 @@ def test_only_a_robot_scenario_must_name_the_robots_limits(mixed: Path, tmp_path
     for params in meta["scenarios"]["cartpole_balance"].values():
         del params["Fmax"]  # a limit key of the model's: the report reads none
     (folder / RUN_JSON).write_text(json.dumps(meta))
-    assert "measured only" in _markdown(folder)
+    assert "no table of the paper has it" in _markdown(folder)
     del meta["scenarios"]["eight"][SETTINGS]["wmax"]
     (folder / RUN_JSON).write_text(json.dumps(meta))
     assert cli(["report", folder, "--print-markdown"]).err == (

@@ -1,5 +1,6 @@
 """Section 3 of the report: each of the paper's tables beside the measured figures of the scenario
-that reproduces it, in the paper's rows, then rows the paper does not have (measured only).
+that reproduces it, in the paper's rows; a measured-only table of each scenario no paper table
+has; then one table of what neither the summary nor the paper's rows give, every scenario's.
 """
 
 from __future__ import annotations
@@ -9,13 +10,10 @@ from typing import Any
 
 from benchmarks.report.fmt import (
     DASH,
-    fmt_fraction,
     fmt_int,
     fmt_ms,
-    fmt_ms_ci,
     fmt_paper_rms,
     fmt_ratio,
-    fmt_ratio_ci,
     fmt_rms,
     fmt_sig,
     md_table,
@@ -23,8 +21,8 @@ from benchmarks.report.fmt import (
 )
 from benchmarks.report.model import Run
 from benchmarks.report.names import PAPER_SOLVERS, display_name
-from benchmarks.report.outcomes import any_failed, breach, outcome, tracking
-from benchmarks.store.schema import CATEGORY_COLUMNS, SETTLED_PREFIX
+from benchmarks.report.outcomes import outcome, tracking
+from benchmarks.store.schema import CATEGORY_COLUMNS, RUN_DONE, SETTLED_PREFIX
 
 Row = dict[str, Any]
 #: (label, the paper's figure of a solver, the measured figure of a solver and its summary row)
@@ -48,7 +46,7 @@ def section_tables(run: Run) -> list[str]:
         for scenario in run.scenarios:
             if run.ran(scenario):
                 lines += measured_table(run, scenario)
-        return lines
+        return lines + detail_table(run)
     lines = [
         "## 3. The paper's tables beside this run's",
         "",
@@ -56,8 +54,8 @@ def section_tables(run: Run) -> list[str]:
             "The paper's absolute times are MATLAB on its authors' computer; this run's are the "
             "harness's on the machine above: only the ratios compare. Times are milliseconds "
             'per NMPC step (the paper\'s "time per iteration"); RMS errors follow eq. 22 (Mx, My '
-            "in m, Mθ in "
-            'rad). "here" columns are this run\'s; rows below the RMS errors are measured only.'
+            'in m, Mθ in rad). "here" columns are this run\'s; what the paper does not have is in '
+            "the summary (section 1) and the last table here."
         ),
         "",
     ]
@@ -71,7 +69,7 @@ def section_tables(run: Run) -> list[str]:
     for scenario in run.scenarios:
         if run.ran(scenario) and not run.paper_tables_of(scenario):
             lines += measured_table(run, scenario)
-    return lines
+    return lines + detail_table(run)
 
 
 def _paper_rows(run: Run, table: dict[str, Any], scenario: str, settings: str) -> list[PaperRow]:
@@ -113,53 +111,76 @@ def _paper_rows(run: Run, table: dict[str, Any], scenario: str, settings: str) -
     ]
 
 
-def _measured_rows(
-    run: Run, scenario: str, settings: str
-) -> list[tuple[str, Callable[[str, Row], str]]]:
-    def col(name: str, fmt: Callable[[Any], str]) -> Callable[[str, Row], str]:
-        return lambda s, r: fmt(r[name])
-
-    def with_interval(metric: str, fmt: Callable[[Any, Any], str]) -> Callable[[str, Row], str]:
-        return lambda s, r: fmt(r[metric], run.interval(scenario, settings, s, metric))
-
-    def categories(s: str, r: Row) -> str:  # every step in exactly one, so they sum to steps
-        counts = " / ".join(fmt_int(r[c]) for c in CATEGORY_COLUMNS.values())
-        return f"{counts} of {fmt_int(r['steps'])}"
-
-    view = run.view(scenario, settings)
-    settle = float(run.params(scenario, settings)["settle_s"])
-    named = " / ".join(c.replace("_", " ") for c in CATEGORY_COLUMNS)
-    ended = outcome(run, scenario, settings)
-    return [
-        ("Median time / step (ms) [95% interval]", with_interval("time_median_s", fmt_ms_ci)),
-        ("p95 time / step (ms)", col("time_p95_s", fmt_ms)),
-        ("Shifted geometric mean time (ms)", col("time_shgeom_s", fmt_ms)),
-        ("First (cold) step (ms)", col("time_cold_s", fmt_ms)),
-        ("Median time ratio [95% interval]", with_interval("ratio_median", fmt_ratio_ci)),
-        ("Median time, solver's own clock (ms)", col("solver_time_median_s", fmt_ms)),
-        (
-            "Median time ratio, own clocks",
-            lambda s, r: fmt_ratio(run.ratio(scenario, settings, s, "ratio_solver_median")),
-        ),
-        ("Fixed per-call cost (ms)", col("call_cost_s", fmt_ms)),
-        ("Iterations / step, mean", col("iterations_mean", fmt_sig)),
-        ("Suboptimality (fraction), median", col("subopt_median", fmt_fraction)),
-        ("Suboptimality (fraction), max", col("subopt_max", fmt_fraction)),
-        (f"Steps {named}", categories),
-        *(
-            (
-                f"{view.rms_label(c)} from t = {settle:g} s",
-                tracking(col(SETTLED_PREFIX + c, fmt_rms)),
+def detail_table(run: Run) -> list[str]:
+    """What the summary and the paper's rows leave out, one row per scenario (at its main
+    settings) and solver: the time's spread and first step, the solver's own clock, the fixed
+    per-call cost, the iterations, every step's category, the tracking after the start-up
+    transient, how the run ended where one failed, and the build time."""
+    body = []
+    settled_head = set()
+    for scenario in run.scenarios:
+        settings = run.main_settings(scenario)
+        if settings is None:
+            continue
+        view = run.view(scenario, settings)
+        settle = float(run.params(scenario, settings)["settle_s"])
+        ended = outcome(run, scenario, settings)
+        for s in run.solvers:
+            r = run.row(scenario, settings, s)
+            if r is None:
+                continue
+            counts = " / ".join(fmt_int(r[c]) for c in CATEGORY_COLUMNS.values())
+            settled = tracking(
+                lambda _s, row, v=view: ", ".join(
+                    f"{v.symbol(c)} {fmt_rms(row.get(SETTLED_PREFIX + c))}" for c in v.tracked
+                )
             )
-            for c in view.tracked
-        ),
-        *(
-            (f"Largest breach, {view.limit_label(g)}", breach(run, scenario, settings, g))
-            for g in view.limits
-        ),
-        *([("Run", ended)] if any_failed(run, scenario, settings) else []),
-        ("Build time (s)", col("build_time_s", fmt_sig)),
+            settled_head.add(f"{settle:g}")
+            body.append(
+                [
+                    scenario + ("" if settings == "default" else f" ({settings})"),
+                    display_name(s),
+                    fmt_ms(r["time_p95_s"]),
+                    fmt_ms(r["time_shgeom_s"]),
+                    fmt_ms(r["time_cold_s"]),
+                    fmt_ms(r["solver_time_median_s"]),
+                    fmt_ms(r["call_cost_s"]),
+                    fmt_sig(r["iterations_mean"]),
+                    f"{counts} of {fmt_int(r['steps'])}",
+                    settled(s, r),
+                    ended(s, r),
+                    fmt_sig(r["build_time_s"]),
+                ]
+            )
+    if not body:
+        return []
+    named = " / ".join(c.replace("_", " ") for c in CATEGORY_COLUMNS)
+    after = " or ".join(sorted(settled_head)) or "?"
+    header = [
+        "scenario",
+        "solver",
+        "p95",
+        "shifted geo. mean",
+        "cold step",
+        "own clock",
+        "per call",
+        "iterations",
+        "steps by category",
+        f"RMS from t = {after} s",
+        "run",
+        "build (s)",
     ]
+    if all(row[10] == RUN_DONE for row in body):  # how each run ended: said where one failed
+        header.pop(10)
+        body = [row[:10] + row[11:] for row in body]
+    return md_table(
+        "Beyond the summary, per scenario and solver: times in ms (p95 and shifted geometric mean "
+        "of a step, its first, cold step, the median on the solver's own clock, the fixed cost of "
+        f"a call), iterations a step, the steps {named}, the RMS errors from t = {after} s (past "
+        "the start-up transient), how the run ended where one failed, and the build time in s.",
+        header,
+        body,
+    )
 
 
 def measured_table(run: Run, scenario: str) -> list[str]:
@@ -183,7 +204,6 @@ def measured_table(run: Run, scenario: str) -> list[str]:
         ("Average time / step (ms)", col("time_mean_s", fmt_ms)),
         ("Average time ratio", ratio("ratio_mean")),
         *((view.rms_label(c), tracking(col(f"rms_{c}", fmt_rms))) for c in view.tracked),
-        *_measured_rows(run, scenario, settings),
         ("Limits solved as", lambda s, r: run.formulation(scenario, settings, s)),
     ]
     body = [[label, *(fn(s, r) for s, r in rows_of.items())] for label, fn in spec]
@@ -196,10 +216,8 @@ def measured_table(run: Run, scenario: str) -> list[str]:
         else ""
     )
     return [
-        f"### Scenario {scenario} (model {view.model}): measured only",
-        "",
         (
-            "No table of the paper has this scenario. RMS errors of the model's tracked states "
+            f"Scenario {scenario} (model {view.model}): no table of the paper has it. RMS errors of the model's tracked states "
             f"({view.names(view.tracked)}) are summary.csv's, each in its state's unit. The "
             f"scenario's constraints are `{constraints}`{forms}."
         ),
@@ -208,7 +226,6 @@ def measured_table(run: Run, scenario: str) -> list[str]:
             f"Measured figures, scenario {where}.",
             ["figure", *(f"{display_name(s)} here" for s in rows_of)],
             body,
-            note=run.interval_note,
         ),
     ]
 
@@ -234,25 +251,23 @@ def side_by_side(run: Run, key: str, table: dict[str, Any], scenario: str) -> li
         for s in PAPER_SOLVERS:
             row += [paper_fn(s), measured(s, meas_fn)]
         body.append(row + [measured(s, meas_fn) for s in extra])
-    for label, meas_fn in _measured_rows(run, scenario, settings):
-        row = [label]
-        for s in PAPER_SOLVERS:
-            row += [DASH, measured(s, meas_fn)]
-        body.append(row + [measured(s, meas_fn) for s in extra])
     where = scenario + ("" if settings == "default" else f", settings {settings}")
     title = f"{table['title']}, beside scenario {where}."
     notes = []
     if not table["simulation"]:
         notes.append("The paper's figures here are the physical robot's; this run is a simulation.")
-    if run.params(scenario, settings)["weights"]:  # per-solver weights: the paper's own
+    weights = run.params(scenario, settings)["weights"]
+    if weights:  # per-solver weights: the paper's own, for its three methods
         notes.append("This scenario gives each method the paper's own weights (Table 3).")
+        others = [display_name(s) for s in run.solvers if s != "rcprop" and s not in weights]
+        if others:
+            notes.append(
+                f"The paper gave none to {', '.join(others)}: they run with the scenario's own "
+                "weights, RCPROP's."
+            )
     elif key in ("3", "4"):
         notes.append(
             "This scenario gives every solver the paper's RCPROP weights (the fair default); the "
             "paper gave IP and AS their own."
         )
-    return (
-        [f"### {table['title'].split(':')[0]}: scenario {scenario}", ""]
-        + ([" ".join(notes), ""] if notes else [])
-        + md_table(title, header, body, note=run.interval_note)
-    )
+    return md_table(title, header, body, note=" ".join(notes) or None)

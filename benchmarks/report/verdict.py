@@ -349,9 +349,10 @@ def _cold_max(run: Run, scenario: str, settings: str, solver: str) -> str:
     warm = _warm_max(run, scenario, settings, solver) / _warm_max(run, scenario, settings, "rcprop")
     if not math.isfinite(warm):
         return ""
-    which = {
-        0: "; neither max is a cold first step",
-        1: f"; the max of {cold[0]} is its cold first step",
-        2: "; both maxima are the runs' cold first steps",
-    }[len(cold)]
+    if len(cold) == 2:
+        which = "; both maxima are the runs' cold first steps"
+    elif cold:
+        which = f"; the max of {cold[0]} is its cold first step"
+    else:
+        which = "; neither max is a cold first step"
     return f"{which}, and over the warm steps (the second on) the max ratio is {fmt_ratio(warm)}"
