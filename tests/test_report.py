@@ -63,7 +63,7 @@ def test_markdown_has_every_section_and_table_in_order(markdown: str) -> None:
         "**Table 1: unconstrained eight-shaped trajectory (simulation), beside scenario eight",
         "**Scenario parameters",
         "**Solver options that differ from their defaults",
-        "**Where the paper is ambiguous or silent",
+        "Where the paper is ambiguous or silent, this run made",
     ):
         assert title in text
     assert f"Failed steps: rcprop on eight/{SETTINGS}: 1 of 20 (error 1)" in text

@@ -1,10 +1,10 @@
 """Section 6 of the report: what a simulation cannot reproduce of the paper's robot experiments,
-how noisy this machine's timings are, and the choices made where the paper is silent, with why.
+how noisy this machine's timings are, and where the choices made where the paper is silent are.
 """
 
 from __future__ import annotations
 
-from benchmarks.report.fmt import bullets, fmt_ratio, fmt_value, md_table, num
+from benchmarks.report.fmt import bullets, fmt_ratio, num
 from benchmarks.report.model import Run, plant_off_nominal
 from benchmarks.report.names import display_name
 
@@ -21,12 +21,15 @@ def section_limitations(run: Run) -> list[str]:
     # without the robot, the paper's times (the first noise item) compare with nothing here
     items = [_robot_item(run), *_model_items(run)] if robot else _model_items(run)
     items += noise if robot else noise[1:]
+    choices = run.meta.choices
+    if choices:
+        items.append(
+            f"Where the paper is ambiguous or silent, this run made {len(choices)} choices "
+            f"({', '.join(choices)}): their values are in the folder's `run.json` (`choices`), "
+            'each with its value and why in the repository\'s `docs/paper.md` ("Choices where '
+            'the paper is open").'
+        )
     lines += bullets(items)
-    lines += md_table(
-        "Where the paper is ambiguous or silent: what this run chose, and why.",
-        ["point", "chosen", "why"],
-        [[name, fmt_value(v["value"]), v["why"]] for name, v in run.meta.choices.items()],
-    )
     return lines
 
 

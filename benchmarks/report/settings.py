@@ -10,18 +10,13 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from benchmarks.report.fmt import (
     DASH,
     NOT_RECORDED,
     bullets,
     escaped,
-    fmt_ms,
-    fmt_sig,
     fmt_value,
     md_table,
-    num,
 )
 from benchmarks.report.model import Run, flatten
 from benchmarks.store.keys import value_text
@@ -38,7 +33,6 @@ def section_settings(run: Run) -> list[str]:
     lines += scenario_settings(run)
     lines += ["### Solver options that differ from their defaults", ""]
     lines += solver_options(run)
-    lines += timed_regions(run)
     blas = (
         f" BLAS/OpenMP pools seen during the sweep: {fmt_value(run.meta.timing_blas)}."
         if run.meta.timing_blas
@@ -47,44 +41,14 @@ def section_settings(run: Run) -> list[str]:
     lines += [
         (
             "How every step was timed (the timer, threads, garbage collection, rounds, blocks, "
-            "the probe, the intervals) is the repository's `docs/timing.md`, this run's figures "
-            "of it section 7; the choices the paper left open, with their reasons, are in "
-            f"section 6; every parameter of every run is in the folder's `run.json`.{blas}"
+            "the probe, the intervals) and what each solver's timed call holds is the "
+            "repository's `docs/timing.md`, this run's figures of it section 7 (the fixed cost "
+            "of a call, per run: section 3's last table); every parameter of every run is in "
+            f"the folder's `run.json`.{blas}"
         ),
         "",
     ]
     return lines
-
-
-def _median_of(run: Run, solver: str, column: str) -> float | None:
-    """The median over the scenarios of ``solver``'s summary ``column`` at each scenario's main
-    settings (the tables' closed loop; None: not recorded)."""
-    rows = [run.row(sc, run.main_settings(sc) or "", solver) for sc in run.scenarios]
-    values = [r[column] for r in rows if r is not None and num(r.get(column)) is not None]
-    return float(np.median(values)) if values else None
-
-
-def timed_regions(run: Run) -> list[str]:
-    """Per solver: its fixed per-call cost, and its median step on the harness's clock and on
-    its own (what each timed call holds: the repository's ``docs/timing.md``)."""
-    body = []
-    for name in run.solvers:
-        call = _median_of(run, name, "call_cost_s")
-        body.append(
-            [
-                name,
-                DASH if call is None else fmt_sig(call * 1e6),
-                fmt_ms(_median_of(run, name, "time_median_s")),
-                fmt_ms(_median_of(run, name, "solver_time_median_s")),
-            ]
-        )
-    return md_table(
-        "Per solver, the median over the scenarios' main settings of its fixed per-call cost "
-        "(a trivial step: at rest, the start already optimal) and of its median step, on the "
-        "harness's clock and on its own (CasADi's t_wall_total; none for the compiled loops).",
-        ["solver", "fixed per-call cost (µs)", "median step (ms)", "median step, own clock (ms)"],
-        body,
-    )
 
 
 def solver_options(run: Run) -> list[str]:
@@ -147,6 +111,9 @@ def _shared(run: Run, scenario: str) -> dict[str, str]:
 VARIES = "varies (setups below)"
 #: Parameters shown for every scenario even where they are the same in all: what a problem is.
 HEADLINE_KEYS = ("model", "T", "Np", "Nc", "constraints", "duration")
+#: Parameters the table leaves out: the column's own name, the step count (duration / T), the
+#: scenario's solver options (the options table shows those that differ from a default).
+_NOT_SHOWN = ("name", "n_steps", "solvers")
 #: Sweep keys of a study's twins: one setup runs replayed and in closed loop under them.
 _RUN_KEYS = ("replay", "suboptimality")
 
@@ -160,7 +127,8 @@ def scenario_settings(run: Run) -> list[str]:
         for s in run.scenarios
     )
     keys = list(dict.fromkeys(k for c in shared.values() for k in c if k not in _PROSE_KEYS))
-    keys = [k for k in keys if k != "name" and (k in HEADLINE_KEYS or _differs(shared, k))]
+    keys = [k for k in keys if k not in _NOT_SHOWN and (k in HEADLINE_KEYS or _differs(shared, k))]
+    keys = [k for k in keys if not k.startswith("solvers.")]  # the options table has them
     # what varies with the setups (a study's ways of running, a solver's rungs) the setups say
     keys = [
         k
