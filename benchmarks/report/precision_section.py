@@ -181,7 +181,8 @@ def _intro(frame: pd.DataFrame, errors: str = "RMS position errors") -> list[str
             "median time per replayed step against its median suboptimality (J − J_ref) / J_ref "
             "against the tight IPOPT reference, with whiskers to the p95 of each. Closed loop "
             f"stays the measure of tracking: its panel plots each setup's {errors} against its "
-            "median time."
+            "median time. Brackets in the tables are 95% intervals, as in the summary "
+            "(section 1)."
         ),
         "",
         "Rules, the same in every table, figure and ratio here:",
@@ -229,7 +230,7 @@ def _ci(row: object, lo: str, hi: str):
     return interval_of(row._asdict(), lo, hi)  # type: ignore[attr-defined]
 
 
-def _wp_table(title: str, wp: pd.DataFrame, note: str) -> list[str]:
+def _wp_table(title: str, wp: pd.DataFrame) -> list[str]:
     rows = [
         [
             display_name(r.solver),
@@ -245,7 +246,7 @@ def _wp_table(title: str, wp: pd.DataFrame, note: str) -> list[str]:
         for r in with_fit(wp).itertuples()
     ]
     header = ["solver", "setup", "median (ms)", "fitted (ms)", "p95 (ms)", "median subopt."]
-    return md_table(title, [*header, "p95 subopt.", "failed", "steps"], rows, note=note)
+    return md_table(title, [*header, "p95 subopt.", "failed", "steps"], rows)
 
 
 def _cl_table(title: str, cl: pd.DataFrame, run: Run, scenario: str) -> list[str]:
@@ -262,7 +263,7 @@ def _cl_table(title: str, cl: pd.DataFrame, run: Run, scenario: str) -> list[str
         for r in cl.to_dict("records")
     ]
     header = ["solver", "setup", "median (ms)", *(name for _, name in rms)]
-    return md_table(title, [*header, *CLOSED_LOOP_HEADER, "steps"], rows, note=run.interval_note)
+    return md_table(title, [*header, *CLOSED_LOOP_HEADER, "steps"], rows)
 
 
 #: Said instead of a diagram, the equal-accuracy lines and a profile where no replayed step has a
@@ -313,7 +314,6 @@ def section_precision(
                 f"Work-precision, {name}: per setup, over the replayed steps (fitted: the "
                 "monotone fit of the rules above)",
                 wp,
-                run.interval_note,
             )
             if not _measured(wp):
                 lines += [NO_ACCURACY_AXIS, ""]
