@@ -457,3 +457,25 @@ def test_a_folder_without_intervals_says_no_interval(small_results: Path, markdo
     line = verdict_line(Run(old, load_paper()), _claim("ipopt", "ratio_mean"))
     point = Run(old, load_paper()).ratio("eight", SETTINGS, "ipopt", "ratio_median")
     assert f"judged by the median ratio {point:.1f}×: no interval: not decided." in line
+
+
+@pytest.mark.parametrize(
+    ("cold", "words"),
+    [
+        ({"rcprop", "ipopt"}, "both maxima are the runs' cold first steps"),
+        ({"ipopt"}, "the max of IPOPT (IP) is its cold first step"),
+        (set(), "neither max is a cold first step"),
+    ],
+)
+def test_a_max_claim_says_which_maximum_is_the_cold_step(small_results, cold, words) -> None:
+    from benchmarks.report.verdict import _cold_max, _warm_max
+
+    res = ResultsFolder(small_results).read()
+    summary = res.summary.copy()
+    for solver in ("rcprop", "ipopt"):  # the cold step as long as the max, or shorter
+        i = summary.index[summary["solver"] == solver]
+        summary.loc[i, "time_cold_s"] = summary.loc[i, "time_max_s"] * (1 if solver in cold else 0.5)
+    run = Run(dataclasses.replace(res, summary=summary), load_paper())
+    text = _cold_max(run, "eight", SETTINGS, "ipopt")
+    warm = _warm_max(run, "eight", SETTINGS, "ipopt") / _warm_max(run, "eight", SETTINGS, "rcprop")
+    assert text == f"; {words}, and over the warm steps (the second on) the max ratio is {warm:.1f}"
