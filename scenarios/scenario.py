@@ -5,7 +5,8 @@ A scenario file is flat: the model it runs (``model = "NAME"``, default the pape
 optimal-control problem (the fields of :class:`~solvers.problem.spec.ProblemSpec` and the model's
 limits: ``T``, ``Np``, ``Nc``, ``Q``, ``Q0``, ``R``, ``constraints``, ``mu``, the robot's ``vmax`` ..
 ``anmax``, ``blocking``, ``terminal_penalty``, ``integrator``), the scenario's own keys (the fields of
-:class:`Scenario`), and two more tables:
+:class:`Scenario`; ``[plant]``, the plant's parameters apart from the controller's, is one of them:
+:mod:`scenarios.plant`), and two more tables:
 ``[solvers.NAME]`` holds options for one solver and ``[weights.NAME]`` gives one solver its own
 ``Q``/``Q0``/``R`` (only the paper's per-method-weights scenario uses it: there solvers get
 different problems, and the report says so). Every default and every check is declared once, on its
@@ -17,6 +18,7 @@ commented example.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import tomllib
@@ -26,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from scenarios import plant as plant_keys
 from scenarios.references import from_csv, is_file_reference
 from solvers.checks import check_value, checked, default_of
 from solvers.errors import ConfigError
@@ -47,9 +50,13 @@ class Scenario:
     ``reference`` (one of the model's references or a CSV file), ``period``
     (s), ``duration`` (s; 0: one period), ``q0`` initial state, ``suboptimality`` (solve each step
     again with the tight reference; off for long sweeps), and what makes the plant differ from
-    the controller's model: ``noise_std`` (Gaussian noise on the state the controller measures,
-    drawn from ``seed``, the same for every solver) and ``actuator_gain`` (the plant applies this
-    times the commanded input). ``replay``: empty for a closed loop; a solver's name to solve, instead,
+    the controller's model (:mod:`scenarios.plant`, every draw from ``seed``, the same for every
+    solver): ``noise_std`` and ``noise_bias`` (Gaussian noise and a bias on the state the
+    controller measures), ``actuator_gain`` (the plant applies this times the input), ``plant``
+    (the plant's physical parameters), ``delay`` (samples before an input reaches the plant),
+    ``plant_integrator`` and ``plant_substeps`` (how the plant integrates a sample) and
+    ``disturbance`` (bounds of a uniform draw added to the state each step). ``replay``: empty for
+    a closed loop; a solver's name to solve, instead,
     the recorded (state, reference window) sequence of that solver's closed loop on the same scenario
     (:mod:`benchmarks.harness.replay`): every solver then solves the same problems.
     """
@@ -64,9 +71,16 @@ class Scenario:
     duration: float = checked(0.0, ge=0, note="0: one period")
     q0: tuple[float, ...] = checked((-0.35, -0.2, 0.0, 0.0, 0.0, 0.0), size="nx")
     suboptimality: bool = checked(True)
+    # the plant keys (scenarios/plant.py, docs/robustness.md): every draw from ``seed``
     noise_std: tuple[float, ...] = checked((0.0,) * 6, size="nx", ge=0, plant=True)
-    actuator_gain: tuple[float, ...] = checked((1.0,) * 3, size="nu", plant=True)
-    seed: int = checked(0, ge=0)  # of the noise: the same sequence for every solver
+    noise_bias: tuple[float, ...] = checked((0.0,) * 6, size="nx", plant=True)
+    actuator_gain: Any = checked((1.0,) * 3, size="nu", plant=True)  # numbers or distributions
+    plant: dict[str, Any] = checked(factory=dict, plant=True)  # [plant]: the plant's parameters
+    delay: int = checked(0, ge=0, le=1000, plant=True, note="samples")
+    plant_integrator: str = checked("controller", choices=plant_keys.PLANT_INTEGRATORS, plant=True)
+    plant_substeps: int = checked(1, ge=1, le=1000, plant=True)
+    disturbance: tuple[float, ...] = checked((0.0,) * 6, size="nx", ge=0, plant=True)
+    seed: int = checked(0, ge=0)  # of every draw: the same for every solver
     replay: str = checked("")  # "": closed loop; a solver's name: replay its closed loop's states
     solvers: dict[str, dict[str, Any]] = field(default_factory=dict)
     weights: dict[str, dict[str, tuple[float, ...]]] = field(default_factory=dict)
@@ -91,13 +105,22 @@ class Scenario:
 
     @property
     def plant_off_nominal(self) -> bool:
-        """Whether the simulated plant differs from the controller's model (a plant field differs
-        from its default)."""
-        sizes = _sizes(self.model)
-        return any(
-            f.metadata.get("plant") and getattr(self, f.name) != _sized_default(f, sizes)
-            for f in dataclasses.fields(self)
-        )
+        """Whether the simulated plant differs from the controller's model."""
+        return bool(self.off_nominal_keys)
+
+    @property
+    def off_nominal_keys(self) -> list[str]:
+        """The plant fields that make the simulated plant differ from the controller's model: off
+        their default, or for those whose default means "as the controller" (``plant``,
+        ``actuator_gain``, ``plant_integrator``: :data:`scenarios.plant.NOMINAL`) with another
+        effect than the controller's."""
+        sizes, off = _sizes(self.model), []
+        for f in dataclasses.fields(self):
+            if f.name in plant_keys.NOMINAL:
+                off += [] if plant_keys.NOMINAL[f.name](self) else [f.name]
+            elif f.metadata.get("plant") and getattr(self, f.name) != _sized_default(f, sizes):
+                off.append(f.name)
+        return off
 
     def problem(self, solver: str | None = None) -> ProblemSpec:
         """The problem ``solver`` gets: the scenario's, with its own weights if ``[weights.solver]``,
@@ -127,6 +150,8 @@ class Scenario:
         d["duration"] = self.run_duration
         d["n_steps"] = self.n_steps
         d["plant_off_nominal"] = self.plant_off_nominal
+        d["plant_off_nominal_keys"] = self.off_nominal_keys
+        d["plant_drawn"] = plant_keys.drawn(self)
         return d
 
     def to_data(self) -> dict[str, Any]:
@@ -136,7 +161,7 @@ class Scenario:
         d.update(_problem_data(self.spec))
         d["solvers"] = {s: dict(o) for s, o in self.solvers.items()}
         d["weights"] = {s: dict(w) for s, w in self.weights.items()}
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+        return copy.deepcopy({k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()})
 
     # -- construction --------------------------------------------------------------------------
     @classmethod
@@ -159,7 +184,11 @@ class Scenario:
             for key, value in data.items():
                 if key == "model":
                     continue
-                if key in own:
+                if key == "plant":
+                    kw[key] = plant_keys.check_plant_table(value, info, parameters)
+                elif key == "actuator_gain":
+                    kw[key] = plant_keys.check_gain(value, own[key], sizes)
+                elif key in own:
                     kw[key] = check_value(key, value, own[key], sizes)
                 elif key in problem:
                     spec_kw[key] = check_value(key, value, problem[key], sizes)
@@ -191,6 +220,7 @@ class Scenario:
                 )
             for solver, opts in sc.solvers.items():
                 resolve_options(solver, opts)
+            plant_keys.plant_parameters(sc)  # a normal draw outside its parameter's range: one line
         except ConfigError as e:
             raise ConfigError(f"{where}: {e}") from None
         return sc
@@ -202,6 +232,8 @@ class Scenario:
             if key.startswith("model."):  # a parameter of the model
                 table = data["model"] if isinstance(data["model"], dict) else {"name": data["model"]}
                 data["model"] = {**table, key.split(".", 1)[1]: value}
+            elif key.startswith("plant."):  # a parameter of the plant
+                data["plant"] = {**data["plant"], key.split(".", 1)[1]: value}
             elif "." in key:
                 solver, opt = key.split(".", 1)
                 data.setdefault("solvers", {}).setdefault(solver, {})[opt] = value

@@ -9,7 +9,9 @@ heavy runs between two timed steps.
 
 A step whose solve raises or returns an unusable input is recorded as a failure (its time counts, its
 status says why) and the plant gets the first input of the warm start, i.e. the previous plan
-shifted (the usual fallback of a real controller). A run whose plant state becomes non-finite stops
+shifted (the usual fallback of a real controller). The plant is the scenario's
+(:mod:`benchmarks.harness.plant`: the controller's model unless its plant keys say otherwise), the
+step table's inputs those that reached it. A run whose plant state becomes non-finite stops
 there and is marked aborted; the steps before are kept.
 
 A scenario with ``replay`` set runs the same loop over another solver's recorded states instead of
@@ -31,6 +33,7 @@ import pandas as pd
 
 from benchmarks.harness import interrupts
 from benchmarks.harness.optimum import Optima
+from benchmarks.harness.plant import Plant
 from benchmarks.harness.replay import Recording, Replays
 from benchmarks.harness.step_table import assess, model_step_columns, step_rows
 from benchmarks.store.schema import ITERATION_COLUMNS
@@ -205,11 +208,8 @@ class Loop:
         self.mode = "replay" if self.rec else "closed_loop"
         self.refs = sc.reference_trajectory(self.n + self.Np + 1)
         self.q = np.array(sc.q0, dtype=float)
-        # the same noise sequence for every solver of the scenario: drawn up front from its seed
-        self.noise = np.random.default_rng(sc.seed).standard_normal(
-            (self.n, ocp.nx)
-        ) * np.asarray(sc.noise_std)
-        self.gain = np.asarray(sc.actuator_gain)
+        # the same plant and draws for every solver of the scenario: made up front from its seed
+        self.plant = Plant(sc, self.n)
         self.warm: np.ndarray | None = None
         self.returned: list[np.ndarray] = []
         self.inputs: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
@@ -224,7 +224,7 @@ class Loop:
         """Run the loop's steps up to (not including) ``stop``, each timed inline."""
         if self.failure is not None:
             return
-        sc, ocp, solver, rec = self.sc, self.ocp, self.solver, self.rec
+        ocp, solver, rec = self.ocp, self.solver, self.rec
         for j in range(self.steps_done, min(stop, self.n)):
             if self.ended:
                 break
@@ -234,13 +234,13 @@ class Loop:
                 q, meas, warm = rec.states[j], rec.meas[j], rec.warm(ocp, j)
             else:
                 q = self.q
-                meas = q + self.noise[j]
+                meas = self.plant.measure(j, q)
             res, ns = timed_solve(solver, meas, window, warm, ocp.spec.n_u)
             # ---- outside the timed region: only what the next step needs; rows after the
             # loop, so that as little as possible runs between two timed solves ----
             ok = res.success
             plan = res.u if ok else (warm if warm is not None else np.zeros(ocp.spec.n_u))
-            u_apply = plan[: ocp.nu]
+            u_apply = plan[: ocp.nu] if rec is not None else self.plant.actuate(plan[: ocp.nu])
             self.returned.append(res.u)
             self.inputs.append((meas, window, warm))
             trace = solver.trace_snapshot()
@@ -253,7 +253,7 @@ class Loop:
             if rec is not None:
                 continue
             self.warm = ocp.shift(plan)
-            self.q = ocp.model.plant_step(q, self.gain * u_apply, sc.spec.T, sc.spec.integrator)
+            self.q = self.plant.step(j, q, u_apply)
             if not np.all(np.isfinite(self.q)):
                 self.run_status = f"aborted: the plant state became non-finite after step {j}"
                 self.ended = True
