@@ -37,14 +37,16 @@ class RunKey(NamedTuple):
         return f"{self.scenario} {self.settings} {self.solver}"
 
 
-#: The prefix of an override of a model's physical parameter (``model.NAME``): a scenario key.
+#: The prefixes of an override of a model's physical parameter (``model.NAME``) and of the
+#: plant's (``plant.NAME``): scenario keys.
 MODEL_PREFIX = "model."
+PLANT_PREFIX = "plant."
 
 
 def option_owner(key: str) -> str | None:
     """The solver whose option an override ``key`` sets (``SOLVER.OPTION``), or None for a
-    scenario key (a model's parameter ``model.NAME`` included)."""
-    if key.startswith(MODEL_PREFIX):
+    scenario key (a model's or the plant's parameter, ``model.NAME``, ``plant.NAME``, included)."""
+    if key.startswith((MODEL_PREFIX, PLANT_PREFIX)):
         return None
     return key.split(".", 1)[0] if "." in key else None
 
