@@ -27,7 +27,12 @@ def sampled_steps(sc, ocp, ip):
 
 def robot_scenarios() -> list[str]:
     """The built-in scenarios of the paper's robot (each other model's are checked in its own
-    test file, tests/test_model_<name>.py)."""
+    test file, tests/test_model_<name>.py), without those that differ from another only in their
+    plant (``robust_*``: the same problem)."""
     from scenarios import load, scenario_names
 
-    return [n for n in scenario_names() if load(n).spec.model == "robot"]
+    return [
+        n
+        for n in scenario_names()
+        if load(n).spec.model == "robot" and not load(n).plant_off_nominal
+    ]
