@@ -1,8 +1,8 @@
-"""The simulated plant's mismatch with the controller's model: the plant keys' syntax, checks and draws.
+"""The simulated plant's mismatch with the controller's model: its keys' syntax, checks and draws.
 
 A scenario's plant is the controller's own model unless its plant keys (the
-:class:`~scenarios.scenario.Scenario` fields declared ``plant=True``) say otherwise; docs/robustness.md
-says what each models:
+:class:`~scenarios.scenario.Scenario` fields declared ``plant=True``) say otherwise;
+docs/robustness.md says what each models:
 
 - ``[plant]``: the plant's physical parameters apart from the controller's (``[model]``'s), each a
   number or a distribution (:func:`check_draw`), over the model's declared ``parameters``;
@@ -10,7 +10,8 @@ says what each models:
 - ``delay``: the input computed at step k reaches the plant at step ``k + delay``;
 - ``plant_integrator``, ``plant_substeps``: how the plant integrates the continuous model over a
   sample (``plant_substeps`` steps of ``T / plant_substeps``);
-- ``disturbance``: per step, a uniform draw in ``[-b, b]`` added to each state after the plant's step;
+- ``disturbance``: per step, a uniform draw in ``[-b, b]`` added to each state after the plant's
+  step;
 - ``noise_std``, ``noise_bias``: Gaussian noise and a constant bias on the measured state.
 
 Every random number comes from the scenario's ``seed`` alone, never from the solver or the
@@ -133,7 +134,8 @@ def check_plant_table(value: Any, info: ModelInfo, parameters: Any) -> dict[str,
         ConfigError: naming the key and, for an unknown one, the model's parameters.
     """
     if not isinstance(value, dict):
-        raise ConfigError(f"plant must be a table [plant] of the model's parameters, got {show(value)}")
+        got = show(value)
+        raise ConfigError(f"plant must be a table [plant] of the model's parameters, got {got}")
     fields = {f.name: f for f in info.parameter_fields}
     out: dict[str, Any] = {}
     for key, v in value.items():

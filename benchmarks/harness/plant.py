@@ -1,4 +1,4 @@
-"""The simulated plant of a closed loop: the controller's model, or the mismatch its scenario declares.
+"""The simulated plant of a closed loop: the controller's model, or the mismatch its scenario says.
 
 Built once per run from the scenario alone (:mod:`scenarios.plant` draws everything from its seed),
 so that every solver of a scenario meets the same plant. At each step ``j`` the loop measures the
