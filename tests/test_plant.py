@@ -115,6 +115,10 @@ def test_one_effect_switched_on_leaves_the_others_draws_alone():
     kicks = plant_keys.disturbances(noisy, 5)
     np.testing.assert_array_equal(kicks, plant_keys.disturbances(more, 5))
     np.testing.assert_array_equal(plant_keys.gains(noisy), plant_keys.gains(more))
+    # a longer run of the seed starts with the same steps
+    longer = plant_keys.measurement_offsets(noisy, 50)[:5]
+    np.testing.assert_array_equal(longer, plant_keys.measurement_offsets(noisy, 5))
+    np.testing.assert_array_equal(plant_keys.disturbances(noisy, 50)[:5], kicks)
 
 
 # -- the delay -------------------------------------------------------------------------------------
