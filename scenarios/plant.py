@@ -137,13 +137,14 @@ def check_plant_table(value: Any, info: ModelInfo, parameters: Any) -> dict[str,
         got = show(value)
         raise ConfigError(f"plant must be a table [plant] of the model's parameters, got {got}")
     fields = {f.name: f for f in info.parameter_fields}
+    nominal = dataclasses.asdict(parameters)
     out: dict[str, Any] = {}
     for key, v in value.items():
         if key not in fields:
             valid = f"valid: {', '.join(fields)}" if fields else "it has no parameters"
             raise ConfigError(f"unknown parameter plant.{key} of model {info.name!r} ({valid})")
         out[key] = check_draw(f"plant.{key}", v)
-        for x in _ends(out[key], getattr(parameters, key)):
+        for x in _ends(out[key], nominal[key]):
             check_value(f"plant.{key}", x, fields[key])
     return out
 
@@ -173,11 +174,12 @@ def plant_parameters(sc: Scenario) -> Any:
         ConfigError: a normal draw outside the parameter's range, naming the seed.
     """
     ctrl = sc.spec.parameters
+    nominal = dataclasses.asdict(ctrl)
     fields = {f.name: (i, f) for i, f in enumerate(sc.model.parameter_fields)}
     drawn = {}
     for key, spec in sc.plant.items():
         i, f = fields[key]
-        x = draw(spec, getattr(ctrl, key), _rng(sc.seed, _PARAMETER, i))
+        x = draw(spec, nominal[key], _rng(sc.seed, _PARAMETER, i))
         try:
             drawn[key] = check_value(f"plant.{key}", x, f)
         except ConfigError as e:
@@ -228,8 +230,8 @@ def drawn(sc: Scenario) -> dict[str, Any]:
     ``parameters``) and the actuator gains where a distribution gives them; empty otherwise."""
     out: dict[str, Any] = {}
     if sc.plant:
-        p = plant_parameters(sc)
-        out["parameters"] = {k: getattr(p, k) for k in sc.plant}
+        p = dataclasses.asdict(plant_parameters(sc))
+        out["parameters"] = {k: p[k] for k in sc.plant}
     g = sc.actuator_gain
     if isinstance(g, dict) or any(isinstance(s, dict) for s in g):
         out["actuator_gain"] = gains(sc).tolist()
