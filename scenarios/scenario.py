@@ -114,13 +114,14 @@ class Scenario:
         their default, or for those whose default means "as the controller" (``plant``,
         ``actuator_gain``, ``plant_integrator``: :data:`scenarios.plant.NOMINAL`) with another
         effect than the controller's."""
-        sizes, off = _sizes(self.model), []
-        for f in dataclasses.fields(self):
+        sizes = _sizes(self.model)
+
+        def off(f: dataclasses.Field) -> bool:
             if f.name in plant_keys.NOMINAL:
-                off += [] if plant_keys.NOMINAL[f.name](self) else [f.name]
-            elif f.metadata.get("plant") and getattr(self, f.name) != _sized_default(f, sizes):
-                off.append(f.name)
-        return off
+                return not plant_keys.NOMINAL[f.name](self)
+            return getattr(self, f.name) != _sized_default(f, sizes)
+
+        return [f.name for f in dataclasses.fields(self) if f.metadata.get("plant") and off(f)]
 
     def problem(self, solver: str | None = None) -> ProblemSpec:
         """The problem ``solver`` gets: the scenario's, with its own weights if ``[weights.solver]``,
