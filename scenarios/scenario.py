@@ -5,7 +5,8 @@ A scenario file is flat: the model it runs (``model = "NAME"``, default the pape
 optimal-control problem (the fields of :class:`~solvers.problem.spec.ProblemSpec` and the model's
 limits: ``T``, ``Np``, ``Nc``, ``Q``, ``Q0``, ``R``, ``constraints``, ``mu``, the robot's ``vmax`` ..
 ``anmax``, ``blocking``, ``terminal_penalty``, ``integrator``), the scenario's own keys (the fields of
-:class:`Scenario`), and two more tables:
+:class:`Scenario`; ``[plant]``, the plant's parameters apart from the controller's, is one of them:
+:mod:`scenarios.plant`), and two more tables:
 ``[solvers.NAME]`` holds options for one solver and ``[weights.NAME]`` gives one solver its own
 ``Q``/``Q0``/``R`` (only the paper's per-method-weights scenario uses it: there solvers get
 different problems, and the report says so). Every default and every check is declared once, on its
@@ -17,6 +18,7 @@ commented example.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import tomllib
@@ -26,17 +28,21 @@ from typing import Any
 
 import numpy as np
 
+from scenarios import plant as plant_keys
 from scenarios.references import from_csv, is_file_reference
+from scenarios.tables import check_model as _check_model
+from scenarios.tables import check_reference as _check_reference
+from scenarios.tables import check_solvers as _check_solvers
+from scenarios.tables import check_weights as _check_weights
 from solvers.checks import check_value, checked, default_of
 from solvers.errors import ConfigError
-from solvers.problem.library import DEFAULT_MODEL, model_class
+from solvers.problem.library import DEFAULT_MODEL
 from solvers.problem.model import ModelInfo
 from solvers.problem.spec import ProblemSpec
 from solvers.registry import resolve_options, solver_class
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 
-_WEIGHT_KEYS = ("Q", "Q0", "R")
 
 
 @dataclass(frozen=True)
@@ -47,9 +53,13 @@ class Scenario:
     ``reference`` (one of the model's references or a CSV file), ``period``
     (s), ``duration`` (s; 0: one period), ``q0`` initial state, ``suboptimality`` (solve each step
     again with the tight reference; off for long sweeps), and what makes the plant differ from
-    the controller's model: ``noise_std`` (Gaussian noise on the state the controller measures,
-    drawn from ``seed``, the same for every solver) and ``actuator_gain`` (the plant applies this
-    times the commanded input). ``replay``: empty for a closed loop; a solver's name to solve, instead,
+    the controller's model (:mod:`scenarios.plant`, every draw from ``seed``, the same for every
+    solver): ``noise_std`` and ``noise_bias`` (Gaussian noise and a bias on the state the
+    controller measures), ``actuator_gain`` (the plant applies this times the input), ``plant``
+    (the plant's physical parameters), ``delay`` (samples before an input reaches the plant),
+    ``plant_integrator`` and ``plant_substeps`` (how the plant integrates a sample) and
+    ``disturbance`` (bounds of a uniform draw added to the state each step). ``replay``: empty for
+    a closed loop; a solver's name to solve, instead,
     the recorded (state, reference window) sequence of that solver's closed loop on the same scenario
     (:mod:`benchmarks.harness.replay`): every solver then solves the same problems. How tracking is
     judged: ``settle_s``, the seconds from the start that the settled RMS errors leave out (the
@@ -67,9 +77,16 @@ class Scenario:
     duration: float = checked(0.0, ge=0, note="0: one period")
     q0: tuple[float, ...] = checked((-0.35, -0.2, 0.0, 0.0, 0.0, 0.0), size="nx")
     suboptimality: bool = checked(True)
+    # the plant keys (scenarios/plant.py, docs/robustness.md): every draw from ``seed``
     noise_std: tuple[float, ...] = checked((0.0,) * 6, size="nx", ge=0, plant=True)
-    actuator_gain: tuple[float, ...] = checked((1.0,) * 3, size="nu", plant=True)
-    seed: int = checked(0, ge=0)  # of the noise: the same sequence for every solver
+    noise_bias: tuple[float, ...] = checked((0.0,) * 6, size="nx", plant=True)
+    actuator_gain: Any = checked((1.0,) * 3, size="nu", plant=True)  # numbers or distributions
+    plant: dict[str, Any] = checked(factory=dict, plant=True)  # [plant]: the plant's parameters
+    delay: int = checked(0, ge=0, le=1000, plant=True, note="samples")
+    plant_integrator: str = checked("controller", choices=plant_keys.PLANT_INTEGRATORS, plant=True)
+    plant_substeps: int = checked(1, ge=1, le=1000, plant=True)
+    disturbance: tuple[float, ...] = checked((0.0,) * 6, size="nx", ge=0, plant=True)
+    seed: int = checked(0, ge=0)  # of every draw: the same for every solver
     replay: str = checked("")  # "": closed loop; a solver's name: replay its closed loop's states
     settle_s: float = checked(0.0, ge=0)  # s: rms_settled_<state> leaves out t < settle_s
     lost_track: tuple[float, ...] = checked((0.0,) * 6, size="nx", ge=0, note="0: no bound")
@@ -96,13 +113,23 @@ class Scenario:
 
     @property
     def plant_off_nominal(self) -> bool:
-        """Whether the simulated plant differs from the controller's model (a plant field differs
-        from its default)."""
+        """Whether the simulated plant differs from the controller's model."""
+        return bool(self.off_nominal_keys)
+
+    @property
+    def off_nominal_keys(self) -> list[str]:
+        """The plant fields that make the simulated plant differ from the controller's model: off
+        their default, or for those whose default means "as the controller" (``plant``,
+        ``actuator_gain``, ``plant_integrator``: :data:`scenarios.plant.NOMINAL`) with another
+        effect than the controller's."""
         sizes = _sizes(self.model)
-        return any(
-            f.metadata.get("plant") and getattr(self, f.name) != _sized_default(f, sizes)
-            for f in dataclasses.fields(self)
-        )
+
+        def off(f: dataclasses.Field) -> bool:
+            if f.name in plant_keys.NOMINAL:
+                return not plant_keys.NOMINAL[f.name](self)
+            return getattr(self, f.name) != _sized_default(f, sizes)
+
+        return [f.name for f in dataclasses.fields(self) if f.metadata.get("plant") and off(f)]
 
     def track_bounds(self) -> np.ndarray:
         """The bound ``lost_track`` puts on each state's tracking error, in the state's unit;
@@ -146,6 +173,8 @@ class Scenario:
         d["duration"] = self.run_duration
         d["n_steps"] = self.n_steps
         d["plant_off_nominal"] = self.plant_off_nominal
+        d["plant_off_nominal_keys"] = self.off_nominal_keys
+        d["plant_drawn"] = plant_keys.drawn(self)
         return d
 
     def to_data(self) -> dict[str, Any]:
@@ -155,7 +184,7 @@ class Scenario:
         d.update(_problem_data(self.spec))
         d["solvers"] = {s: dict(o) for s, o in self.solvers.items()}
         d["weights"] = {s: dict(w) for s, w in self.weights.items()}
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+        return copy.deepcopy({k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()})
 
     # -- construction --------------------------------------------------------------------------
     @classmethod
@@ -178,7 +207,11 @@ class Scenario:
             for key, value in data.items():
                 if key == "model":
                     continue
-                if key in own:
+                if key == "plant":
+                    kw[key] = plant_keys.check_plant_table(value, info, parameters)
+                elif key == "actuator_gain":
+                    kw[key] = plant_keys.check_gain(value, own[key], sizes)
+                elif key in own:
                     kw[key] = check_value(key, value, own[key], sizes)
                 elif key in problem:
                     spec_kw[key] = check_value(key, value, problem[key], sizes)
@@ -211,6 +244,7 @@ class Scenario:
                 )
             for solver, opts in sc.solvers.items():
                 resolve_options(solver, opts)
+            plant_keys.plant_parameters(sc)  # a normal draw outside its parameter's range: one line
         except ConfigError as e:
             raise ConfigError(f"{where}: {e}") from None
         return sc
@@ -222,6 +256,8 @@ class Scenario:
             if key.startswith("model."):  # a parameter of the model
                 table = data["model"] if isinstance(data["model"], dict) else {"name": data["model"]}
                 data["model"] = {**table, key.split(".", 1)[1]: value}
+            elif key.startswith("plant."):  # a parameter of the plant
+                data["plant"] = {**data["plant"], key.split(".", 1)[1]: value}
             elif "." in key:
                 solver, opt = key.split(".", 1)
                 data.setdefault("solvers", {}).setdefault(solver, {})[opt] = value
@@ -291,68 +327,6 @@ def _model_defaults(info: ModelInfo) -> dict[str, Any]:
     if "eight" not in info.references:
         out["reference"] = info.references[0]
     return {**out, **info.defaults}
-
-
-def _check_model(value: Any) -> tuple[Any, Any]:
-    """The model class a scenario's ``model`` names, and its parameters (``[model]`` table:
-    ``name`` and the parameters to set; ``model = "NAME"``: the nominal ones)."""
-    table = dict(value) if isinstance(value, dict) else {"name": value}
-    name = table.pop("name", DEFAULT_MODEL)
-    if not isinstance(name, str):
-        raise ConfigError(f"model must be a model's name or a [model] table, got {value!r}")
-    cls = model_class(name)
-    fields = {f.name: f for f in cls.info.parameter_fields}
-    kw = {}
-    for key, v in table.items():
-        if key not in fields:
-            valid = ", ".join(["name", *fields]) if fields else "name (it has no parameters)"
-            raise ConfigError(f"unknown key model.{key} of model {name!r}; valid: {valid}")
-        kw[key] = check_value(f"model.{key}", v, fields[key])
-    return cls, cls.info.parameters(**kw)
-
-
-def _check_reference(info: ModelInfo, value: Any) -> str:
-    if not isinstance(value, str):
-        raise ConfigError(f"reference must be a string, got {value!r}")
-    if is_file_reference(value):
-        path = str(Path(value).resolve())  # a file's own relative path was resolved by load()
-        from_csv(path, np.zeros(1), info.state_names)  # exists, has the columns: raises otherwise
-        return path
-    if value not in info.references:
-        raise ConfigError(
-            f"reference must be {' | '.join(info.references)} | a .csv file, got {value!r}"
-        )
-    return value
-
-
-def _check_solvers(value: Any) -> dict[str, dict[str, Any]]:
-    if not isinstance(value, dict) or not all(isinstance(v, dict) for v in value.values()):
-        raise ConfigError(f"solvers must be a table of tables [solvers.NAME], got {value!r}")
-    for solver in value:
-        try:
-            solver_class(solver)
-        except ConfigError as e:
-            raise ConfigError(f"solvers.{solver}: {e}") from None
-    return {s: dict(o) for s, o in value.items()}
-
-
-def _check_weights(
-    value: Any, problem: dict[str, dataclasses.Field], sizes: dict[str, int]
-) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise ConfigError(f"weights must be a table of tables [weights.NAME], got {value!r}")
-    out = {}
-    for solver, w in value.items():
-        try:
-            solver_class(solver)
-        except ConfigError as e:
-            raise ConfigError(f"weights.{solver}: {e}") from None
-        if not isinstance(w, dict) or set(w) - set(_WEIGHT_KEYS):
-            raise ConfigError(f"weights.{solver} may hold only Q, Q0, R")
-        out[solver] = {
-            k: check_value(f"weights.{solver}.{k}", v, problem[k], sizes) for k, v in w.items()
-        }
-    return out
 
 
 # -- files -------------------------------------------------------------------------------------

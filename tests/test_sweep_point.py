@@ -98,12 +98,12 @@ def test_the_reproduction_runs_resumes_and_reports_the_description(tmp_path, mon
     code, md, err = _cli(["report", out, "--print-markdown"])
     assert code == 0, err
     lines = md.splitlines()
-    i = lines.index("**Scenario eight: parameters that vary between settings.**")
+    i = lines.index("**Setups of eight: each sweep point once, and how it ran.**")
     assert lines[i + 2 : i + 6] == [
-        "| settings | description |",
-        "| --- | --- |",
-        f"| {A_B} | a;b |",
-        f"| {C} | c |",
+        "| setup | duration | description | ran |",
+        "| --- | --- | --- | --- |",
+        f"| {A_B} | 0.5 | a;b | closed loop |",
+        f"| {C} | 0.5 | c | closed loop |",
     ]
     # the sweep figure: the description on its axis as the labels spell it, drawn
     from benchmarks.report import canvas
@@ -172,10 +172,10 @@ def test_a_text_value_with_the_labels_syntax_round_trips(tmp_path) -> None:
     code, md, err = _cli(["report", out, "--print-markdown"])
     assert code == 0, err
     lines = md.splitlines()
-    i = lines.index("**Scenario eight: parameters that vary between settings.**")
+    i = lines.index("**Setups of eight: each sweep point once, and how it ran.**")
     assert lines[i + 4 : i + 6] == [
-        f"| {nasty.label} | {NASTY} |",
-        "| duration=0.2;description=plain | plain |",
+        f"| {nasty.label} | 0.2 | {NASTY} | closed loop |",
+        "| duration=0.2;description=plain | 0.2 | plain | closed loop |",
     ]
 
 

@@ -19,7 +19,7 @@ from benchmarks.report.fmt import (
     md_table,
 )
 from benchmarks.report.model import Run, flatten
-from benchmarks.store.keys import value_text
+from benchmarks.store.keys import option_owner, value_text
 
 #: Parameters printed as text above the scenario table rather than in a cell of it.
 _PROSE_KEYS = ("title", "description")
@@ -169,29 +169,44 @@ def _ways(point: Any) -> str:
     return "closed loop"
 
 
-def _setup_rows(run: Run, scenario: str) -> list[list[str]]:
+def _scenario_keys(run: Run, scenario: str) -> list[str]:
+    """The scenario keys (no solver's option, no run key) the sweep points of ``scenario`` set."""
+    keys = [k for s in run.settings_of(scenario) for k in run.point(s)]
+    return [k for k in dict.fromkeys(keys) if option_owner(k) is None and k not in _RUN_KEYS]
+
+
+def _setup_rows(run: Run, scenario: str) -> tuple[list[str], list[list[str]]]:
+    """The setups table of ``scenario``: its header (the setup, each scenario key its points set,
+    how it ran) and a row per setup."""
+    keys = _scenario_keys(run, scenario)
     ways: dict[str, list[str]] = {}
+    values: dict[str, list[str]] = {}
     for settings in run.settings_of(scenario):
-        way = _ways(run.point(settings))
-        ways.setdefault(setup_of(run.point(settings)), [])
-        if way not in ways[setup_of(run.point(settings))]:
-            ways[setup_of(run.point(settings))].append(way)
-    return [[setup, ", ".join(w)] for setup, w in ways.items()]
+        point = run.point(settings)
+        setup = setup_of(point)
+        values.setdefault(setup, [fmt_value(point[k]) if k in point else "" for k in keys])
+        ways.setdefault(setup, [])
+        if _ways(point) not in ways[setup]:
+            ways[setup].append(_ways(point))
+    rows = [[setup, *values[setup], ", ".join(w)] for setup, w in ways.items()]
+    return ["setup", *keys, "ran"], rows
 
 
 def _setups(run: Run) -> list[str]:
-    """One row per setup of a scenario, with the ways it ran; one table for the scenarios whose
-    setups are the same; nothing where every scenario has the default setup alone."""
+    """One row per setup of a scenario, with the scenario keys it sets and the ways it ran; one
+    table for the scenarios whose setups are the same; nothing where every scenario has the
+    default setup alone."""
     tables: dict[tuple[tuple[str, ...], ...], list[str]] = {}
     for scenario in run.scenarios:
-        rows = _setup_rows(run, scenario)
+        header, rows = _setup_rows(run, scenario)
         if rows != [["default", "closed loop"]]:
-            tables.setdefault(tuple(tuple(r) for r in rows), []).append(scenario)
+            key = (tuple(header), *(tuple(r) for r in rows))
+            tables.setdefault(key, []).append(scenario)
     lines: list[str] = []
-    for rows, scenarios in tables.items():
+    for (header, *rows), scenarios in tables.items():
         lines += md_table(
             f"Setups of {', '.join(scenarios)}: each sweep point once, and how it ran.",
-            ["setup", "ran"],
+            list(header),
             [list(r) for r in rows],
         )
     return lines
