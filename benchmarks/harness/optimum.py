@@ -66,10 +66,11 @@ class Newton:
 
     def __init__(self, ocp: OCP) -> None:
         from solvers.compiled.ccall import function_address
-        from solvers.compiled.codegen import hessian_function, load_cost_grad, load_cost_grad_hess
+        from solvers.compiled.codegen import hessian_function, load_cost_grad_hess
+        from solvers.compiled.cost_stages import load_fg
 
         self.ocp = ocp
-        self._lib, fn = load_cost_grad(ocp.cost_grad)  # RCPROP's C: compiled once, cached
+        self._lib, fn = load_fg(ocp)  # RCPROP's C (its default form): compiled once, cached
         self._fg = function_address(fn)
         # the exact Hessian's C where it is small (0: by differences of the gradient)
         self._hess_lib, self._fh = None, 0

@@ -2,7 +2,9 @@
 
 RCPROP's compiled loop calls the result through a function pointer ``double f(w, p, g)`` (returns
 ``J``, writes ``dJ/dw`` into ``g``), so with ``rcprop.gradient = "codegen"`` it evaluates exactly the
-CasADi expression IPOPT and the SQP solver evaluate, with no Python between iterations.
+CasADi expression IPOPT and the SQP solver evaluate, with no Python between iterations. This is
+the flat form, one function without loops; :mod:`solvers.compiled.cost_stages` writes the same
+function stage by stage, whose C stays small at long horizons (RCPROP's option ``expression``).
 
 The Gauss-Newton backends (:mod:`solvers.compiled.gauss_newton`) call ``double fr(w, p, r, J)`` instead
 (:func:`load_residual_jacobian`): returns ``J = 1/2 ||r||^2``, writes the residual vector ``r`` and

@@ -1,16 +1,16 @@
 """Gradient descent with Armijo backtracking (``gd``) and Nesterov's accelerated gradient (``nesterov``).
 
 A first-order baseline in RCPROP's own call path: the shared CasADi problem's cost and gradient as
-generated C (:func:`solvers.compiled.codegen.load_cost_grad`, the same library RCPROP calls), a numba loop
-calling it through a function pointer (:mod:`solvers.compiled.first_order_kernel`), the same timer. It asks
-what RCPROP's sign-based steps buy over the plainest gradient method with a line search: each
-iteration steps ``-t g`` from the iterate (``accel = "none"``) or from Nesterov's extrapolated point
-(``accel = "nesterov"``, with function-value restart), ``t`` found by Armijo backtracking
-(``c1 = 1e-4``, halving; after an iteration whose first trial passed, the next one first tries
-twice that step). Penalties only (``hard_constraints = False``), as RCPROP. One set of defaults for
-every scenario. With a tight ``tol`` a solve can end STALLED at the optimum: below ``max|g|`` of
-about 1e-8 on ``eight`` the cost no longer resolves a gradient step (see
-:mod:`solvers.compiled.first_order_kernel`).
+generated C (:func:`solvers.compiled.cost_stages.load_fg`, the same library RCPROP calls, in the
+form its ``expression`` option chooses), a numba loop calling it through a function pointer
+(:mod:`solvers.compiled.first_order_kernel`), the same timer. It asks what RCPROP's sign-based steps
+buy over the plainest gradient method with a line search: each iteration steps ``-t g`` from the
+iterate (``accel = "none"``) or from Nesterov's extrapolated point (``accel = "nesterov"``, with
+function-value restart), ``t`` found by Armijo backtracking (``c1 = 1e-4``, halving; after an
+iteration whose first trial passed, the next one first tries twice that step). Penalties only
+(``hard_constraints = False``), as RCPROP. One set of defaults for every scenario. With a tight
+``tol`` a solve can end STALLED at the optimum: below ``max|g|`` of about 1e-8 on ``eight`` the cost
+no longer resolves a gradient step (see :mod:`solvers.compiled.first_order_kernel`).
 
 Iterations: one accepted step each, each trial costing one cost-and-gradient evaluation, after one
 evaluation at the warm start (Nesterov: one more per iteration, at the extrapolated point). The
@@ -32,7 +32,13 @@ import numpy as np
 
 from solvers.base import SolverInfo, Status
 from solvers.checks import checked
-from solvers.compiled.loop import TIMED_REGION, CompiledLoop, KernelSetup, exit_statuses
+from solvers.compiled.loop import (
+    EXPRESSIONS,
+    TIMED_REGION,
+    CompiledLoop,
+    KernelSetup,
+    exit_statuses,
+)
 
 #: Armijo's sufficient-decrease constant (as solvers.compiled.gauss_newton).
 C1 = 1e-4
@@ -60,6 +66,9 @@ class GradientDescentOptions:
     max_ls: int = checked(40, ge=0)  # halvings per iteration before STALLED (as gauss_newton)
     # none | nesterov (Nesterov's momentum with function-value restart)
     accel: str = checked("none", choices=ACCELS)
+    # the form of the generated C, as rcprop's: flat, stagewise (C of one stage and a loop over
+    # the stages), auto (flat up to FLAT_MAX_INSTRUCTIONS instructions)
+    expression: str = checked("auto", choices=EXPRESSIONS)
 
 
 @dataclass(frozen=True)
@@ -100,10 +109,10 @@ class GradientDescent(CompiledLoop):
         ocp, o = self.ocp, self.options
         require_penalties(self.info.name, ocp)
         from solvers.compiled.ccall import function_address
-        from solvers.compiled.codegen import load_cost_grad
+        from solvers.compiled.cost_stages import load_fg
         from solvers.compiled.first_order_kernel import O_MAX_ITER, TRACE_COLS, fo_entry, fo_solve
 
-        lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with the backend
+        lib, fn = load_fg(ocp, o["expression"])  # the library stays loaded with the backend
         opt = np.array(
             [
                 o["max_iter"],

@@ -27,6 +27,10 @@ TIMED_REGION = (
     "code; the trace array is read after the timer"
 )
 
+#: The values of the ``expression`` option of the loops on the cost and gradient: the form of its
+#: generated C (:func:`solvers.compiled.cost_stages.expression_form`).
+EXPRESSIONS = ("auto", "flat", "stagewise")
+
 
 @dataclass(frozen=True)
 class KernelSetup:

@@ -3,8 +3,8 @@ backend).
 
 It minimises the shared single-shooting cost ``J(w)`` of a problem without hard constraints (eq. 4,
 or eq. 16 with its exterior penalties) and calls the same generated C of the cost and its exact
-gradient as RCPROP (``double fg(w, p, g)``, :func:`solvers.compiled.codegen.load_cost_grad`) through a
-function pointer, in a numba loop. Each iteration:
+gradient as RCPROP (``double fg(w, p, g)``, :func:`solvers.compiled.cost_stages.load_fg`, in
+RCPROP's default form) through a function pointer, in a numba loop. Each iteration:
 
 1. the Hessian: exact, from the generated C of the cost's Hessian (``double fh(w, p, g, H)``,
    :func:`solvers.compiled.codegen.load_cost_grad_hess`) where the problem is small enough for it

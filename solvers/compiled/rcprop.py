@@ -6,6 +6,15 @@ CPython. Two interchangeable gradients (option ``gradient``): the shared CasADi 
 and gradient as generated C (:mod:`solvers.compiled.codegen`, the default), or the hand-written costate
 recursion of :mod:`solvers.problem.adjoint`, which ``tests/test_gradient.py`` proves equal to it.
 
+The generated C comes in two forms of the same function ``double f(w, p, g)`` (option
+``expression``): ``"flat"``, one expression of the whole horizon and its gradient, without loops
+(:func:`solvers.compiled.codegen.c_source`), whose compile time grows faster than the horizon
+and the model; ``"stagewise"``, the C of one stage's step, cost and vector-Jacobian product and a
+loop over the stages with a backward pass of costates (:mod:`solvers.compiled.cost_stages`), the
+same size at every horizon; ``"auto"`` (the default), flat up to
+:data:`~solvers.compiled.cost_stages.FLAT_MAX_INSTRUCTIONS` instructions of the flat form (the
+paper's problems), stage-wise beyond.
+
 Choices where the paper is open (docs/paper.md#choices-where-the-paper-is-open), each an option:
 
 - convergence test ``max |g| <= delta`` (the paper prints ``max(dH/du) <= delta``);
@@ -43,7 +52,13 @@ import numpy as np
 
 from solvers.base import SolverInfo, Status
 from solvers.checks import checked
-from solvers.compiled.loop import TIMED_REGION, CompiledLoop, KernelSetup, exit_statuses
+from solvers.compiled.loop import (
+    EXPRESSIONS,
+    TIMED_REGION,
+    CompiledLoop,
+    KernelSetup,
+    exit_statuses,
+)
 from solvers.errors import ConfigError
 
 
@@ -72,6 +87,10 @@ class RcpropOptions:
     # codegen: the shared CasADi problem's cost and gradient as generated C (needs a C
     # compiler); handwritten: the costate recursion of solvers.problem.adjoint, tested equal to it
     gradient: str = checked("codegen", choices=("codegen", "handwritten"))
+    # the form of the generated C (gradient = codegen): flat (one expression of the whole
+    # horizon), stagewise (C of one stage, a loop over the stages and their costates: its size
+    # independent of the horizon), auto (flat up to FLAT_MAX_INSTRUCTIONS instructions)
+    expression: str = checked("auto", choices=EXPRESSIONS)
 
 
 @dataclass(frozen=True)
@@ -140,9 +159,9 @@ class Rprop(CompiledLoop):
             else (rprop_solve, rprop_entry)
         )
         if o["gradient"] == "codegen":
-            from solvers.compiled.codegen import load_cost_grad
+            from solvers.compiled.cost_stages import load_fg
 
-            lib, fn = load_cost_grad(ocp.cost_grad)  # the library stays loaded with the backend
+            lib, fn = load_fg(ocp, o["expression"])  # the library stays loaded with the backend
             prm = None
         else:
             lib, fn = None, cost_grad_ptr.ctypes
@@ -179,8 +198,15 @@ class Rprop(CompiledLoop):
 
     @classmethod
     def check_problem(cls, spec: Any, options: Mapping[str, Any]) -> None:
-        """The hand-written costate gradient is the robot's own (eq. 9-11, 17-18)."""
-        if options.get("gradient") == "handwritten" and not spec.system.info.handwritten_gradient:
+        """The hand-written costate gradient is the robot's own (eq. 9-11, 17-18), and has no
+        generated C whose form ``expression`` would choose."""
+        handwritten = options.get("gradient") == "handwritten"
+        if handwritten and options.get("expression", "auto") != "auto":
+            raise ConfigError(
+                f"{cls.info.name}.expression={options['expression']}: the form of the generated "
+                "C; gradient = handwritten has none (use gradient = codegen)"
+            )
+        if handwritten and not spec.system.info.handwritten_gradient:
             raise ConfigError(
                 f"{cls.info.name}.gradient=handwritten: the hand-written costate gradient is the "
                 f"robot's own; model {spec.model!r} has none (use gradient = codegen)"
