@@ -56,6 +56,24 @@ def quiet_stdout():
             os.close(saved)
 
 
+#: The most work ``shooting = "auto"`` gives single shooting (IPOPT): free inputs times the
+#: instructions of the flat cost and gradient. CasADi builds the exact Hessian of the Lagrangian
+#: in about one sweep of the cost's expression per free input, dense under single shooting, so its
+#: build time grows with this product; multiple shooting's Hessian is block-sparse, its build
+#: grows with the horizon alone. The library's problems but the largest chain are below the bound
+#: (the robot at the paper's horizon: a thousandth of it).
+SINGLE_MAX_WORK = 5_000_000
+
+
+def shooting_path(shooting: str, ocp: OCP) -> str:
+    """The transcription of the ``shooting`` option, ``auto`` resolved by the problem's size
+    (:data:`SINGLE_MAX_WORK`)."""
+    if shooting != "auto":
+        return shooting
+    work = ocp.spec.n_u * ocp.cost_grad.n_instructions()
+    return "single" if work <= SINGLE_MAX_WORK else "multiple"
+
+
 def jit_options(jit: bool) -> dict[str, Any]:
     """CasADi options that compile the problem's functions to C with the system compiler (as
     RCPROP's ``gradient = "codegen"`` does) instead of evaluating them in CasADi's virtual machine."""
@@ -76,7 +94,7 @@ class NlpsolBackend(Solver):
         import casadi as ca
 
         super().__init__(ocp, options)
-        self._multiple = self.options["shooting"] == "multiple"
+        self._multiple = shooting_path(self.options["shooting"], ocp) == "multiple"
         nlp = self.transcription()
         self._native = self.native(nlp)
         problem = {k: nlp[k] for k in ("x", "p", "f", "g")}

@@ -1,6 +1,9 @@
 """Interior point (the paper's NMPCIP): IPOPT through CasADi ``nlpsol``.
 
-Warm started from the shifted previous solution (primal only, as every backend), silent.
+Warm started from the shifted previous solution (primal only, as every backend), silent. Single
+shooting, the paper's transcription, unless the problem is so large that the dense exact Hessian
+of single shooting is slow to build (``shooting = "auto"``,
+:data:`~solvers.nlpsol.backend.SINGLE_MAX_WORK`): multiple shooting there.
 
 Status mapping (IPOPT ``return_status``): Solve_Succeeded -> CONVERGED; Solved_To_Acceptable_Level
 -> ACCEPTABLE; Maximum_Iterations_Exceeded, Maximum_CpuTime_Exceeded, Maximum_WallTime_Exceeded ->
@@ -26,18 +29,20 @@ class IpoptOptions:
     tol: float = checked(1e-8, gt=0)  # IPOPT's default
     max_iter: int = checked(3000, ge=1)  # IPOPT's default
     hessian: str = checked("exact", choices=("exact", "gauss_newton", "limited-memory"))
-    shooting: str = checked("single", choices=("single", "multiple"))
+    # single | multiple | auto (single up to SINGLE_MAX_WORK, multiple beyond, where the dense
+    # exact Hessian of single shooting is slow to build)
+    shooting: str = checked("auto", choices=("auto", "single", "multiple"))
     linear_solver: str = checked("mumps")  # IPOPT's default in the CasADi wheels
     jit: bool = checked(False)  # CasADi's default: functions evaluated by its virtual machine
     native: dict[str, Any] = checked(factory=dict)  # further ipopt.* options, passed verbatim
 
 
 class Ipopt(NlpsolBackend):
-    """IPOPT, exact Hessian by default, single shooting by default."""
+    """IPOPT, exact Hessian by default, single shooting but on the largest problems."""
 
     info: ClassVar[SolverInfo] = SolverInfo(
         name="ipopt",
-        description="IPOPT, exact Hessian by default, single shooting by default.",
+        description="IPOPT, exact Hessian by default, single shooting but on the largest problems.",
         options=IpoptOptions,
         notes="CasADi nlpsol('ipopt'); primal warm start; output silenced",
         timed_region=TIMED_REGION,

@@ -316,10 +316,16 @@ class OCP:
         return np.array(out)
 
     @staticmethod
-    def gauss_newton_hessian(nlp: dict, upper: bool = False) -> ca.Function:
+    def gauss_newton_hessian(nlp: dict, upper: bool = False, matrix: bool = False) -> ca.Function:
         """``hess_lag`` for CasADi nlpsol: ``lam_f J_r' J_r``, full and symmetric, or its upper
         triangle (``upper``: IPOPT asserts "Hessian must be upper triangular"; sqpmethod wants the
         full matrix).
+
+        Written out (``matrix`` False) it is one ``SX`` expression per entry of the product, a
+        sum over the residuals: the fastest to evaluate where it is small, but as large as the
+        product's multiply-adds (:meth:`gauss_newton_terms`), which single shooting makes grow
+        with the cube of the horizon. With ``matrix`` it is the Jacobian's own ``SX`` function
+        and a matrix product at run time (``MX``).
 
         Constraint curvature is left out, the usual Gauss-Newton choice: it is zero for limits on
         the inputs, but not for a state's limit or a path constraint under single shooting (the
@@ -327,9 +333,13 @@ class OCP:
         the exact Hessian (``hessian = "exact"``) is the SQP's that sees it.
         """
         x, p, r = nlp["x"], nlp["p"], nlp["r"]
-        lam_f = ca.SX.sym("lam_f")
-        lam_g = ca.SX.sym("lam_g", nlp["g"].numel())
         Jr = ca.jacobian(r, x)
+        if matrix:
+            jac = ca.Function("nlp_jac_r", [x, p], [Jr])
+            x, p = ca.MX.sym("x", x.sparsity()), ca.MX.sym("p", p.sparsity())
+            Jr = jac(x, p)
+        sym = ca.MX.sym if matrix else ca.SX.sym
+        lam_f, lam_g = sym("lam_f"), sym("lam_g", nlp["g"].numel())
         H = ca.densify(lam_f * ca.mtimes(Jr.T, Jr))
         return ca.Function(
             "nlp_hess_l",
@@ -338,6 +348,12 @@ class OCP:
             ["x", "p", "lam_f", "lam_g"],
             ["hess_gamma_x_x"],
         )
+
+    @staticmethod
+    def gauss_newton_terms(nlp: dict) -> int:
+        """The multiply-adds of ``J_r' J_r`` written out: ``sum_i nnz(row i of J_r)^2``."""
+        rows = ca.jacobian_sparsity(nlp["r"], nlp["x"]).get_triplet()[0]
+        return int(np.sum(np.bincount(np.asarray(rows, dtype=np.int64)) ** 2)) if rows else 0
 
 
 def _cat(parts: list[np.ndarray]) -> np.ndarray:

@@ -1,6 +1,7 @@
-"""The stage-wise form of RCPROP's cost and gradient (``expression = "stagewise"``,
-:mod:`solvers.compiled.cost_stages`) against the flat one, central differences, the choice of
-``"auto"``, and the option's bad values."""
+"""The forms chosen by the problem's size, which keep every build short: RCPROP's stage-wise cost
+and gradient (``expression = "stagewise"``, :mod:`solvers.compiled.cost_stages`) against the flat
+one and central differences; IPOPT's ``shooting = "auto"`` and the SQP's ``gauss_newton_form``
+against the forms they replace; what ``"auto"`` picks; the options' bad values."""
 
 from __future__ import annotations
 
@@ -134,3 +135,72 @@ def test_bad_values_of_the_option_are_one_line(tmp_path, monkeypatch):
          "--set", "rcprop.expression=stagewise"]
     )  # fmt: skip
     assert_one_line_error(res, "rcprop.expression=stagewise", "gradient = handwritten")
+
+
+def test_ipopt_s_shooting_by_size_and_its_answers():
+    """``auto`` is single shooting but on the largest problems; where both build, multiple
+    shooting reaches single shooting's optimum (hard limits and a path constraint)."""
+    from solvers.nlpsol.backend import SINGLE_MAX_WORK, shooting_path
+
+    assert resolve_options("ipopt", {})["shooting"] == "auto"
+    ocp = OCP(load("eight_constrained").problem("ipopt"))
+    assert shooting_path("auto", ocp) == "single"
+    assert ocp.spec.n_u * ocp.cost_grad.n_instructions() * 100 < SINGLE_MAX_WORK
+    assert shooting_path("multiple", ocp) == "multiple"
+    sc = load("navigation")
+    spec = dataclasses.replace(sc.problem("ipopt"), Np=10, Nc=10)
+    assert spec.constraints == "hard"
+    ocp = OCP(spec)
+    tight = {"tol": 1e-12}
+    single, multiple = (
+        make_solver("ipopt", ocp, {**tight, "shooting": s}) for s in ("single", "multiple")
+    )
+    q0, window = np.asarray(sc.q0, float), sc.reference_trajectory(spec.Np + 1)
+    a, b = single.solve(q0, window, None), multiple.solve(q0, window, None)
+    assert a.success and b.success
+    assert b.cost == pytest.approx(a.cost, rel=1e-8)
+
+
+def test_the_gauss_newton_form_by_size_and_its_answers():
+    """``auto`` writes the Gauss-Newton Hessian out at the paper's horizon, as a matrix product
+    past the bound; both are the same Hessian, and the active set takes the same steps with
+    either."""
+    from solvers.nlpsol.sqp import EXPANDED_MAX_TERMS, gauss_newton_form
+
+    assert resolve_options("active_set", {})["gauss_newton_form"] == "auto"
+    nlp = OCP(load("eight_constrained").problem("active_set")).nlp_single()
+    assert gauss_newton_form("auto", nlp) == "expanded"
+    assert OCP.gauss_newton_terms(nlp) * 100 < EXPANDED_MAX_TERMS
+    sc = load("eight_constrained")
+    spec = dataclasses.replace(sc.problem("active_set"), Np=50, Nc=25)
+    ocp = OCP(spec)
+    assert gauss_newton_form("auto", ocp.nlp_single()) == "matrix"
+    spec = dataclasses.replace(spec, Np=12, Nc=6)
+    ocp = OCP(spec)
+    nlp = ocp.nlp_single()
+    rng = np.random.default_rng(5)
+    w, p = rng.normal(size=spec.n_u), ocp.param(rng.normal(size=6), np.zeros((13, 6)))
+    lam_g = np.zeros(nlp["g"].numel())
+    H0, H1 = (
+        OCP.gauss_newton_hessian(nlp, matrix=m)(w, p, 1.0, lam_g).full() for m in (False, True)
+    )
+    np.testing.assert_allclose(H1, H0, rtol=1e-12, atol=1e-12 * np.abs(H0).max())
+    forms = ("expanded", "matrix")
+    expanded, matrix = (make_solver("active_set", ocp, {"gauss_newton_form": f}) for f in forms)
+    q0, window = np.asarray(sc.q0, float), sc.reference_trajectory(spec.Np + 1)
+    a, b = expanded.solve(q0, window, None), matrix.solve(q0, window, None)
+    assert a.success and b.success and a.iterations == b.iterations
+    assert b.cost == pytest.approx(a.cost, rel=1e-8)
+
+
+def test_bad_values_of_the_nlpsol_options_are_one_line(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a run that was not refused would write here
+    with pytest.raises(ConfigError, match="shooting"):
+        resolve_options("ipopt", {"shooting": "stagewise"})
+    with pytest.raises(ConfigError, match="gauss_newton_form"):
+        resolve_options("active_set", {"gauss_newton_form": "sparse"})
+    res = cli(
+        ["run", "eight", "--solver", "active_set", "--set", "active_set.hessian=exact",
+         "--set", "active_set.gauss_newton_form=matrix"]
+    )  # fmt: skip
+    assert_one_line_error(res, "active_set.gauss_newton_form=matrix", "hessian = exact")
