@@ -118,7 +118,7 @@ def test_every_option_refuses_a_value_of_another_type_naming_it(solver):
             {"nope": 1},
             (
                 "unknown option rcprop.nope; valid: Delta_0, Delta_max, Delta_min, I_max, delta, "
-                "eta_minus, eta_plus, gradient"
+                "eta_minus, eta_plus, expression, gradient"
             ),
         ),
     ],
