@@ -1,5 +1,5 @@
-"""The shared cost and its gradient stage by stage, as C: ``double f(w, p, g)`` whose code grows
-linearly in the horizon.
+"""The shared cost and its gradient stage by stage, as C: ``double f(w, p, g)`` whose code does not
+grow with the horizon.
 
 The flat form (:func:`solvers.compiled.codegen.c_source`) is one CasADi expression of the whole
 single-shooting horizon and its reverse-mode gradient, written out as one C function without
@@ -17,13 +17,14 @@ the state ``q_k`` and the input ``u_k`` (at the terminal stage ``k = Np``: the l
   term at the terminal stage);
 
 and a C loop over them, the wrapper ``double nmpcbench_cost_grad(w, p, g)`` that RCPROP's kernel
-calls (the flat form's name and signature): a forward pass of ``step`` from the measured state
-under the free inputs (move blocking as :meth:`~solvers.problem.ocp.OCP.expand` sets it), then a
-backward pass of costates ``l_Np = 0``, ``l_k = l_q`` of stage ``k`` (from ``l_{k+1}``), each
-stage adding its ``g_u`` to the free input it uses (a held input collects every stage that holds
-it, a zero input none) and its ``c`` to ``J``. The same cost and gradient as the flat form to
-rounding (the sums run in another order). Its C is the same size at every horizon, and the
-work per evaluation is the flat form's plus one more ``step`` per stage.
+calls (the flat form's name and signature): a forward pass of ``step`` from the measured state under
+the free inputs (move blocking as :meth:`~solvers.problem.ocp.OCP.expand` sets it), then a backward
+pass of costates from ``l_{Np+1} = 0``, ``l_k = l_q`` of stage ``k`` given ``l_{k+1}``, each stage
+adding its ``g_u`` to the free input it uses (a held input collects every stage that holds it, a
+zero input none) and its ``c`` to ``J``. The same cost and gradient as the flat form to rounding
+(the sums run in another order). Its C is the same size at every horizon (but for three tables of
+``Np + 1`` integers), and the work per evaluation is the flat form's plus one more ``step`` per
+stage.
 """
 
 from __future__ import annotations
