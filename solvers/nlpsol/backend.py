@@ -3,6 +3,14 @@
 A subclass declares its ``info`` (its options among them), names its plugin (``PLUGIN``), writes
 the native options it hands to CasADi (:meth:`NlpsolBackend.native`), and maps the plugin's
 ``return_status`` strings onto :class:`~solvers.base.Status` (``STATUS_MAP``).
+
+What CasADi writes to ``sys.stderr`` during a solve goes to a sink (:data:`SINK`): the whole QP
+(every input, every matrix) that a QP solver which raised inside sqpmethod is printed with
+(``Function::operator()`` prints its inputs before re-raising, whatever the options), alpaqa's and
+fatrop's warnings on a NaN met, and "Failed to calculate multipliers" after a solve that ended on
+one. No option silences the first: a QP that does not raise (``error_on_fail = False``) is one that
+sqpmethod goes on from as if it had been solved, and its step would count as a usable one. The
+solve's outcome is its status; the exception's own message is kept in the step's result.
 """
 
 from __future__ import annotations
@@ -28,9 +36,24 @@ if TYPE_CHECKING:
 TIMED_REGION = (
     "through CasADi's Python binding: the parameter vector (numpy), the multiple-shooting lift "
     "where used, the nlpsol call (inputs converted to DM, the solve, outputs back), the input "
-    "read out; the return status, iteration count and t_wall_total (CasADi's stats()) are read "
-    "after the timer, before the next solve, and so is the per-iteration trace"
+    "read out, sys.stderr swapped for a sink around the call; the return status, iteration count "
+    "and t_wall_total (CasADi's stats()) are read after the timer, before the next solve, and so "
+    "is the per-iteration trace"
 )
+
+
+class _Sink:
+    """A text stream that keeps nothing (what CasADi writes to ``sys.stderr`` during a solve)."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+#: Where ``sys.stderr`` points during a solve (the module's docstring says why).
+SINK = _Sink()
 
 
 @contextmanager
@@ -130,7 +153,11 @@ class NlpsolBackend(Solver):
             self._pending.settle()
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
-        sol = self._solver(x0=self.start(w0, p), p=p, **self._bounds)
+        stderr, sys.stderr = sys.stderr, SINK
+        try:
+            sol = self._solver(x0=self.start(w0, p), p=p, **self._bounds)
+        finally:
+            sys.stderr = stderr
         self._pending = res = NlpsolResult(sol["x"].full().ravel()[self._u_at], sol["f"], self)
         return res
 
@@ -166,8 +193,14 @@ class NlpsolBackend(Solver):
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
         self._stamps.clear()
+        stderr, sys.stderr = sys.stderr, SINK
         t0 = time.perf_counter_ns()
-        self._traced(x0=self.start(w0, p), p=p, **self._bounds)
+        try:
+            self._traced(x0=self.start(w0, p), p=p, **self._bounds)
+        except RuntimeError:
+            pass  # the timed solve failed the same way (its step says so): the iterations before
+        finally:
+            sys.stderr = stderr
         return [(t - t0) * 1e-9 for t in self._stamps]
 
     def trace(self) -> list[dict[str, float]]:
