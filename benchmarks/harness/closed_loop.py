@@ -253,7 +253,9 @@ class Loop:
             if rec is not None:
                 continue
             self.warm = ocp.shift(plan)
-            self.q = ocp.model.plant_step(q, self.gain * u_apply, sc.spec.T, sc.spec.integrator)
+            u_plant, spec = self.gain * u_apply, sc.spec
+            with np.errstate(over="ignore", invalid="ignore"):  # an overflow ends the run below
+                self.q = ocp.model.plant_step(q, u_plant, spec.T, spec.integrator)
             if not np.all(np.isfinite(self.q)):
                 self.run_status = f"aborted: the plant state became non-finite after step {j}"
                 self.ended = True

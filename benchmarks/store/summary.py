@@ -24,7 +24,9 @@ RATIO_BASE = "rcprop"  # ratios are each solver's time over this solver's, withi
 
 
 def _rms(a: pd.Series, b: pd.Series) -> float:
-    return float(np.sqrt(np.mean((a.to_numpy(float) - b.to_numpy(float)) ** 2)))
+    """The RMS of ``a - b``: inf (or NaN) without numpy's warning where a run's state diverged."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return float(np.sqrt(np.mean((a.to_numpy(float) - b.to_numpy(float)) ** 2)))
 
 
 def summarize_run(

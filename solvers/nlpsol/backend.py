@@ -54,6 +54,8 @@ class _Sink:
 
 #: Where ``sys.stderr`` points during a solve (the module's docstring says why).
 SINK = _Sink()
+#: The ``extras`` of a solve that did not start (:meth:`NlpsolBackend.start` gave no point).
+NO_START = {"native_status": "not started: no start point the solver can take"}
 
 
 @contextmanager
@@ -116,6 +118,7 @@ class NlpsolBackend(Solver):
         # where the free inputs sit in the solution (the first n_u entries unless it says otherwise)
         self._u_at = nlp.get("u_index", slice(0, self._n_u))
         self._zeros = np.zeros(self._n_u)
+        self._nans = np.full(self._n_u, np.nan)  # the input of a solve that did not start
         self._stats: dict[str, Any] = {}
         self._pending: NlpsolResult | None = None  # the last result, until its stats are read
         self._traced: Any = None
@@ -128,8 +131,9 @@ class NlpsolBackend(Solver):
         """The NLP of the ``shooting`` option, from :class:`~solvers.problem.ocp.OCP`."""
         return self.ocp.nlp_multiple() if self._multiple else self.ocp.nlp_single()
 
-    def start(self, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """The solver's initial point from free inputs ``w0`` (lifted for multiple shooting)."""
+    def start(self, w0: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+        """The solver's initial point from free inputs ``w0`` (lifted for multiple shooting); None:
+        no point the plugin can be started from (the solve fails without calling it)."""
         return self.ocp.lift(w0, p) if self._multiple else w0
 
     def status(self, stats: Mapping[str, Any]) -> tuple[Status, Any]:
@@ -153,9 +157,13 @@ class NlpsolBackend(Solver):
             self._pending.settle()
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
+        x0 = self.start(w0, p)
+        if x0 is None:
+            self._stats = {}  # no statistics, no trace
+            return SolveResult(self._nans, np.nan, Status.FAILED, 0, extras=dict(NO_START))
         stderr, sys.stderr = sys.stderr, SINK
         try:
-            sol = self._solver(x0=self.start(w0, p), p=p, **self._bounds)
+            sol = self._solver(x0=x0, p=p, **self._bounds)
         finally:
             sys.stderr = stderr
         self._pending = res = NlpsolResult(sol["x"].full().ravel()[self._u_at], sol["f"], self)
@@ -173,9 +181,10 @@ class NlpsolBackend(Solver):
 
     def iteration_times(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
-    ) -> list[float]:
+    ) -> list[float] | None:
         """Seconds from the start of a solve to each iteration, from a solver built with an
-        ``iteration_callback`` (a ``--trace`` pass only: the callback costs time itself)."""
+        ``iteration_callback`` (a ``--trace`` pass only: the callback costs time itself); None for
+        a solve that did not start (:meth:`start`)."""
         if self._traced is None:
             import casadi as ca
 
@@ -193,10 +202,13 @@ class NlpsolBackend(Solver):
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
         self._stamps.clear()
+        x0 = self.start(w0, p)
+        if x0 is None:
+            return None
         stderr, sys.stderr = sys.stderr, SINK
         t0 = time.perf_counter_ns()
         try:
-            self._traced(x0=self.start(w0, p), p=p, **self._bounds)
+            self._traced(x0=x0, p=p, **self._bounds)
         except RuntimeError:
             pass  # the timed solve failed the same way (its step says so): the iterations before
         finally:

@@ -15,6 +15,18 @@ Same cost and limits as every backend: penalties (eq. 16) and hard limits (input
 velocity path constraints) both work. Primal warm start (the shifted previous inputs, lifted to the
 states they predict); fatrop's output silenced by ``print_level = 0``.
 
+A start whose prediction runs away is not handed to fatrop. Its inertia correction
+(``IpSearchDirImpl::compute_search_dir``, fatrop/ip_algorithm/ip_search_dir.hxx) raises the primal
+regularisation until the factorisation has the right inertia, with no upper bound: on a KKT system
+whose entries overflow it never returns (seen on ``cstr`` from a warm start under which one RK4
+step of the prediction reaches 6e5 K; 4e4 K converged). The check: every predicted state within
+:data:`RUNAWAY` times the largest magnitude of the measured state and the reference window, and
+finite. Stage-wise, a start that fails it is replaced by the flat one (every stage's state the
+measured state, the same inputs), if one model step from the measured state under each stage's
+input passes it too; otherwise, and in single shooting, the solve fails at once (FAILED, 0
+iterations) without calling fatrop. A bad iterate reached during a solve is fatrop's own: that
+loop cannot be stopped from outside.
+
 Status mapping (fatrop's ``IpSolverReturnFlag``, ``stats()["fatrop"]["return_flag"]``): 0 Success ->
 CONVERGED; 1 MaxIterExceeded -> BUDGET_EXHAUSTED; 2 StopAtAcceptablePoint -> ACCEPTABLE;
 3 LocalInfeasibility -> INFEASIBLE; 4 LineSearchFailed, 5 ErrorInStepComputation, 6 Unknown, and
@@ -33,6 +45,9 @@ from solvers.base import Plugin, SolverInfo, Status
 from solvers.checks import checked
 from solvers.nlpsol.backend import TIMED_REGION, NlpsolBackend, jit_options
 
+#: How far beyond the largest magnitude of the measured state and the reference window a predicted
+#: state may reach in a start fatrop is given (the module's docstring says why).
+RUNAWAY = 100.0
 #: fatrop's ``IpSolverReturnFlag`` (fatrop/ip_algorithm/ip_algorithm.hpp), by value.
 RETURN_FLAGS = (
     "Success",
@@ -90,10 +105,22 @@ class Fatrop(NlpsolBackend):
         self._layout = None
         return self.ocp.nlp_single()
 
-    def start(self, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
-        if self._layout is None:
-            return w0
-        return self.ocp.lift_stagewise(w0, p, self._layout)
+    def start(self, w0: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+        """The lifted warm start, or the flat one, or None: see the module's docstring."""
+        ocp, layout = self.ocp, self._layout
+        bound = RUNAWAY * max(1.0, float(np.abs(p).max()))
+        if layout is None:
+            return w0 if _within(ocp.predict(w0, p[: ocp.nx]), bound) else None
+        x = ocp.lift_stagewise(w0, p, layout)
+        if _within(x[layout.q_index], bound):
+            return x
+        state, s = p[: ocp.nx], ocp.spec
+        with np.errstate(over="ignore", invalid="ignore"):  # the check below sees it
+            steps = [ocp.model.plant_step(state, u, s.T, s.integrator) for u in ocp.expand(w0)]
+        if not _within(np.array(steps), bound):
+            return None
+        x[layout.q_index] = state
+        return x
 
     def status(self, stats: Mapping[str, Any]) -> tuple[Status, Any]:
         flag = int(stats.get("fatrop", {}).get("return_flag", -1))
@@ -116,3 +143,8 @@ class Fatrop(NlpsolBackend):
             opts["equality"] = list(nlp["equality"])
         opts.update(jit_options(o["jit"]))
         return opts
+
+
+def _within(states: np.ndarray, bound: float) -> bool:
+    """Whether every entry of ``states`` is finite and at most ``bound`` in magnitude."""
+    return bool(np.abs(states).max() <= bound)  # False for NaN

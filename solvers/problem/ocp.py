@@ -307,12 +307,14 @@ class OCP:
         return np.concatenate([np.asarray(w, float), self.predict(w, p[: self.nx])[1:].ravel()])
 
     def predict(self, w: np.ndarray, state: np.ndarray) -> np.ndarray:
-        """Predicted states ``(Np+1, nx)`` from ``state`` under the free inputs ``w``."""
+        """Predicted states ``(Np+1, nx)`` from ``state`` under the free inputs ``w``; a prediction
+        that overflows holds inf or NaN from there on, without numpy's warning (its users check)."""
         q = np.asarray(state, float)
         out = [q]
-        for u in self.expand(w):
-            q = self.model.plant_step(q, u, self.spec.T, self.spec.integrator)
-            out.append(q)
+        with np.errstate(over="ignore", invalid="ignore"):
+            for u in self.expand(w):
+                q = self.model.plant_step(q, u, self.spec.T, self.spec.integrator)
+                out.append(q)
         return np.array(out)
 
     @staticmethod
