@@ -123,6 +123,9 @@ class Epigraph:
             "ipopt.sb": "yes",
             "print_time": False,
             "show_eval_warnings": False,
+            # no multipliers of p after the solve: unused, and a warning on stderr where the
+            # solve ended at a NaN ("Failed to calculate multipliers", a diverged closed loop)
+            "calc_lam_p": False,
         }
         self._solver = ca.nlpsol("reference", "ipopt", nlp, opts)
 
