@@ -13,8 +13,9 @@ solvers. It prints one Markdown table, a row per run:
   ``error: ...`` (the last line of any other exit, or the build's failure); ``time limit``;
 - ``build s`` and ``median step ms`` (every step's time, failed ones included), from the run's
   ``summary.csv``; ``wall s``: the subprocess's, start-up and imports included;
-- ``noise``: lines the run wrote on stderr or on stdout besides its ``results:`` line (the command
-  is run with ``--quiet``, so anything there breaks its one-line output).
+- ``noise``: lines the run wrote on stderr or stdout other than the command's own (its
+  ``results:`` line, its one-line ``nmpcbench:`` warnings and error); with ``--quiet``, anything
+  else there (a warning, a library's print-out, a traceback) breaks its one-line output.
 
 Not part of ``make test``: the whole matrix takes tens of minutes.
 """
@@ -46,6 +47,8 @@ SCENARIOS = (
 STEPS = 3  # closed-loop steps of each run
 LIMIT = 300.0  # s, the wall-time limit of one run
 ROOT = Path(__file__).resolve().parents[2]  # the repository: the subprocesses import from it
+#: How the command's own lines on stdout and stderr begin (anything else is noise).
+OWN = ("results:", "nmpcbench: ")
 
 
 @dataclass(frozen=True)
@@ -120,13 +123,13 @@ def run_one(scenario: str, entry: Entry, steps: int, limit: float, out: Path) ->
         wall = time.perf_counter() - t0
         return Row(scenario, entry, f"time limit ({limit:g} s)", wall_s=wall)
     wall = time.perf_counter() - t0
-    noise = [ln for ln in stderr.splitlines() if ln.strip()]
-    noise += [ln for ln in stdout.splitlines() if ln.strip() and not ln.startswith("results:")]
+    lines = [ln for ln in (stderr + "\n" + stdout).splitlines() if ln.strip()]
+    noise = [ln for ln in lines if not ln.startswith(OWN)]
     if proc.returncode != 0:
-        last = noise[-1] if noise else f"exit status {proc.returncode}"
+        last = lines[-1] if lines else f"exit status {proc.returncode}"
         kind = "refused" if proc.returncode == 2 else "error"
         last = last.removeprefix("nmpcbench: error: ")
-        return Row(scenario, entry, f"{kind}: {last}", wall_s=wall, noise=len(noise) - 1)
+        return Row(scenario, entry, f"{kind}: {last}", wall_s=wall, noise=len(noise))
     return _from_summary(scenario, entry, out / "summary.csv", wall, len(noise))
 
 
