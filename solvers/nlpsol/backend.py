@@ -54,6 +54,15 @@ class _Sink:
 
 #: Where ``sys.stderr`` points during a solve (the module's docstring says why).
 SINK = _Sink()
+
+
+def _restore(stderr: object) -> None:
+    """Point ``sys.stderr`` back at what it was before a solve; never at :data:`SINK` (which it
+    was if another thread's solve had swapped it first), so that no solve leaves it there."""
+    if stderr is not SINK:
+        sys.stderr = stderr
+
+
 #: The ``extras`` of a solve that did not start (:meth:`NlpsolBackend.start` gave no point).
 NO_START = {"native_status": "not started: no start point the solver can take"}
 
@@ -165,7 +174,7 @@ class NlpsolBackend(Solver):
         try:
             sol = self._solver(x0=x0, p=p, **self._bounds)
         finally:
-            sys.stderr = stderr
+            _restore(stderr)
         self._pending = res = NlpsolResult(sol["x"].full().ravel()[self._u_at], sol["f"], self)
         return res
 
@@ -212,7 +221,7 @@ class NlpsolBackend(Solver):
         except RuntimeError:
             pass  # the timed solve failed the same way (its step says so): the iterations before
         finally:
-            sys.stderr = stderr
+            _restore(stderr)
         return [(t - t0) * 1e-9 for t in self._stamps]
 
     def trace(self) -> list[dict[str, float]]:
