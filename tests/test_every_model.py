@@ -4,6 +4,7 @@ it. The whole matrix is ``python -m benchmarks.micro.every_solver`` (not part of
 
 import faulthandler
 import math
+import sys
 import warnings
 
 import numpy as np
@@ -107,7 +108,9 @@ def test_a_failed_solve_prints_nothing(scenario, solver, options, runaway, capfd
     else:
         q, window, warm = np.array(sc.q0, float), sc.reference_trajectory(sc.spec.Np + 1), None
     capfd.readouterr()
+    stderr = sys.stderr
     res, _ = timed_solve(s, q, window, warm, ocp.spec.n_u)
+    assert sys.stderr is stderr
     assert not res.success and res.status in (Status.ERROR, Status.FAILED)
     if res.status is Status.ERROR:
         assert "conic process failed" in res.extras["message"]
