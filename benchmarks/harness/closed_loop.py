@@ -261,7 +261,8 @@ class Loop:
                 self.ended = True
                 break
             self.warm = ocp.shift(plan)
-            self.q = self.plant.step(j, q, u_apply)
+            with np.errstate(over="ignore", invalid="ignore"):  # an overflow ends the run below
+                self.q = self.plant.step(j, q, u_apply)
             if not np.all(np.isfinite(self.q)):
                 self.run_status = f"aborted: the plant state became non-finite after step {j}"
                 self.ended = True

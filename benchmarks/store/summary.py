@@ -31,9 +31,12 @@ RATIO_BASE = "rcprop"  # ratios are each solver's time over this solver's, withi
 
 
 def _rms(a: pd.Series, b: pd.Series) -> float:
+    """The RMS of ``a - b`` (NaN for no rows): inf (or NaN) without numpy's warning where a run's
+    state diverged."""
     if not len(a):
         return math.nan
-    return float(np.sqrt(np.mean((a.to_numpy(float) - b.to_numpy(float)) ** 2)))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return float(np.sqrt(np.mean((a.to_numpy(float) - b.to_numpy(float)) ** 2)))
 
 
 def limits_of(columns: Iterable[str]) -> list[str]:

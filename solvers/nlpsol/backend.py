@@ -3,6 +3,14 @@
 A subclass declares its ``info`` (its options among them), names its plugin (``PLUGIN``), writes
 the native options it hands to CasADi (:meth:`NlpsolBackend.native`), and maps the plugin's
 ``return_status`` strings onto :class:`~solvers.base.Status` (``STATUS_MAP``).
+
+What CasADi writes to ``sys.stderr`` during a solve goes to a sink (:data:`SINK`): the whole QP
+(every input, every matrix) that a QP solver which raised inside sqpmethod is printed with
+(``Function::operator()`` prints its inputs before re-raising, whatever the options), alpaqa's and
+fatrop's warnings on a NaN met, and "Failed to calculate multipliers" after a solve that ended on
+one. No option silences the first: a QP that does not raise (``error_on_fail = False``) is one that
+sqpmethod goes on from as if it had been solved, and its step would count as a usable one. The
+solve's outcome is its status; the exception's own message is kept in the step's result.
 """
 
 from __future__ import annotations
@@ -28,9 +36,35 @@ if TYPE_CHECKING:
 TIMED_REGION = (
     "through CasADi's Python binding: the parameter vector (numpy), the multiple-shooting lift "
     "where used, the nlpsol call (inputs converted to DM, the solve, outputs back), the input "
-    "read out; the return status, iteration count and t_wall_total (CasADi's stats()) are read "
-    "after the timer, before the next solve, and so is the per-iteration trace"
+    "read out, sys.stderr swapped for a sink around the call; the return status, iteration count "
+    "and t_wall_total (CasADi's stats()) are read after the timer, before the next solve, and so "
+    "is the per-iteration trace"
 )
+
+
+class _Sink:
+    """A text stream that keeps nothing (what CasADi writes to ``sys.stderr`` during a solve)."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+#: Where ``sys.stderr`` points during a solve (the module's docstring says why).
+SINK = _Sink()
+
+
+def _restore(stderr: object) -> None:
+    """Point ``sys.stderr`` back at what it was before a solve; never at :data:`SINK` (which it
+    was if another thread's solve had swapped it first), so that no solve leaves it there."""
+    if stderr is not SINK:
+        sys.stderr = stderr
+
+
+#: The ``extras`` of a solve that did not start (:meth:`NlpsolBackend.start` gave no point).
+NO_START = {"native_status": "not started: no start point the solver can take"}
 
 
 @contextmanager
@@ -111,6 +145,7 @@ class NlpsolBackend(Solver):
         # where the free inputs sit in the solution (the first n_u entries unless it says otherwise)
         self._u_at = nlp.get("u_index", slice(0, self._n_u))
         self._zeros = np.zeros(self._n_u)
+        self._nans = np.full(self._n_u, np.nan)  # the input of a solve that did not start
         self._stats: dict[str, Any] = {}
         self._pending: NlpsolResult | None = None  # the last result, until its stats are read
         self._traced: Any = None
@@ -123,8 +158,9 @@ class NlpsolBackend(Solver):
         """The NLP of the ``shooting`` option, from :class:`~solvers.problem.ocp.OCP`."""
         return self.ocp.nlp_multiple() if self._multiple else self.ocp.nlp_single()
 
-    def start(self, w0: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """The solver's initial point from free inputs ``w0`` (lifted for multiple shooting)."""
+    def start(self, w0: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+        """The solver's initial point from free inputs ``w0`` (lifted for multiple shooting); None:
+        no point the plugin can be started from (the solve fails without calling it)."""
         return self.ocp.lift(w0, p) if self._multiple else w0
 
     def status(self, stats: Mapping[str, Any]) -> tuple[Status, Any]:
@@ -148,7 +184,15 @@ class NlpsolBackend(Solver):
             self._pending.settle()
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
-        sol = self._solver(x0=self.start(w0, p), p=p, **self._bounds)
+        x0 = self.start(w0, p)
+        if x0 is None:
+            self._stats = {}  # no statistics, no trace
+            return SolveResult(self._nans, np.nan, Status.FAILED, 0, extras=dict(NO_START))
+        stderr, sys.stderr = sys.stderr, SINK
+        try:
+            sol = self._solver(x0=x0, p=p, **self._bounds)
+        finally:
+            _restore(stderr)
         self._pending = res = NlpsolResult(sol["x"].full().ravel()[self._u_at], sol["f"], self)
         return res
 
@@ -164,9 +208,10 @@ class NlpsolBackend(Solver):
 
     def iteration_times(
         self, state: np.ndarray, ref_window: np.ndarray, warm: np.ndarray | None, iterations: int
-    ) -> list[float]:
+    ) -> list[float] | None:
         """Seconds from the start of a solve to each iteration, from a solver built with an
-        ``iteration_callback`` (a ``--trace`` pass only: the callback costs time itself)."""
+        ``iteration_callback`` (a ``--trace`` pass only: the callback costs time itself); None for
+        a solve that did not start (:meth:`start`)."""
         if self._traced is None:
             import casadi as ca
 
@@ -184,8 +229,17 @@ class NlpsolBackend(Solver):
         p = self.ocp.param(state, ref_window)
         w0 = self._zeros if warm is None else warm
         self._stamps.clear()
+        x0 = self.start(w0, p)
+        if x0 is None:
+            return None
+        stderr, sys.stderr = sys.stderr, SINK
         t0 = time.perf_counter_ns()
-        self._traced(x0=self.start(w0, p), p=p, **self._bounds)
+        try:
+            self._traced(x0=x0, p=p, **self._bounds)
+        except RuntimeError:
+            pass  # the timed solve failed the same way (its step says so): the iterations before
+        finally:
+            _restore(stderr)
         return [(t - t0) * 1e-9 for t in self._stamps]
 
     def trace(self) -> list[dict[str, float]]:
