@@ -3,9 +3,11 @@ prints the plan and writes nothing."""
 
 from __future__ import annotations
 
+import pytest
 from guarantees_helpers import cli, snapshot
 
 from benchmarks.harness.plan import parse_set, plan, settings_key
+from solvers.errors import ConfigError
 
 
 def test_set_syntax():
@@ -19,6 +21,33 @@ def test_set_syntax():
     ]
     assert settings_key({"Np": 20, "Nc": 10}) == "Np=20;Nc=10"
     assert settings_key({}) == "default"
+
+
+def test_an_integer_range_sweeps_every_integer_from_a_to_b():
+    assert parse_set("seed=0..3") == [{"seed": s} for s in range(4)]
+    assert parse_set("seed=2..2") == [{"seed": 2}]
+    assert parse_set("seed=0..2,10") == [{"seed": 0}, {"seed": 1}, {"seed": 2}, {"seed": 10}]
+    assert parse_set("delay=-1 .. 1") == [{"delay": -1}, {"delay": 0}, {"delay": 1}]
+    assert parse_set('name="a..b"') == [{"name": "a..b"}]  # quoted: a string, no range
+
+
+@pytest.mark.parametrize(
+    "expr, message",
+    [
+        ("seed=5..2", "--set seed=5..2: the range 5..2 is empty (A..B needs A <= B)"),
+        ("seed=0..x", "--set seed=0..x: a range A..B takes two integers, not '0..x'"),
+        ("T=0.5..3", "--set T=0.5..3: a range A..B takes two integers, not '0.5..3'"),
+        ("seed=0..", "--set seed=0..: a range A..B takes two integers, not '0..'"),
+        (
+            "seed=0..9999999",
+            "--set seed=0..9999999: the range 0..9999999 has more than 1000000 values",
+        ),
+    ],
+)
+def test_a_bad_range_is_one_line(expr, message):
+    with pytest.raises(ConfigError) as e:
+        parse_set(expr)
+    assert str(e.value) == message
 
 
 def test_sets_form_a_cartesian_product():

@@ -4,6 +4,8 @@ Syntax of ``--set`` (each may be given several times; separate ``--set`` form a 
 
 - ``--set KEY=V1,V2,...``: sweep one key, e.g. ``--set Np=6,20,50,100``, ``--set T=0.05,0.1``,
   ``--set rcprop.I_max=10,20,50`` (``SOLVER.OPTION`` for a solver's option).
+- ``--set KEY=A..B``: the integers A to B, both included, e.g. ``--set seed=0..31``; a range is one
+  item of the list, so ``--set seed=0..3,10`` sweeps 0, 1, 2, 3 and 10.
 - ``--set K1:K2=A1:B1,A2:B2``: sweep keys in step, e.g. ``--set Np:Nc=6:3,20:10,50:25,100:50``.
 - Values are TOML values: ``20``, ``0.05``, ``true``, ``"exact"`` or ``exact``, ``[1, 2, 3]`` (commas inside
   brackets do not split).
@@ -18,6 +20,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from typing import Any
@@ -103,6 +106,29 @@ def parse_value(text: str, where: str) -> Any:
         raise ConfigError(f"{where}: cannot read value {text!r}{hint}") from None
 
 
+#: The most values one ``A..B`` range gives (a typo such as ``0..10000000000`` is refused here,
+#: before a list of its values is made; the plan's own limits apply to what remains).
+MAX_RANGE = 1_000_000
+_RANGE = re.compile(r"\s*([+-]?\d+)\s*\.\.\s*([+-]?\d+)\s*")
+
+
+def parse_range(text: str, where: str) -> list[int] | None:
+    """The integers of an ``A..B`` item (both ends included), or None when ``text`` is no range
+    (a quoted or bracketed value, or one without ``..``)."""
+    stripped = text.strip()
+    if ".." not in stripped or stripped[:1] in "\"'[{":
+        return None
+    m = _RANGE.fullmatch(stripped)
+    if m is None:
+        raise ConfigError(f"{where}: a range A..B takes two integers, not {stripped!r}")
+    lo, hi = int(m.group(1)), int(m.group(2))
+    if hi < lo:
+        raise ConfigError(f"{where}: the range {stripped} is empty (A..B needs A <= B)")
+    if hi - lo + 1 > MAX_RANGE:
+        raise ConfigError(f"{where}: the range {stripped} has more than {MAX_RANGE} values")
+    return list(range(lo, hi + 1))
+
+
 def parse_set(expr: str, flag: str = "--set") -> list[dict[str, Any]]:
     """One ``--set`` expression (or another ``flag``'s) as the list of override dicts it sweeps."""
     where = f"{flag} {expr}"
@@ -117,6 +143,10 @@ def parse_set(expr: str, flag: str = "--set") -> list[dict[str, Any]]:
         raise ConfigError(f"{where}: {twice} is named twice")
     points = []
     for item in split_top(rhs, ","):
+        span = parse_range(item, where) if len(keys) == 1 else None
+        if span is not None:
+            points += [{keys[0]: v} for v in span]
+            continue
         vals = split_top(item, ":") if len(keys) > 1 else [item]
         if len(vals) != len(keys):
             raise ConfigError(f"{where}: {item!r} has {len(vals)} values for {len(keys)} keys")
