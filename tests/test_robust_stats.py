@@ -74,6 +74,14 @@ def test_identical_solvers_get_no_p_value():
     (t,) = pair_tests(_table({"ipopt": same, "active_set": list(same)}), ["ipopt", "active_set"])
     assert (t.first, t.second, t.n, t.outcome) == ("ipopt", "active_set", 6, IDENTICAL)
     assert math.isnan(t.p) and math.isnan(t.p_holm) and t.median_diff == 0
+    # two optima within the solvers' tolerances (1e-9 of the RMS) are identical too
+    near = [v * (1 + 1e-9 * (-1) ** i) for i, v in enumerate(same)]
+    (t,) = pair_tests(_table({"ipopt": same, "active_set": near}), ["ipopt", "active_set"])
+    assert t.outcome == IDENTICAL
+    # 1e-5 of the RMS is a difference (here on every seed the same way: p = 2 / 2^6)
+    apart = [v * (1 + 1e-5) for v in same]
+    (t,) = pair_tests(_table({"ipopt": apart, "active_set": same}), ["ipopt", "active_set"])
+    assert t.outcome == "worse" and t.p == pytest.approx(2 / 64)
 
 
 def test_a_clear_difference_names_its_direction_and_holm_adjusts_over_the_pairs():

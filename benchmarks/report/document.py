@@ -15,6 +15,7 @@ from benchmarks.report.hosts import section_hosts
 from benchmarks.report.limitations import section_limitations
 from benchmarks.report.model import Run, load_paper
 from benchmarks.report.precision_section import section_precision
+from benchmarks.report.robust_section import section_robust
 from benchmarks.report.settings import section_settings
 from benchmarks.report.summary_section import section_summary
 from benchmarks.report.tables import section_tables
@@ -42,6 +43,7 @@ def build(
     run = Run(results, paper or load_paper(), precision)
     figure_lines, figures = section_figures(run)
     precision_lines, precision_figures = section_precision(run, len(figures) + 1)
+    robust_lines, robust_figures = section_robust(run, len(figures) + len(precision_figures) + 1)
     lines = [
         *section_title(run),
         *section_summary(run),
@@ -50,8 +52,9 @@ def build(
         *section_settings(run),
         *figure_lines,
         *precision_lines,
+        *robust_lines,
         *section_limitations(run),
         *section_run(run, generated),
         *section_hosts(run),
     ]
-    return Document("\n".join(lines).rstrip() + "\n", figures + precision_figures)
+    return Document("\n".join(lines).rstrip() + "\n", figures + precision_figures + robust_figures)

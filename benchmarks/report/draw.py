@@ -84,7 +84,7 @@ def figure_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def _import_drawing() -> None:
-    from benchmarks.report import plots, precision_plots  # noqa: F401 -- imported before drawing
+    from benchmarks.report import plots, precision_plots, robust_plots  # noqa: F401 -- preloaded
 
 
 def prepare(workers: int | None) -> ProcessPoolExecutor | None:
@@ -97,10 +97,10 @@ def prepare(workers: int | None) -> ProcessPoolExecutor | None:
 
 def draw_one(job: tuple[Figure, Path]) -> None:
     """Draw one figure into its file (run in a worker process): written aside, then renamed."""
-    from benchmarks.report import plots, precision_plots
+    from benchmarks.report import plots, precision_plots, robust_plots
 
     figure, path = job
-    module = plots if hasattr(plots, figure.drawer) else precision_plots
+    module = next(m for m in (plots, precision_plots, robust_plots) if hasattr(m, figure.drawer))
     part = path.with_name(path.name + ".part")
     getattr(module, figure.drawer)(*figure.args, part, **figure.kwargs)
     os.replace(part, path)

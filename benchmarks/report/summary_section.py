@@ -30,6 +30,7 @@ from benchmarks.report.fmt import (
 from benchmarks.report.header import completeness_problems, noise_warnings
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
+from benchmarks.report.robust.seeds import median_row, seed_studies
 from benchmarks.store.keys import option_owner
 from benchmarks.store.schema import LOST_TRACK, MAX_VIOLATION_PREFIX, RUN_DONE
 
@@ -37,6 +38,12 @@ TITLE = "## 1. Summary"
 #: Scenario keys whose sweep points are not a scenario's own settings in the summary: a study's
 #: replayed and reference-free twins (their tables are the work-precision section's).
 _STUDY_KEYS = ("replay", "suboptimality")
+#: The note's sentence on a seed study's row (:func:`~benchmarks.report.robust.seeds.median_row`).
+SEED_NOTE = (
+    ' A row "median over N seeds" is a seed study (its distributions are in the robustness '
+    "section): each figure the median over its seeds' runs, the p95 over all their steps, the "
+    "failed steps added up, no interval."
+)
 
 
 def summary_settings(run: Run, scenario: str) -> list[str]:
@@ -52,10 +59,11 @@ def summary_settings(run: Run, scenario: str) -> list[str]:
     return out
 
 
-def _subopt_p95(run: Run, scenario: str, settings: str, solver: str) -> float:
-    """The p95 suboptimality over a run's successful closed-loop steps that have one."""
+def _subopt_p95(run: Run, scenario: str, settings: list[str], solver: str) -> float:
+    """The p95 suboptimality over the successful closed-loop steps that have one of the runs of
+    ``solver`` at ``settings``."""
     d = run.steps
-    sel = (d["scenario"] == scenario) & (d["settings"] == settings) & (d["solver"] == solver)
+    sel = (d["scenario"] == scenario) & d["settings"].isin(settings) & (d["solver"] == solver)
     sel &= d["success"].astype(bool)
     if "mode" in d:
         sel &= d["mode"] != "replay"
@@ -104,22 +112,37 @@ def _share(count: Any, steps: Any) -> str:
     return fmt_pct(float(count) / float(steps)) if steps else DASH
 
 
+def _no_interval(*_: Any) -> None:
+    return None
+
+
 def summary_rows(run: Run) -> list[list[str]]:
     """One row per (scenario, settings, solver) of :func:`summary_settings`."""
     rows = []
+    # a seed study is one row per solver, at its first settings: the medians over its seeds
+    studies = {(st.scenario, next(iter(st.settings.values()))): st for st in seed_studies(run)}
+    seeded = {(st.scenario, s) for st in studies.values() for s in st.settings.values()}
     for scenario in run.scenarios:
         for settings in summary_settings(run, scenario):
+            study = studies.get((scenario, settings))
+            if study is None and (scenario, settings) in seeded:
+                continue  # a later seed of a study, in its first settings' row
             where = scenario + ("" if settings == "default" else f" ({settings})")
+            runs = [settings] if study is None else list(study.settings.values())
+            if study is not None:
+                where = f"{study.where}, median over {len(runs)} seeds"
             for solver in run.solvers:
                 row = run.row(scenario, settings, solver)
+                if study is not None:
+                    row = median_row(run, study, solver)
                 if row is None:
                     continue
-                iv = run.interval
+                iv = run.interval if study is None else _no_interval
                 subopt = " / ".join(
                     fmt_fraction(v)
                     for v in (
                         row["subopt_median"],
-                        _subopt_p95(run, scenario, settings, solver),
+                        _subopt_p95(run, scenario, runs, solver),
                         row["subopt_max"],
                     )
                 )
@@ -182,6 +205,6 @@ def section_summary(run: Run) -> list[str]:
             "RMS error",
         ],
         summary_rows(run),
-        note=run.interval_note,
+        note=run.interval_note + (SEED_NOTE if seed_studies(run) else ""),
     )
     return lines

@@ -12,9 +12,11 @@ The rules, stated once here and in the report (:mod:`benchmarks.report.robust_se
   runs count, failed ones too (a failure that tracked badly is part of the distribution).
 - Each **pair** of solvers is compared over the seeds both have a finite scalar RMS for, by the
   Wilcoxon signed-rank test (``scipy.stats.wilcoxon``, two-sided, its default handling of zero
-  differences); the p-values of a scenario's pairs are adjusted by Holm's step-down method. Equal
-  RMS on every common seed is :data:`IDENTICAL`, without a test; a pair with no common seed is
-  untested. A pair differs where its adjusted p-value is below :data:`ALPHA`; the first solver of
+  differences); the p-values of a scenario's pairs are adjusted by Holm's step-down method. A
+  difference within :data:`IDENTICAL_RTOL` of the larger RMS of its seed counts as zero (two
+  solvers that reach one optimum differ by their tolerances, far below any tracking effect); zero
+  differences on every common seed are :data:`IDENTICAL`, without a test. A pair with no common
+  seed is untested. A pair differs where its adjusted p-value is below :data:`ALPHA`; the first solver of
   the pair tracks worse when the median of its differences (first minus second; their mean where
   the median is 0) is positive.
 """
@@ -33,6 +35,8 @@ import scipy.stats
 from benchmarks.store.schema import RUN_DONE
 
 ALPHA = 0.05
+#: Differences of RMS below this fraction of the seed's larger RMS are ties (zero).
+IDENTICAL_RTOL = 1e-6
 BOOTSTRAP_SEED = 0
 BOOTSTRAP_RESAMPLES = 9999
 IDENTICAL = "identical"
@@ -153,11 +157,15 @@ def pair_tests(table: pd.DataFrame, solvers: Sequence[str]) -> list[PairTest]:
     wide = table.pivot_table(index="seed", columns="solver", values="rms", aggfunc="first")
     present = [s for s in solvers if s in wide.columns]
     raw: list[tuple[str, str, int, float, float, str, str]] = []
+    diffs: dict[int, np.ndarray] = {}
     for i, a in enumerate(present):
         for b in present[i + 1 :]:
+            k = len(raw)
             both = wide[[a, b]].dropna()
             both = both[np.isfinite(both).all(axis=1)]
-            d = (both[a] - both[b]).to_numpy(float)
+            d = (both[a] - both[b]).to_numpy(float, copy=True)
+            scale = np.maximum(both[a].abs(), both[b].abs()).to_numpy(float)
+            d[np.abs(d) <= IDENTICAL_RTOL * scale] = 0.0
             if len(d) == 0:
                 raw.append((a, b, 0, math.nan, math.nan, UNTESTED, ""))
                 continue
@@ -166,6 +174,7 @@ def pair_tests(table: pd.DataFrame, solvers: Sequence[str]) -> list[PairTest]:
                 raw.append((a, b, len(d), med, math.nan, IDENTICAL, ""))
                 continue
             p, note = _wilcoxon(d)
+            diffs[k] = d
             raw.append((a, b, len(d), med, p, "", note))
     tested = [k for k, r in enumerate(raw) if not r[5]]
     adjusted = dict(zip(tested, holm([raw[k][4] for k in tested])))
@@ -176,8 +185,7 @@ def pair_tests(table: pd.DataFrame, solvers: Sequence[str]) -> list[PairTest]:
             if not p_holm < ALPHA:
                 outcome = NO_DIFFERENCE
             else:
-                both = wide[[a, b]].dropna()
-                lean = med if med != 0 else float((both[a] - both[b]).mean())
+                lean = med if med != 0 else float(diffs[k].mean())
                 outcome = "worse" if lean > 0 else "better"
         out.append(PairTest(a, b, n, med, p, p_holm, outcome, note))
     return out
