@@ -20,11 +20,11 @@ from __future__ import annotations
 import itertools
 import math
 import os
-import re
 import tomllib
 from dataclasses import dataclass, field
 from typing import Any
 
+from benchmarks.harness.ranges import parse_range
 from benchmarks.store.keys import RunKey, SweepPoint, option_owner
 from benchmarks.store.meta import Signals, Tracking, signals_of
 from benchmarks.store.summary import RATIO_BASE
@@ -104,29 +104,6 @@ def parse_value(text: str, where: str) -> Any:
         if "." in text or "/" in text:
             hint = f" (text with other characters than letters, digits, - and _ needs quotes: '\"{text}\"')"
         raise ConfigError(f"{where}: cannot read value {text!r}{hint}") from None
-
-
-#: The most values one ``A..B`` range gives (a typo such as ``0..10000000000`` is refused here,
-#: before a list of its values is made; the plan's own limits apply to what remains).
-MAX_RANGE = 1_000_000
-_RANGE = re.compile(r"\s*([+-]?\d+)\s*\.\.\s*([+-]?\d+)\s*")
-
-
-def parse_range(text: str, where: str) -> list[int] | None:
-    """The integers of an ``A..B`` item (both ends included), or None when ``text`` is no range
-    (a quoted or bracketed value, or one without ``..``)."""
-    stripped = text.strip()
-    if ".." not in stripped or stripped[:1] in "\"'[{":
-        return None
-    m = _RANGE.fullmatch(stripped)
-    if m is None:
-        raise ConfigError(f"{where}: a range A..B takes two integers, not {stripped!r}")
-    lo, hi = int(m.group(1)), int(m.group(2))
-    if hi < lo:
-        raise ConfigError(f"{where}: the range {stripped} is empty (A..B needs A <= B)")
-    if hi - lo + 1 > MAX_RANGE:
-        raise ConfigError(f"{where}: the range {stripped} has more than {MAX_RANGE} values")
-    return list(range(lo, hi + 1))
 
 
 def parse_set(expr: str, flag: str = "--set") -> list[dict[str, Any]]:
