@@ -19,7 +19,6 @@ from benchmarks.report.figures import Figure, figure_name
 from benchmarks.report.fmt import DASH, bullets, fmt_pct, fmt_rms, fmt_sig, fmt_value, md_table
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
-from benchmarks.report.publish import FIGURES_DIR
 from benchmarks.report.robust.seeds import SeedStudy, seed_studies, study_table
 from benchmarks.report.robust.stats import (
     ALPHA,
@@ -39,8 +38,8 @@ TITLE = "## Robustness over seeds"
 def _rules(run: Run) -> list[str]:
     return [
         (
-            "A run's RMS error is, for the robot, its RMS position error sqrt(Mx² + My²) (the RMS "
-            "distance to the reference, eq. 22), and for any other model the RMS error of its "
+            "A run's RMS error is, for the robot, its RMS position error sqrt(Mx² + My²) (the "
+            "RMS distance to the reference, eq. 22), and for any other model the RMS error of its "
             "first tracked state; the per-state medians are in the tables."
         ),
         (
@@ -65,10 +64,12 @@ def _rules(run: Run) -> list[str]:
 
 def _timing_rule(run: Run) -> str:
     rounds = set(pd.to_numeric(run.summary.get("rounds", pd.Series(dtype=float)), "coerce"))
-    once = "every step was timed once (one solve a step, `--rounds 1`), so " if rounds == {1} else ""
+    if rounds != {1}:
+        return "This section measures tracking, not time (the times are the summary's)."
     return (
-        f"This section measures tracking, not time: {once}the times of these runs are not to be "
-        "compared between solvers or with a timing study."
+        "This section measures tracking, not time: every step was timed once (one solve a step, "
+        "`--rounds 1`), so the times of these runs are not to be compared between solvers or "
+        "with a timing study."
     )
 
 
@@ -77,7 +78,7 @@ def _plant(run: Run, study: SeedStudy) -> str:
     params = run.params(study.scenario, next(iter(study.settings.values())))
     keys = params.get("plant_off_nominal_keys") or []
     shown = "; ".join(
-        f"`[plant]` {_plant_table(params[k])}" if k == "plant" else f"`{k}` = {fmt_value(params[k])}"
+        (_plant_table(params[k]) if k == "plant" else f"`{k}` = {fmt_value(params[k])}")
         for k in keys
         if k in params
     )
@@ -94,7 +95,7 @@ def _plant_table(table: dict[str, Any]) -> str:
         rel = " × nominal" if spec.get("relative") else ""
         kind = next((k for k in spec if k != "relative"), "value")
         parts.append(f"{name} {kind} {fmt_value(spec.get(kind))}{rel}")
-    return ", ".join(parts)
+    return "`[plant]` " + ", ".join(parts)
 
 
 def _seeds(study: SeedStudy) -> str:
@@ -191,7 +192,7 @@ def study_section(run: Run, study: SeedStudy, number: int) -> tuple[list[str], F
         {"ylabel": rms},
     )
     n = number
-    lines += [f"![Figure {n}]({FIGURES_DIR}/{fig.name}.png)", "", f"*Figure {n}. {fig.caption}*", ""]
+    lines += [f"![Figure {n}]({fig.rel})", "", f"*Figure {n}. {fig.caption}*", ""]
     return lines, fig
 
 

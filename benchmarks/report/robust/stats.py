@@ -16,9 +16,9 @@ The rules, stated once here and in the report (:mod:`benchmarks.report.robust_se
   difference within :data:`IDENTICAL_RTOL` of the larger RMS of its seed counts as zero (two
   solvers that reach one optimum differ by their tolerances, far below any tracking effect); zero
   differences on every common seed are :data:`IDENTICAL`, without a test. A pair with no common
-  seed is untested. A pair differs where its adjusted p-value is below :data:`ALPHA`; the first solver of
-  the pair tracks worse when the median of its differences (first minus second; their mean where
-  the median is 0) is positive.
+  seed is untested. A pair differs where its adjusted p-value is below :data:`ALPHA`; the first
+  solver of the pair tracks worse when the median of its differences (first minus second; their
+  mean where the median is 0) is positive.
 """
 
 from __future__ import annotations
