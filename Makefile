@@ -13,7 +13,7 @@ BENCH_OUT ?= results/bench-$(shell date +%Y%m%d-%H%M%S)
 # report's verdict then carries: make bench PRECISION_FROM=results/precision-...
 PRECISION_FROM ?=
 
-.PHONY: bench bench-precision bench-problems test test-data report bench-micro bench-check bench-baseline clean venv
+.PHONY: bench bench-precision bench-problems bench-robust test test-data report bench-micro bench-check bench-baseline clean venv
 
 venv: $(STAMP)
 
@@ -54,6 +54,24 @@ bench-problems: $(STAMP)
 		--replay-only $(foreach l,$(PROBLEM_LADDERS),$(if $(filter $(firstword $(subst ., ,$l)),\
 		$(PROBLEM_SOLVERS)),--ladder $l)) --out $(PROBLEMS_OUT)
 	$(NMPC) report $(PROBLEMS_OUT)
+
+## bench-robust: the robustness scenarios (docs/robustness.md) over ROBUST_SEEDS seeds with the
+## solvers of make bench, then the report with its robustness section (per solver the RMS
+## distribution, its mean with a bootstrap interval, the failure rate, the paired tests). It
+## measures tracking: one timed solve a step and no reference solves, so its times are not to be
+## compared. In this process by default; ROBUST_CLUSTER=local:2 runs it on two worker processes.
+## The issue's 32 seeds: make bench-robust ROBUST_SEEDS=0..31 ROBUST_CLUSTER=local:2
+ROBUST_SCENARIOS ?= robust_eight_noise_low robust_eight_noise_high robust_eight_delay \
+	robust_eight_gain robust_eight_rk4 robust_eight_robot_slip robust_cartpole_mass
+ROBUST_SOLVERS   ?= $(BENCH_SOLVERS)
+ROBUST_SEEDS     ?= 0..9
+ROBUST_CLUSTER   ?=
+ROBUST_OUT ?= results/robust-$(shell date +%Y%m%d-%H%M%S)
+bench-robust: $(STAMP)
+	$(NMPC) run $(ROBUST_SCENARIOS) $(addprefix --solver ,$(ROBUST_SOLVERS)) \
+		--set seed=$(ROBUST_SEEDS) --no-suboptimality --rounds 1 --max-rounds 1 \
+		$(if $(ROBUST_CLUSTER),--cluster $(ROBUST_CLUSTER)) --out $(ROBUST_OUT)
+	$(NMPC) report $(ROBUST_OUT)
 
 ## test: the correctness suite (no timing assertions), one pytest worker per core (pytest-xdist;
 ## each test file stays on one worker, so its module fixtures are built once, and the report's
