@@ -84,3 +84,11 @@ def test_a_run_without_a_seed_study_has_no_robustness_section(small_results):
     assert seed_studies(run) == []
     assert section_robust(run, 1) == ([], [])
     assert not any(SEED_NOTE in line for line in section_summary(run))
+
+
+def test_the_rms_distribution_is_drawn_by_the_report_drawer(seed_run, tmp_path):
+    from benchmarks.report.draw import draw_one
+
+    (fig,) = section_robust(seed_run, 1)[1]
+    draw_one((fig, tmp_path / "robust.png"))
+    assert (tmp_path / "robust.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -100,7 +100,8 @@ def draw_one(job: tuple[Figure, Path]) -> None:
     from benchmarks.report import plots, precision_plots, robust_plots
 
     figure, path = job
-    module = next(m for m in (plots, precision_plots, robust_plots) if hasattr(m, figure.drawer))
+    module = plots if hasattr(plots, figure.drawer) else precision_plots
+    module = robust_plots if figure.drawer in robust_plots.DRAWERS else module
     part = path.with_name(path.name + ".part")
     getattr(module, figure.drawer)(*figure.args, part, **figure.kwargs)
     os.replace(part, path)

@@ -19,6 +19,8 @@ from benchmarks.report.canvas import save as _save
 from benchmarks.report.names import display_name
 from benchmarks.report.style import solver_style
 
+#: The drawers of this module (:func:`benchmarks.report.draw.draw_one` looks a figure's up here).
+DRAWERS = ("rms_distribution",)
 #: Horizontal spread of a box's points (a fraction of the box spacing), fixed per seed so a
 #: figure is the same twice.
 _JITTER = 0.18
