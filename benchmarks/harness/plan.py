@@ -4,6 +4,8 @@ Syntax of ``--set`` (each may be given several times; separate ``--set`` form a 
 
 - ``--set KEY=V1,V2,...``: sweep one key, e.g. ``--set Np=6,20,50,100``, ``--set T=0.05,0.1``,
   ``--set rcprop.I_max=10,20,50`` (``SOLVER.OPTION`` for a solver's option).
+- ``--set KEY=A..B``: the integers A to B, both included, e.g. ``--set seed=0..31``; a range is one
+  item of the list, so ``--set seed=0..3,10`` sweeps 0, 1, 2, 3 and 10.
 - ``--set K1:K2=A1:B1,A2:B2``: sweep keys in step, e.g. ``--set Np:Nc=6:3,20:10,50:25,100:50``.
 - Values are TOML values: ``20``, ``0.05``, ``true``, ``"exact"`` or ``exact``, ``[1, 2, 3]`` (commas inside
   brackets do not split).
@@ -22,6 +24,7 @@ import tomllib
 from dataclasses import dataclass, field
 from typing import Any
 
+from benchmarks.harness.ranges import parse_range
 from benchmarks.store.keys import RunKey, SweepPoint, option_owner
 from benchmarks.store.meta import Signals, Tracking, signals_of
 from benchmarks.store.summary import RATIO_BASE
@@ -117,6 +120,10 @@ def parse_set(expr: str, flag: str = "--set") -> list[dict[str, Any]]:
         raise ConfigError(f"{where}: {twice} is named twice")
     points = []
     for item in split_top(rhs, ","):
+        span = parse_range(item, where) if len(keys) == 1 else None
+        if span is not None:
+            points += [{keys[0]: v} for v in span]
+            continue
         vals = split_top(item, ":") if len(keys) > 1 else [item]
         if len(vals) != len(keys):
             raise ConfigError(f"{where}: {item!r} has {len(vals)} values for {len(keys)} keys")
