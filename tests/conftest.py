@@ -88,6 +88,7 @@ SHARED_WORKER = {
     "test_report_files.py": "report",
     "test_report_failures.py": "report",
     "test_precision_report.py": "report",
+    "test_report_layout.py": "report",
 }
 
 

@@ -6,13 +6,23 @@ out the blocks the report writes (headings, paragraphs, bullet lists, pipe table
 is one image) with fpdf2, and refuses any other block rather than drop it. Inline bold, italics and
 code become fpdf2's own markup. Text stays selectable: it is set in DejaVu Sans, the TrueType font
 matplotlib ships, so Greek letters and symbols survive.
+
+Two rules of typesetting hold throughout. A heading, a table's title and note, and a figure keep
+with what follows them: each goes to a new page unless the start of the next block (a table's
+header and first row, a paragraph's first lines, the figure's caption) fits below it on this one.
+And a table's columns are at least as wide as their widest unbreakable run (:func:`keep_together`),
+so that a cell's line breaks only between words; a table too wide for the page at that is set in
+parts, each with the first column.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib.util
+import itertools
 import re
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from fpdf import FPDF
@@ -100,32 +110,182 @@ def markdown_to_pdf(
     tokens = MarkdownIt("commonmark", {"html": False}).enable("table").parse(markdown)
     pdf = _ReportPDF(title)
     pdf.add_page()
+    blocks = _blocks(tokens, base_dir, pdf)
+    for k, block in enumerate(blocks):
+        if block.kind == "image" and wait is not None:
+            wait(block.path)
+        if _keeps_with_next(blocks, k) and pdf.get_y() > pdf.t_margin + 0.01:
+            _keep_with_next(pdf, blocks, k, wait)
+        _render(pdf, block)
+    pdf.output(str(out_path))
+
+
+@dataclass(frozen=True)
+class TableLayout:
+    """How :func:`table_layout` sets a table: the font ``size`` (pt) and the ``parts``, each
+    ``(columns, widths in mm)``."""
+
+    size: float
+    parts: tuple[tuple[list[int], list[float]], ...]
+
+
+@dataclass(frozen=True)
+class _Block:
+    """One block of the Markdown: a heading (``level``, ``text``), a paragraph (``text``), a
+    bullet list (``items``), a table (``rows``, and its ``layout``, :func:`table_layout`) or an
+    image (``path``, ``alt``)."""
+
+    kind: str
+    text: Inline | None = None
+    level: int = 0
+    items: tuple[Inline, ...] = ()
+    rows: tuple[tuple[Inline, ...], ...] = ()
+    layout: TableLayout | None = None
+    path: Path = Path()
+    alt: str = ""
+
+
+def _blocks(tokens: Sequence[Token], base_dir: Path, pdf: FPDF) -> list[_Block]:
+    """The Markdown's blocks in order, each table laid out for ``pdf``; a block the report never
+    writes is refused."""
+    out: list[_Block] = []
     i = 0
     while i < len(tokens):
         t = tokens[i]
         if t.type == "heading_open":
-            _heading(pdf, int(t.tag[1:]), Inline(tokens[i + 1]))
+            out.append(_Block("heading", Inline(tokens[i + 1]), level=int(t.tag[1:])))
             i += 3
         elif t.type == "paragraph_open":
             image = _image(tokens[i + 1])
             if image:
-                if wait is not None:
-                    wait(base_dir / image[0])
-                _picture(pdf, base_dir / image[0], image[1])
+                out.append(_Block("image", path=base_dir / image[0], alt=image[1]))
             else:
-                _paragraph(pdf, Inline(tokens[i + 1]))
+                out.append(_Block("paragraph", Inline(tokens[i + 1])))
             i += 3
         elif t.type == "bullet_list_open":
             end = _closing(tokens, i)
-            _bullets(pdf, [Inline(x) for x in tokens[i:end] if x.type == "inline"])
+            items = tuple(Inline(x) for x in tokens[i:end] if x.type == "inline")
+            out.append(_Block("bullets", items=items))
             i = end + 1
         elif t.type == "table_open":
             end = _closing(tokens, i)
-            _table(pdf, _rows(tokens[i:end]))
+            rows = _rows(tokens[i:end])
+            layout = table_layout(pdf, rows)
+            out.append(_Block("table", rows=tuple(map(tuple, rows)), layout=layout))
             i = end + 1
         else:
             raise ValueError(f"report.pdf: unexpected Markdown block {t.type} (line {t.map})")
-    pdf.output(str(out_path))
+    return out
+
+
+def _render(pdf: FPDF, block: _Block) -> None:
+    if block.kind == "heading":
+        assert block.text is not None
+        _heading(pdf, block.level, block.text)
+    elif block.kind == "paragraph":
+        assert block.text is not None
+        _paragraph(pdf, block.text)
+    elif block.kind == "bullets":
+        _bullets(pdf, list(block.items))
+    elif block.kind == "table":
+        assert block.layout is not None
+        _table(pdf, block.rows, block.layout)
+    else:
+        _picture(pdf, block.path, block.alt)
+
+
+def _is_title(block: _Block) -> bool:
+    """A paragraph wholly in bold: the title of what follows it (a table, a list)."""
+    if block.kind != "paragraph" or block.text is None:
+        return False
+    m = block.text.markup
+    return len(m) > 4 and m.startswith("**") and m.endswith("**") and "**" not in m[2:-2]
+
+
+def _keeps_with_next(blocks: Sequence[_Block], k: int) -> bool:
+    """Whether block ``k`` must share its page with the start of the next block: a heading, a
+    title, a paragraph just above a table (the table's note), a figure above its caption."""
+    b = blocks[k]
+    nxt = blocks[k + 1].kind if k + 1 < len(blocks) else None
+    if b.kind == "heading" or _is_title(b):
+        return True
+    if b.kind == "paragraph":
+        return nxt == "table"
+    return b.kind == "image" and nxt == "paragraph"
+
+
+def _keep_with_next(
+    pdf: FPDF, blocks: Sequence[_Block], k: int, wait: Callable[[Path], None] | None
+) -> None:
+    """A new page unless blocks ``k`` on that keep with the next, and the start of the first
+    that does not, fit on this one."""
+    need = 0.0
+    j = k
+    while j < len(blocks) and _keeps_with_next(blocks, j):
+        need += _height(pdf, blocks[j], whole=True)
+        j += 1
+    if j < len(blocks):
+        if blocks[j].kind == "image" and wait is not None:
+            wait(blocks[j].path)
+        need += _height(pdf, blocks[j], whole=False)
+    if pdf.will_page_break(need):
+        pdf.add_page()
+
+
+#: The lines of a paragraph or a list item that must follow a block kept with it.
+_HEAD_LINES = 2
+
+
+def _height(pdf: FPDF, block: _Block, whole: bool) -> float:
+    """The height (mm) ``block`` takes on the page: whole, or only its start (a paragraph's or
+    a list's first lines, a table's header and first row; a heading or a figure whole)."""
+    if block.kind == "heading":
+        assert block.text is not None
+        size = _HEADING_PT.get(block.level, _BODY_PT)
+        n = _lines(pdf, _texts(block.text), _text_width(pdf), size, bold=True)
+        return (2.5 if block.level > 1 else 0) + n * size * 0.5 + 1.5
+    if block.kind == "paragraph":
+        assert block.text is not None
+        n = _lines(pdf, _texts(block.text), _text_width(pdf), _BODY_PT, bold=False)
+        return n * 4.6 + 1.8 if whole else min(n, _HEAD_LINES) * 4.6
+    if block.kind == "bullets":
+        width = _text_width(pdf) - 6
+        items = block.items if whole else block.items[:1]
+        heights = [_lines(pdf, _texts(it), width, _BODY_PT, bold=False) for it in items]
+        if not whole:
+            return min(heights[0], _HEAD_LINES) * 4.6
+        return sum(n * 4.6 + 0.8 for n in heights) + 1.2
+    if block.kind == "table":
+        assert block.layout is not None
+        return _table_head_height(pdf, block.rows, block.layout)
+    return _picture_size(pdf, block.path)[1] + 3
+
+
+def _texts(text: Inline) -> tuple[str, str]:
+    return text.markup, text.plain
+
+
+def _text_width(pdf: FPDF) -> float:
+    """The width (mm) a paragraph's lines hold: the text width less a cell's margins."""
+    return pdf.epw - 2 * pdf.c_margin
+
+
+def _lines(pdf: FPDF, texts: tuple[str, str], width: float, size: float, bold: bool) -> int:
+    """How many lines ``texts`` (markup, plain) takes set ``width`` wide (mm) in the font
+    ``size``: its words filled onto lines as fpdf2 fills them, measured in bold when ``bold`` or
+    when any of the text is bold (so that a mixed text errs towards one line more)."""
+    markup, plain = texts
+    pdf.set_font("Sans", "B" if bold or "**" in markup else "", size)
+    space = pdf.get_string_width(" ")
+    n, line = 1, 0.0
+    for word in plain.split(" "):
+        w = pdf.get_string_width(word)
+        if line and line + space + w > width:
+            n, line = n + 1, w
+        else:
+            line = line + space + w if line else w
+    pdf.set_font("Sans", "", _BODY_PT)
+    return n
 
 
 def _closing(tokens: Sequence[Token], start: int) -> int:
@@ -150,8 +310,6 @@ def _rows(tokens: Sequence[Token]) -> list[list[Inline]]:
 
 def _heading(pdf: FPDF, level: int, text: Inline) -> None:
     size = _HEADING_PT.get(level, _BODY_PT)
-    if pdf.will_page_break(size * 2.2):
-        pdf.add_page()
     pdf.ln(2.5 if level > 1 else 0)
     pdf.set_font("Sans", "B", size)
     pdf.multi_cell(0, size * 0.5, text.markup, markdown=True, align="L")
@@ -180,41 +338,164 @@ def _bullets(pdf: FPDF, items: list[Inline]) -> None:
 
 #: The longest table cell typeset whole (about a third of a page in a narrow column).
 _CELL_CHARS = 1200
+#: A table column is this wide (mm) at least, and at most unless a run in it is wider.
+_NARROWEST, _WIDEST = 12.0, 70.0
+#: A cell's padding (mm): top and bottom, left and right.
+_PAD_Y, _PAD_X = 0.8, 1.0
+#: Room (mm) beside a cell's text: its padding and a margin for rounding.
+_ROOM = 3.0
+_NBSP = "\u00a0"
+#: A run of words held together longer than this (characters) breaks at its spaces again.
+_LONGEST_RUN = 20
 
 
-def _table(pdf: FPDF, rows: list[list[Inline]]) -> None:
+def keep_together(text: str) -> str:
+    """``text`` with a no-break space wherever a table cell's line must not break: next to a
+    word with a digit (a number keeps its unit: "3.5e-10 %", "480 of 480"), next to a lone
+    symbol ("P = 50 s", "time / step") and inside square brackets (an interval's two ends); a
+    line may still break before an opening bracket or parenthesis. A run held together that is
+    longer than ``_LONGEST_RUN`` characters keeps its spaces: that is a list, not one value."""
+    words = text.split(" ")
+    runs = [[words[0]]]
+    depth = words[0].count("[") - words[0].count("]")
+    for prev, word in itertools.pairwise(words):
+        starts_group = word.startswith(("[", "("))
+        if depth > 0 or (not starts_group and (_sticky(prev) or _sticky(word))):
+            runs[-1].append(word)
+        else:
+            runs.append([word])
+        depth += word.count("[") - word.count("]")
+    return " ".join(
+        _NBSP.join(r) if len(" ".join(r)) <= _LONGEST_RUN else " ".join(r) for r in runs
+    )
+
+
+def _sticky(word: str) -> bool:
+    """A word that holds on to its neighbours: one with a digit, or a symbol alone."""
+    return any(c.isdigit() for c in word) or not any(c.isalnum() for c in word)
+
+
+def _cell_texts(cell: Inline) -> tuple[str, str]:
+    """A cell's ``(markup, plain)`` as set in a table: cut if huge, runs held together."""
+    if len(cell.plain) > _CELL_CHARS:
+        cut = cell.plain[:_CELL_CHARS] + " ..."
+        return cut, cut
+    return keep_together(cell.markup), keep_together(cell.plain)
+
+
+#: The smallest font (pt) a table is set in before it is set in parts.
+_SMALLEST_PT = 6.0
+
+
+def _table_size(ncols: int) -> float:
+    return 8.0 if ncols <= 6 else 7.0 if ncols <= 9 else _SMALLEST_PT
+
+
+def table_layout(pdf: FPDF, rows: Sequence[Sequence[Inline]]) -> TableLayout:
+    """How a table is set: its font size and its parts, each ``(columns, widths in mm)``; the
+    first column is in every part.
+
+    A column is at least as wide as its widest unbreakable run (a word, or words held together by
+    :func:`keep_together`; the header row in bold) plus its padding, so that no line breaks
+    inside one, and at most as wide as its widest cell (between ``_NARROWEST`` and ``_WIDEST``).
+    A part whose widest cells fit the text width gets them; else each column gets its least width
+    and the rest of the text width in proportion to what its widest cell wants more. The font is
+    the table's size for its number of columns, or smaller, down to ``_SMALLEST_PT`` in half
+    points, until the least widths fit the text width; where they do not fit even then, columns
+    go into one part while theirs fit."""
+    size = _table_size(len(rows[0]))
+    least, most = _column_widths(pdf, rows, size)
+    while sum(least) > pdf.epw and size > _SMALLEST_PT:
+        size -= 0.5
+        least, most = _column_widths(pdf, rows, size)
+    parts: list[list[int]] = [[0]]
+    for j in range(1, len(rows[0])):
+        if len(parts[-1]) > 1 and sum(least[c] for c in parts[-1]) + least[j] > pdf.epw:
+            parts.append([0])
+        parts[-1].append(j)
+    out = []
+    for cols in parts:
+        lo, hi = [least[c] for c in cols], [most[c] for c in cols]
+        if sum(hi) <= pdf.epw:
+            widths = hi
+        elif sum(lo) < pdf.epw:
+            spare = (pdf.epw - sum(lo)) / sum(h - lo_ for h, lo_ in zip(hi, lo))
+            widths = [lo_ + spare * (h - lo_) for h, lo_ in zip(hi, lo)]
+        else:  # one column too wide for the page: its runs break (fpdf2 cuts the words)
+            widths = lo
+        out.append((cols, widths))
+    return TableLayout(size, tuple(out))
+
+
+def _column_widths(
+    pdf: FPDF, rows: Sequence[Sequence[Inline]], size: float
+) -> tuple[list[float], list[float]]:
+    """Each column's least and widest width (mm) in the font ``size`` (:func:`table_layout`)."""
     ncols = len(rows[0])
-    size = 8.0 if ncols <= 6 else 7.0 if ncols <= 9 else 6.0
-    pdf.set_font("Sans", "", size)
-    widths = [
-        min(max(max(pdf.get_string_width(r[j].plain) for r in rows) + 3.0, 12.0), 70.0)
-        for j in range(ncols)
-    ]
-    pdf.ln(0.5)
-    with pdf.table(
-        col_widths=widths,
-        width=min(sum(widths), pdf.epw),
-        align="LEFT",
-        text_align="LEFT",
-        markdown=True,
-        line_height=size * 0.48,
-        padding=(0.8, 1.0),
-        headings_style=FontFace(emphasis="BOLD", fill_color=(232, 236, 242)),
-        borders_layout="HORIZONTAL_LINES",
-    ) as table:
-        for r in rows:
-            row = table.row()
-            for cell in r:
-                # a cell taller than a page cannot be typeset: such a cell is cut, never the PDF
-                long = len(cell.plain) > _CELL_CHARS
-                row.cell(cell.plain[:_CELL_CHARS] + " ..." if long else cell.markup)
+    least = [_NARROWEST] * ncols
+    most = [_NARROWEST] * ncols
+    for bold in (False, True):
+        pdf.set_font("Sans", "B" if bold else "", size)
+        width = functools.cache(pdf.get_string_width)
+        for i, r in enumerate(rows):
+            for j, cell in enumerate(r):
+                if (i == 0 or "**" in cell.markup) != bold:
+                    continue
+                plain = _cell_texts(cell)[1]
+                runs = [w for w in plain.split(" ") if w]
+                if runs:
+                    least[j] = max(least[j], max(map(width, runs)) + _ROOM)
+                most[j] = max(most[j], min(width(plain) + _ROOM, _WIDEST))
     pdf.set_font("Sans", "", _BODY_PT)
-    pdf.ln(3)
+    return least, [max(m, le) for m, le in zip(most, least)]
 
 
-def _picture(pdf: FPDF, path: Path, alt: str) -> None:
-    """A figure at the text width, at most 42% of the page high (two figures and their captions
-    to a page), on a new page when it does not fit."""
+def _table_head_height(
+    pdf: FPDF, rows: Sequence[Sequence[Inline]], layout: TableLayout
+) -> float:
+    """The height (mm) of a table's header row and first row, as :func:`_table` sets them."""
+    size = layout.size
+    cols, widths = layout.parts[0]
+    scale = min(1.0, pdf.epw / sum(widths))
+    height = 0.5
+    for i, r in enumerate(rows[:2]):
+        n = max(
+            _lines(pdf, _cell_texts(r[c]), w * scale - 2 * _PAD_X, size, bold=i == 0)
+            for c, w in zip(cols, widths)
+        )
+        height += n * size * 0.48 + 2 * _PAD_Y
+    return height
+
+
+def _table(pdf: FPDF, rows: Sequence[Sequence[Inline]], layout: TableLayout) -> None:
+    """A table, in the font, parts and column widths of its ``layout`` (:func:`table_layout`)."""
+    size = layout.size
+    for cols, widths in layout.parts:
+        pdf.set_font("Sans", "", size)
+        pdf.ln(0.5)
+        with pdf.table(
+            col_widths=widths,
+            width=min(sum(widths), pdf.epw),
+            align="LEFT",
+            text_align="LEFT",
+            markdown=True,
+            line_height=size * 0.48,
+            padding=(_PAD_Y, _PAD_X),
+            headings_style=FontFace(emphasis="BOLD", fill_color=(232, 236, 242)),
+            borders_layout="HORIZONTAL_LINES",
+        ) as table:
+            for r in rows:
+                row = table.row()
+                for c in cols:
+                    # a cell taller than a page cannot be typeset: such a cell is cut, never the PDF
+                    row.cell(_cell_texts(r[c])[0])
+        pdf.set_font("Sans", "", _BODY_PT)
+        pdf.ln(3)
+
+
+def _picture_size(pdf: FPDF, path: Path) -> tuple[float, float]:
+    """A figure's width and height (mm) on the page: the text width, at most 42% of the page
+    high (two figures and their captions to a page)."""
     from PIL import Image  # fpdf2 depends on Pillow; only the size is read here
 
     with Image.open(path) as im:
@@ -224,6 +505,12 @@ def _picture(pdf: FPDF, path: Path, alt: str) -> None:
     max_height = pdf.eph * 0.42
     if height > max_height:
         width, height = width * max_height / height, max_height
+    return width, height
+
+
+def _picture(pdf: FPDF, path: Path, alt: str) -> None:
+    """A figure (:func:`_picture_size`), centred, on a new page when it does not fit."""
+    width, height = _picture_size(pdf, path)
     if pdf.will_page_break(height + 2):
         pdf.add_page()
     pdf.image(str(path), x=pdf.l_margin + (pdf.epw - width) / 2, w=width, h=height, alt_text=alt)

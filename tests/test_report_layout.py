@@ -1,0 +1,182 @@
+"""The layout of what the report draws and typesets, read back from the PDF and the figures: a table
+cell's line breaks only between words and never inside a value, a table too wide for the page is
+set in parts, and a heading, a title or a figure always shares its page with what follows.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from benchmarks.report.fmt import md_table
+from benchmarks.report.pdf import markdown_to_pdf
+
+NBSP = "\u00a0"
+
+
+def _page_lines(pdf_path: Path) -> list[list[str]]:
+    """Each page's lines of text, as pypdf reads them, without the footer; no-break spaces and
+    runs of spaces read as one space."""
+    import pypdf
+
+    pages = []
+    for page in pypdf.PdfReader(pdf_path).pages:
+        lines = [" ".join(ln.replace(NBSP, " ").split()) for ln in page.extract_text().split("\n")]
+        pages.append([ln for ln in lines if ln and "· page" not in ln])
+    return pages
+
+
+# -- table cells: breaks between words only -----------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "held"),
+    [
+        ("3.5e-10 %", "3.5e-10{}%"),
+        ("480 of 480", "480{}of{}480"),
+        ("0.00589 [0.00561, 0.00686]", "0.00589 [0.00561,{}0.00686]"),
+        ("1.0× [1.0, 1.0]", "1.0× [1.0,{}1.0]"),
+        ("Max time / step (ms)", "Max time{}/{}step (ms)"),
+        ("gauss_newton here", "gauss_newton here"),
+        ("Largest limit breach (unit of the limit)", "Largest limit breach (unit of the limit)"),
+        # a list longer than a value may break after its commas
+        ("[-0.35, -0.2, 0, 0, 0, 0]", "[-0.35, -0.2, 0, 0, 0, 0]"),
+    ],
+)
+def test_a_number_keeps_its_unit_and_an_interval_its_ends(text: str, held: str) -> None:
+    from benchmarks.report.pdf import keep_together
+
+    assert keep_together(text) == held.format(*[NBSP] * held.count("{}"))
+
+
+#: A table like the paper's side by side: nine columns, long labels, medians with intervals.
+_HEADER = [
+    "figure",
+    "RCPROP paper",
+    "RCPROP here",
+    "IPOPT (IP) paper",
+    "IPOPT (IP) here",
+    "active set (AS) paper",
+    "active set (AS) here",
+    "gauss_newton here",
+    "rti here",
+]
+_VALUES = [
+    "3.5e-10 %",
+    "0.00589 [0.00561, 0.00686]",
+    "480 of 480",
+    "0.31× [0.29, 0.36]",
+    "2.1e-12 %",
+    "0.756 [0.729, 0.875]",
+    "10.6× [10.1, 12.1]",
+    "479 of 480",
+]
+
+
+def _wide_table(tmp_path: Path, columns: int = 9) -> list[list[str]]:
+    header = _HEADER[:columns] + [f"extra column {k}" for k in range(columns - len(_HEADER))]
+    rows = [
+        ["Budget-exhausted steps, median over rounds"] + _VALUES[: columns - 1],
+        ["Largest limit breach (unit of the limit)"] + _VALUES[::-1][: columns - 1],
+    ]
+    rows = [r + ["0.0194 [0.0189, 0.0202]"] * (columns - len(r)) for r in rows]
+    md = "\n".join(["# t", "", *md_table("A wide table.", header, rows)])
+    markdown_to_pdf(md, tmp_path, tmp_path / "t.pdf", title="t")
+    return [header, *rows]
+
+
+def test_a_table_breaks_its_header_between_words_and_never_wraps_a_value(tmp_path: Path) -> None:
+    """Nine columns whose widest cells do not fit the page: every header word (gauss_newton)
+    whole on one line, every value (3.5e-10 %, 480 of 480, an interval's two ends) too."""
+    header, *rows = _wide_table(tmp_path)
+    [lines] = _page_lines(tmp_path / "t.pdf")
+    words = {w for ln in lines for w in ln.split()}
+    for h in header:
+        assert set(h.split()) <= words, h
+    for r in rows:
+        for value in r[1:]:
+            for part in value.replace(" [", "\n[").split("\n"):  # a break before "[" may be
+                assert any(part in ln for ln in lines), (part, lines)
+
+
+def test_a_table_too_wide_for_the_page_is_set_in_parts_each_with_the_first_column(tmp_path):
+    from markdown_it import MarkdownIt
+
+    from benchmarks.report.pdf import _blocks, _ReportPDF
+
+    header, *rows = _wide_table(tmp_path, columns=20)
+    pages = _page_lines(tmp_path / "t.pdf")
+    text = "\n".join(ln for p in pages for ln in p)
+    assert text.count("figure") >= 2  # the first column heads every part
+    assert all(h in text for h in header)
+    pdf = _ReportPDF("t")
+    pdf.add_page()
+    md = "\n".join(md_table("A wide table.", header, rows))
+    [table] = [b for b in _blocks(MarkdownIt().enable("table").parse(md), tmp_path, pdf) if b.rows]
+    layout = table.layout
+    assert len(layout.parts) >= 2
+    assert [c for cols, _ in layout.parts for c in cols[1:]] == list(range(1, 20))
+    assert all(cols[0] == 0 and sum(w) <= pdf.epw + 1e-9 for cols, w in layout.parts)
+
+
+# -- keep with next: a heading is never the last thing on its page ------------------------------
+
+
+def _picture(tmp_path: Path) -> Path:
+    from PIL import Image
+
+    path = tmp_path / "fig.png"
+    Image.new("RGB", (800, 500), "white").save(path)
+    return path
+
+
+_NEXT = {
+    "paragraph": ["Body text " * 60, ""],
+    "table": [*md_table("Table title.", ["a", "b"], [["x", "1"], ["y", "2"]], note="A note.")],
+    "figure": ["![fig](fig.png)", "", "*Figure 1. The caption.*", ""],
+    "list": ["- first item " * 20, "- second item", ""],
+}
+_FIRST = {"paragraph": "Body text", "table": "Table title.", "figure": "Figure 1.", "list": "first"}
+
+
+@pytest.mark.parametrize("after", list(_NEXT))
+def test_a_heading_always_shares_its_page_with_the_start_of_what_follows(tmp_path, after) -> None:
+    """Forty headings, each after a paragraph of its own length (0 to 19 lines), so that they
+    land at every height of a page: on each heading's page, the next block starts below it (for
+    a figure: the caption, which a figure keeps with it; for a table: its title and header).
+    A heading the first line of its page shows the rule at work: it moved there."""
+    _picture(tmp_path)
+    md = ["# Report", ""]
+    for k in range(40):
+        md += ["word " * (k * 37 % 360), "", f"## Heading {k}.", "", *_NEXT[after]]
+    markdown_to_pdf("\n".join(md), tmp_path, tmp_path / "t.pdf", title="t")
+    pages = _page_lines(tmp_path / "t.pdf")
+    moved = 0
+    for k in range(40):
+        [page] = [p for p in pages if f"Heading {k}." in p]
+        at = page.index(f"Heading {k}.")
+        moved += at == 0
+        below = page[at + 1 :]
+        assert any(ln.startswith(_FIRST[after]) for ln in below), (k, page[-3:])
+        if after == "table":
+            assert any(ln.startswith("a b") for ln in below), (k, page[-3:])
+    assert moved >= 1
+
+
+def test_a_tables_title_and_note_share_their_page_with_its_header(tmp_path: Path) -> None:
+    """Forty tables, each after a paragraph of its own length: each title's page holds the
+    table's note and header row below it."""
+    md = ["# Report", ""]
+    for k in range(40):
+        md += ["word " * (k * 37 % 360), ""]
+        md += md_table(f"Title {k}.", ["a", "b"], [["x", "1"], ["y", "2"]], note="A note.")
+    markdown_to_pdf("\n".join(md), tmp_path, tmp_path / "t.pdf", title="t")
+    pages = _page_lines(tmp_path / "t.pdf")
+    moved = 0
+    for k in range(40):
+        [page] = [p for p in pages if f"Title {k}." in p]
+        at = page.index(f"Title {k}.")
+        moved += at == 0
+        assert page[at + 1 : at + 3] == ["A note.", "a b"], (k, page[at:])
+    assert moved >= 1
