@@ -180,3 +180,91 @@ def test_a_tables_title_and_note_share_their_page_with_its_header(tmp_path: Path
         moved += at == 0
         assert page[at + 1 : at + 3] == ["A note.", "a b"], (k, page[at:])
     assert moved >= 1
+
+
+# -- figures: read back from the drawn figure -------------------------------------------------
+
+
+@pytest.fixture
+def drawn(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """``drawn(module, drawer, *args, **kw)``: the figure ``module.drawer`` draws, as it was
+    written to its PNG (laid out and drawn by :func:`benchmarks.report.canvas.save`)."""
+    import matplotlib.pyplot as plt
+
+    from benchmarks.report import canvas
+
+    monkeypatch.setattr(canvas, "DPI", 60)  # the same drawing, fewer pixels: a faster test
+    kept: list = []
+    close = plt.close
+    monkeypatch.setattr(canvas.plt, "close", kept.append)  # the figure stays for the test
+
+    def draw(module, drawer: str, *args, **kw):
+        getattr(module, drawer)(*args, tmp_path / f"{drawer}.png", **kw)
+        assert (tmp_path / f"{drawer}.png").stat().st_size > 1000
+        return kept[-1]
+
+    yield draw
+    for fig in kept:
+        close(fig)
+
+
+def _tick_labels(axis) -> list:
+    """The tick labels ``axis`` shows: with text, within its view."""
+    lo, hi = sorted(axis.get_view_interval())
+    k = 0 if axis.axis_name == "x" else 1
+    labels = axis.get_ticklabels(minor=False) + axis.get_ticklabels(minor=True)
+    return [
+        t
+        for t in labels
+        if t.get_visible() and t.get_text() and lo <= t.get_position()[k] <= hi
+    ]
+
+
+def _overlapping(fig) -> list[tuple[str, str]]:
+    """Pairs of tick labels of one axis whose boxes on the canvas intersect."""
+    renderer = fig.canvas.get_renderer()
+    out = []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            boxes = [(t.get_text(), t.get_window_extent(renderer)) for t in _tick_labels(axis)]
+            out += [
+                (a, b)
+                for i, (a, box_a) in enumerate(boxes)
+                for b, box_b in boxes[i + 1 :]
+                if box_a.overlaps(box_b)
+            ]
+    return out
+
+
+def _closed_loop(rms_x: list[float], rms_y: list[float]):
+    import pandas as pd
+
+    n = len(rms_x)
+    return pd.DataFrame(
+        {
+            "solver": ["rcprop"] * n + ["ipopt"],
+            "family": ["I_max"] * n + [""],
+            "value": [str(v) for v in (1, 2, 5, 10, 20, 50, 100)[:n]] + [""],
+            "time_median_s": [5e-6 * 1.6**k for k in range(n)] + [1e-3],
+            "rms_x": rms_x + [rms_x[-1]],
+            "rms_y": rms_y + [rms_y[-1]],
+        }
+    )
+
+
+@pytest.mark.parametrize(
+    ("rms_x", "rms_y"),
+    [
+        ([5.48, 0.066, 0.051, 0.047, 0.040, 0.038, 0.038], [3.15, 0.076, 0.068, 0.068, 0.067, 0.066, 0.066]),
+        ([0.0284, 0.0242, 0.0219, 0.0217], [0.059, 0.041, 0.033, 0.029]),
+        ([0.9, 0.1, 0.078, 0.076], [0.32, 0.12, 0.11, 0.108]),
+    ],
+)
+def test_no_two_tick_labels_of_the_closed_loop_panel_overlap(drawn, rms_x, rms_y) -> None:
+    """Two decades and more (a run that lost the track beside the rest), a tenth of a decade,
+    one decade: every label shown clears its neighbours, and each axis has at least two."""
+    from benchmarks.report import precision_plots
+
+    fig = drawn(precision_plots, "closed_loop_panel", _closed_loop(rms_x, rms_y), ["rcprop", "ipopt"])
+    assert _overlapping(fig) == []
+    assert all(len(_tick_labels(ax.yaxis)) >= 2 for ax in fig.axes)

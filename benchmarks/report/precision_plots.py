@@ -92,15 +92,68 @@ def _annotate_values(
         )
 
 
-def _plain_log_ticks(ax: Any, axis: str) -> None:
-    """Log-axis tick labels as plain numbers (0.06, not 6×10⁻²), where the range is narrow."""
-    from matplotlib.ticker import FuncFormatter
+#: Tick labels of a log axis at least this many font sizes apart (centre to centre).
+_LABEL_SPACING = 1.4
 
-    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+
+class _PlainLogLabels(matplotlib.ticker.Formatter):
+    """Log-axis tick labels as plain numbers (0.06, not 6×10⁻²). Every major tick is labelled;
+    a minor tick only where its label clears every label kept before it by
+    ``_LABEL_SPACING`` font sizes along the axis, trying the minor ticks at 5, 2 and 3 times a
+    power of ten first, then the rest from the lowest up: so that no two labels overlap, however
+    many decades the axis spans (at 8 pt: every minor tick on a tenth of a decade, 2 and 5 on two
+    decades)."""
+
+    def __init__(self, minor: bool, fontsize: float) -> None:
+        self.minor = minor
+        self.fontsize = fontsize
+
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        return f"{x:g}"
+
+    def format_ticks(self, values: Any) -> list[str]:
+        values = list(values)
+        if not self.minor or not values:
+            return [self(v) for v in values]
+        axis = self.axis
+        assert axis is not None
+        where = _points_along(axis, values)
+        kept = list(_points_along(axis, list(axis.get_majorticklocs())))
+        gap = _LABEL_SPACING * self.fontsize
+        if axis.axis_name == "x":  # labels side by side: as wide as their text
+            gap *= 0.6 * max(len(self(v)) for v in values)
+        labels = [""] * len(values)
+        for k in sorted(range(len(values)), key=lambda k: (_rank(values[k]), values[k])):
+            if all(abs(where[k] - p) >= gap for p in kept):
+                kept.append(where[k])
+                labels[k] = self(values[k])
+        return labels
+
+
+def _rank(v: float) -> int:
+    """The order in which minor ticks get labels: at 5, 2 and 3 times a power of ten first."""
+    mantissa = round(v / 10.0 ** math.floor(math.log10(v)), 6)
+    return {5.0: 0, 2.0: 1, 3.0: 2}.get(mantissa, 3)
+
+
+def _points_along(axis: Any, values: Sequence[float]) -> np.ndarray:
+    """Where ``values`` sit along ``axis`` (points from its low end, as drawn now)."""
+    scale = axis.get_transform()
+    lo, hi = sorted(axis.get_view_interval())
+    s = scale.transform(np.asarray(values, dtype=float))
+    s_lo, s_hi = scale.transform(np.array([lo, hi]))
+    bbox = axis.axes.bbox
+    length = (bbox.width if axis.axis_name == "x" else bbox.height) * 72.0 / axis.figure.dpi
+    return (s - s_lo) / (s_hi - s_lo) * length
+
+
+def _plain_log_ticks(ax: Any, axis: str, fontsize: float = 8.0) -> None:
+    """Log-axis tick labels as plain numbers, as many as fit without overlapping
+    (:class:`_PlainLogLabels`)."""
     target = ax.yaxis if axis == "y" else ax.xaxis
-    target.set_major_formatter(fmt)
-    target.set_minor_formatter(fmt)
-    ax.tick_params(axis=axis, which="minor", labelsize=8)
+    target.set_major_formatter(_PlainLogLabels(minor=False, fontsize=fontsize))
+    target.set_minor_formatter(_PlainLogLabels(minor=True, fontsize=fontsize))
+    ax.tick_params(axis=axis, which="minor", labelsize=fontsize)
 
 
 def _marker_kw(solver: str, hollow: bool, default: bool) -> dict[str, Any]:
