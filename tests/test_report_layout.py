@@ -268,3 +268,102 @@ def test_no_two_tick_labels_of_the_closed_loop_panel_overlap(drawn, rms_x, rms_y
     fig = drawn(precision_plots, "closed_loop_panel", _closed_loop(rms_x, rms_y), ["rcprop", "ipopt"])
     assert _overlapping(fig) == []
     assert all(len(_tick_labels(ax.yaxis)) >= 2 for ax in fig.axes)
+
+
+def _work_precision(rows: list[tuple[str, str, str, float, float]]):
+    """A work-precision table: ``(solver, family, value, median suboptimality, median time s)``
+    per setup, p95s a little above the medians, nothing failed."""
+    import pandas as pd
+
+    t = pd.DataFrame(rows, columns=["solver", "family", "value", "subopt_median", "time_median_s"])
+    return t.assign(
+        subopt_p95=t["subopt_median"] * 3,
+        time_p95_s=t["time_median_s"] * 1.2,
+        failure_rate=0.0,
+    )
+
+
+#: The precision report's eight_heading study, as drawn in reports/precision: IPOPT's, the
+#: active set's and gauss_newton's rungs at the floor or just above it, at nearby times.
+_CROWDED = [
+    ("rcprop", "", "", 7e-7, 2.0e-5),
+    *[("rcprop", "I_max", str(v), s, t) for v, s, t in [
+        (1, 8e-3, 5e-6), (2, 8e-3, 6e-6), (5, 7e-3, 8e-6), (10, 3e-4, 1.2e-5), (20, 7e-7, 2.0e-5),
+        (50, 1e-12, 3.8e-5), (100, 1e-12, 3.8e-5), (200, 1e-12, 3.8e-5)]],
+    ("ipopt", "", "", 1e-12, 1.5e-3),
+    *[("ipopt", "tol", v, 1e-12, t) for v, t in [
+        ("1e-10", 1.5e-3), ("1e-08", 1.5e-3), ("1e-06", 1.0e-3), ("0.0001", 1.0e-3),
+        ("0.001", 1.0e-3), ("0.01", 1.0e-3)]],
+    ("active_set", "", "", 1e-12, 2.7e-4),
+    *[("active_set", "max_iter", str(v), 1e-12, 2.8e-4) for v in (2, 3, 5, 10)],
+    *[("active_set", "tol_du", v, s, 2.1e-4) for v, s in [
+        ("1e-08", 1e-12), ("1e-06", 1e-12), ("0.0001", 5e-11), ("0.001", 6e-11), ("0.01", 6e-11)]],
+    ("gauss_newton", "", "", 1e-12, 7.8e-6),
+    *[("gauss_newton", "max_iter", str(v), 1e-12, 7.8e-6) for v in (2, 3, 5, 10)],
+    *[("gauss_newton", "tol", v, s, t) for v, s, t in [
+        ("1e-10", 1e-12, 1.0e-5), ("1e-08", 1e-12, 8e-6), ("1e-06", 1e-12, 7.8e-6),
+        ("0.0001", 5e-11, 6.2e-6), ("0.01", 6e-11, 6.2e-6)]],
+    ("rti", "", "", 6e-11, 6.4e-6),
+]
+_ORDER = ["rcprop", "ipopt", "active_set", "gauss_newton", "rti"]
+
+
+def _value_labels(fig) -> list:
+    import matplotlib.text
+
+    return [t for ax in fig.axes for t in ax.texts if isinstance(t, matplotlib.text.Annotation)]
+
+
+def test_no_two_rung_labels_of_the_work_precision_diagram_overlap(drawn) -> None:
+    """Thirty rungs, most at the floor: each label clears every other and the floor's, inside
+    the axes, and every rung's value is in one."""
+    from benchmarks.report import precision_plots
+
+    wp = _work_precision(_CROWDED)
+    fig = drawn(precision_plots, "work_precision_diagram", wp, _ORDER)
+    renderer = fig.canvas.get_renderer()
+    labels = _value_labels(fig)
+    boxes = [_own_box(t, renderer) for t in labels]
+    floor = [t.get_window_extent(renderer) for t in fig.axes[0].texts if t not in labels]
+    clashes = [
+        (labels[i].get_text(), j)
+        for i in range(len(labels))
+        for j, other in enumerate(boxes[i + 1 :] + floor)
+        if boxes[i].overlaps(other)
+    ]
+    assert clashes == []
+    inside = fig.axes[0].get_window_extent(renderer)
+    for t, box in zip(labels, boxes, strict=True):
+        assert inside.x0 <= box.x0 and box.x1 <= inside.x1, t.get_text()
+        assert inside.y0 <= box.y0 and box.y1 <= inside.y1, t.get_text()
+    shown = {v for t in labels for v in t.get_text().split(", ")}
+    assert shown == {v for v in wp.loc[wp["family"] != "", "value"]}
+
+
+def _own_box(t, renderer):
+    """A label's own box, without the line that may join it to its point."""
+    import matplotlib.text
+
+    t.update_positions(renderer)
+    return matplotlib.text.Text.get_window_extent(t, renderer)
+
+
+def test_a_rung_line_breaks_where_the_rungs_are_not_neighbours_in_accuracy(drawn) -> None:
+    """tol 1e-10, 1e-08 (at the floor and just above: joined), 1e-06 (4 decades on: a gap),
+    1e-04 (2 decades on: joined), 0.01 (failed steps, at ∞: a gap)."""
+    import math
+
+    import numpy as np
+
+    from benchmarks.report import precision_plots
+
+    rows = [("ipopt", "tol", v, s, 1e-3 / (k + 1)) for k, (v, s) in enumerate(
+        [("1e-10", 1e-13), ("1e-08", 1e-11), ("1e-06", 1e-7), ("0.0001", 1e-5),
+         ("0.01", math.inf)])]
+    wp = _work_precision(rows)
+    fig = drawn(precision_plots, "work_precision_diagram", wp, ["ipopt"])
+    [line] = [ln for ln in fig.axes[0].lines if len(ln.get_xdata()) > 2]
+    x = np.asarray(line.get_xdata(), dtype=float)
+    runs = [len(r) for r in "".join("n" if np.isnan(v) else "x" for v in x).split("n")]
+    assert runs == [2, 2, 1]  # joined, joined, alone
+    assert list(x[~np.isnan(x)][:4]) == [1e-12, 1e-11, 1e-7, 1e-5]  # at least the floor

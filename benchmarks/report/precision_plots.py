@@ -10,8 +10,10 @@ markers. Only :mod:`benchmarks.report.draw` imports this module (and matplotlib)
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,10 +21,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import matplotlib.patheffects
 import matplotlib.pyplot as plt
+import matplotlib.text
 import matplotlib.ticker
 import numpy as np
 import pandas as pd
+from matplotlib.transforms import Bbox
 
 from benchmarks.report.canvas import line_kw as _line_kw
 from benchmarks.report.canvas import new_figure as _new
@@ -67,9 +72,22 @@ def _legend_n(fig: Any, handles: Sequence[Any], labels: Sequence[str], ncol: int
     )
 
 
-def _annotate_values(
-    ax: Any, xs: Sequence[float], ys: Sequence[float], values: Sequence[Any], color: str
-) -> None:
+@dataclass
+class _Label:
+    """A text to set beside the point ``(x, y)`` (data) by :func:`_place_labels`, at
+    ``offset`` (points) if it fits there."""
+
+    text: str
+    x: float
+    y: float
+    color: str
+    offset: tuple[float, float] = (3.0, 3.0)
+    bold: bool = False
+
+
+def _value_labels(
+    xs: Sequence[float], ys: Sequence[float], values: Sequence[Any], color: str
+) -> list[_Label]:
     """Each rung's knob value beside its point; points that coincide share one label."""
     groups: list[tuple[float, float, list[str]]] = []
     for x, y, v in zip(xs, ys, values, strict=True):
@@ -81,28 +99,111 @@ def _annotate_values(
                 break
         else:
             groups.append((x, y, [str(v)]))
-    for x, y, names in groups:
-        ax.annotate(
-            ", ".join(names),
-            (x, y),
-            xytext=(3, 3),
-            textcoords="offset points",
-            fontsize=6,
-            color=color,
-        )
+    return [_Label(", ".join(names), x, y, color) for x, y, names in groups]
+
+
+#: Where a label may go beside its point (offsets in points; a label to the left of its point
+#: ends there), tried in this order after its own offset: close beside the point first (the
+#: last two clear a ringed default's marker), then further up or down, joined to it by a thin
+#: line.
+_BESIDE = [(3.0, 3.0), (3.0, -9.0), (-3.0, 3.0), (-3.0, -9.0), (7.0, -3.0), (-7.0, -3.0)]
+_FURTHER = [(dx, dy) for k in range(1, 9) for dx in (3.0, -3.0) for dy in (3 + 7.0 * k, -9 - 7.0 * k)]
+
+
+def _place_labels(
+    fig: Any,
+    groups: Sequence[tuple[Any, Sequence[_Label]]],
+    points: Sequence[tuple[Any, float, float, float]],
+    texts: Sequence[Any] = (),
+) -> None:
+    """Set each group's labels in its axes so that none overlaps another label, a text of
+    ``texts`` or a marker of ``points`` (each ``(axes, x, y, radius in points)``), each inside
+    its axes: at its own offset where it fits, else at the first place of ``_BESIDE`` and
+    ``_FURTHER`` that does (where none does: the place it overlaps fewest).
+
+    The figure is laid out first, as :func:`benchmarks.report.canvas.save` will draw it (the
+    labels stay out of its layout), so that the places are measured where they will be drawn."""
+    from benchmarks.report import canvas
+
+    canvas.wide_log_axes_without_minor_ticks(fig)
+    fig.set_dpi(canvas.DPI)
+    fig.get_layout_engine().execute(fig)
+    renderer = fig.canvas.get_renderer()
+    taken = [t.get_window_extent(renderer) for t in texts]
+    for ax, x, y, radius in points:
+        if np.isfinite(x) and np.isfinite(y):
+            cx, cy = ax.transData.transform((x, y))
+            r = radius * fig.dpi / 72.0
+            taken.append(Bbox.from_extents(cx - r, cy - r, cx + r, cy + r))
+    for ax, labels in groups:
+        inside = ax.get_window_extent(renderer)
+        for lb in labels:
+            best: tuple[int, tuple[float, float], Any] | None = None
+            for off in dict.fromkeys([lb.offset, *_BESIDE, *_FURTHER]):
+                box = _label_box(ax, lb, off, renderer)
+                if not (inside.contains(box.x0, box.y0) and inside.contains(box.x1, box.y1)):
+                    continue
+                clashes = sum(box.overlaps(t) for t in taken)
+                if best is None or clashes < best[0]:
+                    best = (clashes, off, box)
+                if clashes == 0:
+                    break
+            off = best[1] if best else lb.offset
+            _annotate(ax, lb, off, leader=off not in (lb.offset, *_BESIDE))
+            if best is not None:
+                taken.append(best[2])
+
+
+_HALO = [matplotlib.patheffects.withStroke(linewidth=2.0, foreground="white")]
+
+
+def _annotate(ax: Any, lb: _Label, off: tuple[float, float], leader: bool = False) -> Any:
+    kw: dict[str, Any] = {}
+    if leader:
+        kw["arrowprops"] = {"arrowstyle": "-", "color": lb.color, "linewidth": 0.5, "alpha": 0.6}
+    ann = ax.annotate(
+        lb.text,
+        (lb.x, lb.y),
+        xytext=off,
+        textcoords="offset points",
+        fontsize=6.5 if lb.bold else 6,
+        fontweight="bold" if lb.bold else "normal",
+        color=lb.color,
+        ha="left" if off[0] >= 0 else "right",
+        path_effects=_HALO,  # readable where it crosses a line or a whisker
+        **kw,
+    )
+    ann.set_in_layout(False)
+    return ann
+
+
+def _label_box(ax: Any, lb: _Label, off: tuple[float, float], renderer: Any) -> Any:
+    """The box (display units) ``lb`` takes at ``off``, measured on a text drawn nowhere."""
+    ann = _annotate(ax, lb, off)
+    ann.update_positions(renderer)  # the text's place from the point and the offset
+    box = matplotlib.text.Text.get_window_extent(ann, renderer)
+    ann.remove()
+    return box
 
 
 #: Tick labels of a log axis at least this many font sizes apart (centre to centre).
 _LABEL_SPACING = 1.4
 
 
+#: The minor ticks of a log axis labelled (their mantissas), the richest set whose labels clear
+#: each other and the major ticks' first.
+_MINOR_SETS = ((2, 3, 4, 5, 6, 7, 8, 9), (2, 3, 5, 7), (2, 5), (3,), ())
+
+
 class _PlainLogLabels(matplotlib.ticker.Formatter):
-    """Log-axis tick labels as plain numbers (0.06, not 6×10⁻²). Every major tick is labelled;
-    a minor tick only where its label clears every label kept before it by
-    ``_LABEL_SPACING`` font sizes along the axis, trying the minor ticks at 5, 2 and 3 times a
-    power of ten first, then the rest from the lowest up: so that no two labels overlap, however
-    many decades the axis spans (at 8 pt: every minor tick on a tenth of a decade, 2 and 5 on two
-    decades)."""
+    """Log-axis tick labels as plain numbers (0.06, not 6×10⁻²), none overlapping another.
+
+    Every major tick is labelled. The minor ticks at 2..9 times a power of ten are labelled by
+    the first set of ``_MINOR_SETS`` whose labels, with the major ticks', all lie
+    ``_LABEL_SPACING`` font sizes apart along the axis, the same set in every decade (at 8 pt on
+    the closed-loop panel: every one on a tenth of a decade, 2, 3, 5 and 7 on two decades); other
+    minor ticks (matplotlib's on an axis narrower than a decade) from the lowest up, each where
+    it clears the labels kept before it."""
 
     def __init__(self, minor: bool, fontsize: float) -> None:
         self.minor = minor
@@ -117,23 +218,28 @@ class _PlainLogLabels(matplotlib.ticker.Formatter):
             return [self(v) for v in values]
         axis = self.axis
         assert axis is not None
-        where = _points_along(axis, values)
-        kept = list(_points_along(axis, list(axis.get_majorticklocs())))
+        lo, hi = sorted(axis.get_view_interval())
+        shown = [k for k, v in enumerate(values) if lo <= v <= hi]
+        where = dict(zip(shown, _points_along(axis, [values[k] for k in shown]), strict=True))
+        majors = [v for v in axis.get_majorticklocs() if lo <= v <= hi]
+        kept = list(_points_along(axis, majors))
         gap = _LABEL_SPACING * self.fontsize
         if axis.axis_name == "x":  # labels side by side: as wide as their text
             gap *= 0.6 * max(len(self(v)) for v in values)
-        labels = [""] * len(values)
-        for k in sorted(range(len(values)), key=lambda k: (_rank(values[k]), values[k])):
-            if all(abs(where[k] - p) >= gap for p in kept):
-                kept.append(where[k])
-                labels[k] = self(values[k])
-        return labels
-
-
-def _rank(v: float) -> int:
-    """The order in which minor ticks get labels: at 5, 2 and 3 times a power of ten first."""
-    mantissa = round(v / 10.0 ** math.floor(math.log10(v)), 6)
-    return {5.0: 0, 2.0: 1, 3.0: 2}.get(mantissa, 3)
+        mantissas = {k: round(values[k] / 10.0 ** math.floor(math.log10(values[k])), 6) for k in shown}
+        if all(m in range(2, 10) for m in mantissas.values()):
+            for subset in _MINOR_SETS:
+                chosen = {k for k, m in mantissas.items() if m in subset}
+                points = sorted(kept + [where[k] for k in chosen])
+                if all(b - a >= gap for a, b in itertools.pairwise(points)):
+                    break
+        else:
+            chosen = set()
+            for k in shown:
+                if all(abs(where[k] - p) >= gap for p in kept):
+                    kept.append(where[k])
+                    chosen.add(k)
+        return [self(v) if k in chosen else "" for k, v in enumerate(values)]
 
 
 def _points_along(axis: Any, values: Sequence[float]) -> np.ndarray:
@@ -154,6 +260,11 @@ def _plain_log_ticks(ax: Any, axis: str, fontsize: float = 8.0) -> None:
     target.set_major_formatter(_PlainLogLabels(minor=False, fontsize=fontsize))
     target.set_minor_formatter(_PlainLogLabels(minor=True, fontsize=fontsize))
     ax.tick_params(axis=axis, which="minor", labelsize=fontsize)
+
+
+def _marker_radius(kw: dict[str, Any]) -> float:
+    """How far (points) from its centre a marker drawn with ``kw`` reaches."""
+    return kw["markersize"] / 2 + kw.get("markeredgewidth", 0.0) / 2
 
 
 def _marker_kw(solver: str, hollow: bool, default: bool) -> dict[str, Any]:
@@ -191,30 +302,37 @@ def work_precision_diagram(
 
     ax.axvspan(left, floor, **_BAND)
     ax.axvline(floor, **_FLOOR_LINE)
-    ax.text(
-        floor,
-        1.0,
-        f" floor {floor:.0e}",
-        transform=ax.get_xaxis_transform(),
-        fontsize=7,
-        color="0.35",
-        va="top",
-        ha="left",
-    )
-    if has_inf:
-        ax.axvspan(hi * 6, x_inf * 5, **_BAND)
+    texts = [
         ax.text(
-            x_inf,
-            1.0,
-            "∞ (failed)",
+            floor,
+        1.0,
+            f" floor {floor:.0e}",
             transform=ax.get_xaxis_transform(),
             fontsize=7,
             color="0.35",
             va="top",
-            ha="center",
+            ha="left",
+        )
+    ]
+    if has_inf:
+        ax.axvspan(hi * 6, x_inf * 5, **_BAND)
+        texts.append(
+            ax.text(
+                x_inf,
+                1.0,
+                "∞ (failed)",
+                transform=ax.get_xaxis_transform(),
+                fontsize=7,
+                color="0.35",
+                va="top",
+                ha="center",
+            )
         )
     handles: list[Any] = []
     labels: list[str] = []
+    values: list[_Label] = []
+    failures: list[_Label] = []
+    points: list[tuple[Any, float, float, float]] = []
     for solver, fam, g in _families(wp, order):
         fams = list(dict.fromkeys(f for f in wp.loc[wp["solver"] == solver, "family"] if f))
         hollow = bool(fam) and fams.index(fam) > 0
@@ -232,23 +350,16 @@ def work_precision_diagram(
         line_kw = {**_line_kw(solver), **_marker_kw(solver, hollow, default)}
         if default:
             line_kw["linestyle"] = "none"
-        h = ax.plot(x, y, **line_kw)[0]
+        points += [(ax, xm, ym, _marker_radius(line_kw)) for xm, ym in zip(x, y, strict=True)]
+        h = ax.plot(*_with_gaps(x, y, g["subopt_median"].to_numpy(float), floor), **line_kw)[0]
         if fam or not fams:  # a solver without rungs is named by its default point
             handles.append(h)
             labels.append(f"{display_name(solver)}, {fam or 'default only'}")
         if not default:
-            _annotate_values(ax, x, y, list(g["value"]), color)
+            values += _value_labels(x, y, list(g["value"]), color)
         for xm, ym, rate in zip(x, y, g["failure_rate"].to_numpy(float), strict=True):
             if rate > 0:
-                ax.annotate(
-                    f"{rate:.0%} failed",
-                    (xm, ym),
-                    xytext=(4, -9),
-                    textcoords="offset points",
-                    fontsize=6.5,
-                    color=color,
-                    fontweight="bold",
-                )
+                failures.append(_Label(f"{rate:.0%} failed", xm, ym, color, (4, -9), bold=True))
     if (wp["family"] == "").any():
         handles.append(_default_handle())
         labels.append("default setup (solver's colour)")
@@ -268,7 +379,39 @@ def work_precision_diagram(
     ax.set_xlabel("suboptimality (J − J_ref) / J_ref (–, log scale)")
     ax.set_ylabel("time per step (ms, log scale)")
     _legend_n(fig, handles, labels, 3)
+    _place_labels(fig, [(ax, failures + values)], points, texts)
     _save(fig, path)
+
+
+#: Consecutive rungs of one knob whose median suboptimalities are further apart than this many
+#: decades are not joined by the line: nothing was measured between them (docs/precision.md).
+_GAP_DECADES = 3.0
+
+
+def _with_gaps(
+    x: Sequence[float], y: Sequence[float], subopt: Sequence[float], floor: float
+) -> tuple[list[float], list[float]]:
+    """The points of a rung line, in knob order, with a break (NaN) between consecutive rungs
+    that are not neighbours in accuracy: their median suboptimalities (at least ``floor``) more
+    than ``_GAP_DECADES`` decades apart, or either one infinite (failed steps: the band at the
+    right is off the accuracy scale)."""
+    xs: list[float] = []
+    ys: list[float] = []
+    for k, (xk, yk) in enumerate(zip(x, y, strict=True)):
+        if k and _apart(subopt[k - 1], subopt[k], floor):
+            xs.append(math.nan)
+            ys.append(math.nan)
+        xs.append(xk)
+        ys.append(yk)
+    return xs, ys
+
+
+def _apart(a: float, b: float, floor: float) -> bool:
+    if math.isinf(a) or math.isinf(b):
+        return True
+    if math.isnan(a) or math.isnan(b):
+        return False
+    return abs(math.log10(max(a, floor) / max(b, floor))) > _GAP_DECADES
 
 
 def _default_handle() -> Any:
@@ -303,6 +446,8 @@ def closed_loop_panel(
     fig, axes = _new(1, len(rms), (4.5 * len(rms), 4.0))
     handles: list[Any] = []
     labels: list[str] = []
+    values: list[list[_Label]] = [[] for _ in rms]
+    points: list[tuple[Any, float, float, float]] = []
     for solver, fam, g in _families(cl, order):
         fams = list(dict.fromkeys(f for f in cl.loc[cl["solver"] == solver, "family"] if f))
         hollow = bool(fam) and fams.index(fam) > 0
@@ -314,16 +459,12 @@ def closed_loop_panel(
         for j, (col, _) in enumerate(rms):
             y = g[col].to_numpy(float)
             h = axes[0, j].plot(t, y, **kw)[0]
+            points += [(axes[0, j], a, b, _marker_radius(kw)) for a, b in zip(t, y, strict=True)]
             # values only where the rungs track differently: converged rungs sit on one point
             spread = np.nanmax(y) > 1.01 * np.nanmin(y) if np.isfinite(y).any() else False
             if not default and spread:
-                _annotate_values(
-                    axes[0, j],
-                    list(t),
-                    list(y),
-                    list(g["value"]),
-                    solver_style(solver)["color"],
-                )
+                color = solver_style(solver)["color"]
+                values[j] += _value_labels(list(t), list(y), list(g["value"]), color)
         if fam or not fams:  # a solver without rungs is named by its default point
             handles.append(h)
             labels.append(f"{display_name(solver)}, {fam or 'default only'}")
@@ -338,6 +479,7 @@ def closed_loop_panel(
         ax.set_ylabel(label)
         _plain_log_ticks(ax, "y")
     _legend_n(fig, handles, labels, 3)
+    _place_labels(fig, [(axes[0, j], values[j]) for j in range(len(rms))], points)
     _save(fig, path)
 
 
