@@ -221,13 +221,15 @@ def _keep_with_next(
     that does not, fit on this one."""
     need = 0.0
     j = k
-    while j < len(blocks) and _keeps_with_next(blocks, j):
-        need += _height(pdf, blocks[j], whole=True)
+    while True:
+        block = blocks[j]
+        if block.kind == "image" and wait is not None:
+            wait(block.path)  # its size is read from the file
+        keep = _keeps_with_next(blocks, j)
+        need += _height(pdf, block, whole=keep)
         j += 1
-    if j < len(blocks):
-        if blocks[j].kind == "image" and wait is not None:
-            wait(blocks[j].path)
-        need += _height(pdf, blocks[j], whole=False)
+        if not keep or j == len(blocks):
+            break
     if pdf.will_page_break(need):
         pdf.add_page()
 
