@@ -367,3 +367,84 @@ def test_a_rung_line_breaks_where_the_rungs_are_not_neighbours_in_accuracy(drawn
     runs = [len(r) for r in "".join("n" if np.isnan(v) else "x" for v in x).split("n")]
     assert runs == [2, 2, 1]  # joined, joined, alone
     assert list(x[~np.isnan(x)][:4]) == [1e-12, 1e-11, 1e-7, 1e-5]  # at least the floor
+
+
+def _paths(n: int = 120):
+    """Three solvers' closed loops round a circle: two on the same path, one 1 cm outside."""
+    import numpy as np
+    import pandas as pd
+
+    t = np.arange(n) * 0.05
+    rows = []
+    for solver, r in (("rcprop", 1.0), ("ipopt", 1.0), ("gauss_newton", 1.01)):
+        rows.append(
+            pd.DataFrame(
+                {
+                    "solver": solver,
+                    "step": np.arange(n),
+                    "t": t,
+                    "x": r * np.cos(t),
+                    "y": r * np.sin(t),
+                    "x_ref": np.cos(t),
+                    "y_ref": np.sin(t),
+                }
+            )
+        )
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_each_solvers_path_has_a_panel_of_its_own_beside_the_reference(drawn) -> None:
+    """The first panel holds every path; then one panel per solver, in the report's order,
+    titled with its name, holding its path (the rows' x, y) and the reference alone; the panels
+    share their axes."""
+    import numpy as np
+
+    from benchmarks.report import plots
+    from benchmarks.report.names import display_name
+
+    steps = _paths()
+    order = ["rcprop", "ipopt", "gauss_newton"]
+    fig = drawn(plots, "path_plane", steps, order)
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == 4
+
+    def paths(ax) -> list:
+        return [ln for ln in ax.lines if len(ln.get_xdata()) > 1]
+
+    assert len(paths(panels[0])) == 1 + len(order)
+    for ax, solver in zip(panels[1:], order, strict=True):
+        assert ax.get_title() == display_name(solver)
+        ref, own = paths(ax)
+        d = steps[steps["solver"] == solver]
+        assert np.array_equal(own.get_xdata(), d["x"]) and np.array_equal(own.get_ydata(), d["y"])
+        assert np.array_equal(ref.get_xdata(), d["x_ref"])
+        assert ax.get_xlim() == panels[0].get_xlim() and ax.get_ylim() == panels[0].get_ylim()
+
+
+def test_one_solvers_path_is_one_panel(drawn) -> None:
+    from benchmarks.report import plots
+
+    steps = _paths()
+    fig = drawn(plots, "path_plane", steps[steps["solver"] == "rcprop"], ["rcprop"])
+    assert [ax.get_title() for ax in fig.axes] == [""]
+    assert tuple(fig.get_size_inches()) == (6.4, 5.0)
+
+
+def test_a_figure_kept_with_its_heading_is_read_only_once_drawn(tmp_path: Path) -> None:
+    """The figures are drawn while the PDF is typeset: a figure below a heading is waited for
+    before its size is read (the heading's keep-with-next needs it), here drawn only when
+    waited for."""
+    from PIL import Image
+
+    waited = []
+
+    def wait(path: Path) -> None:
+        if not path.exists():
+            Image.new("RGB", (800, 500), "white").save(path)
+        waited.append(path.name)
+
+    md = "# t\n\n## Scenario eight\n\n![fig](late.png)\n\n*Figure 1. The caption.*\n"
+    markdown_to_pdf(md, tmp_path, tmp_path / "t.pdf", title="t", wait=wait)
+    assert waited[0] == "late.png"
+    [page] = _page_lines(tmp_path / "t.pdf")
+    assert page[-2:] == ["Scenario eight", "Figure 1. The caption."]

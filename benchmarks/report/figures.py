@@ -172,7 +172,9 @@ def _robot_trajectories(
         fig(
             "path",
             "path_plane",
-            f"Reference and closed-loop paths in the x-y plane, {where}, every solver"
+            f"Reference and closed-loop paths in the x-y plane, {where}: every solver together, "
+            "then each alone beside the reference (solvers that reach the same optimum draw "
+            "the same path)"
             + _paper_fig(run, scenario, "path")
             + ".",
         ),

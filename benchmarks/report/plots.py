@@ -10,6 +10,7 @@ is labelled with its unit (:mod:`benchmarks.report.canvas` has what the figures 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -39,28 +40,82 @@ def _reference(steps: pd.DataFrame, order: Sequence[str]) -> pd.DataFrame:
 
 
 def path_plane(steps: pd.DataFrame, order: Sequence[str], path: Path) -> None:
-    """Reference and closed-loop paths in the x-y plane, one line per solver."""
-    fig, axes = _new(1, 1, (6.4, 5.0))
-    ax = axes[0, 0]
+    """Reference and closed-loop paths in the x-y plane: every solver in the first panel, then
+    one panel per solver with the reference alone beside it (solvers that reach the same optimum
+    draw the same path, which one panel would show as one line), on the same axes throughout."""
+    solvers = _solvers(steps, order)
     ref = _reference(steps, order)
-    handles = [ax.plot(ref["x_ref"], ref["y_ref"], **REFERENCE_STYLE)[0]]
-    labels = ["reference"]
-    for solver in _solvers(steps, order):
-        d = steps[steps["solver"] == solver].sort_values("step")
-        handles.append(ax.plot(d["x"], d["y"], **_line_kw(solver))[0])
-        labels.append(display_name(solver))
-        ax.plot(
-            d["x"].iloc[0],
-            d["y"].iloc[0],
-            marker="o",
-            color=solver_style(solver)["color"],
-            markersize=4,
-        )
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
+    n = len(solvers) + (len(solvers) > 1)
+    rows, cols, size = (1, 1, (6.4, 5.0)) if n == 1 else _grid(n, _plane_aspect(steps, ref))
+    fig, axes = _new(rows, cols, size, sharex=True, sharey=True)
+    panels = [(axes.flat[0], solvers)]
+    if n > 1:
+        panels += [(ax, [s]) for ax, s in zip(axes.flat[1:], solvers, strict=False)]
+    handles: list[Any] = []
+    labels: list[str] = []
+    for ax, drawn in panels:
+        h = ax.plot(ref["x_ref"], ref["y_ref"], **REFERENCE_STYLE)[0]
+        if not handles:
+            handles.append(h)
+            labels.append("reference")
+        for solver in drawn:
+            d = steps[steps["solver"] == solver].sort_values("step")
+            h = ax.plot(d["x"], d["y"], **_line_kw(solver))[0]
+            if display_name(solver) not in labels:
+                handles.append(h)
+                labels.append(display_name(solver))
+            ax.plot(
+                d["x"].iloc[0],
+                d["y"].iloc[0],
+                marker="o",
+                color=solver_style(solver)["color"],
+                markersize=4,
+            )
+        if n > 1:
+            title = "every solver" if len(drawn) > 1 else display_name(drawn[0])
+            ax.set_title(title, fontsize=8.5)
+        # one panel fits its limits to the plane; shared panels keep the limits, fit the boxes
+        ax.set_aspect("equal", adjustable="datalim" if n == 1 else "box")
+    for j in range(cols):  # the lowest panel of each column carries the x axis
+        last = (n - 1 - j) // cols * cols + j
+        axes.flat[last].set_xlabel("x (m)")
+        axes.flat[last].xaxis.set_tick_params(labelbottom=True)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("y (m)")
     _legend(fig, handles, labels)
     _save(fig, path)
+
+
+#: The small multiples of :func:`path_plane`: the figure's width (in), the width over height it
+#: is given as near as the grid allows (that of the PDF's room for a figure), and the height (in)
+#: of a panel's title and axis labels.
+_PATHS_WIDTH, _PATHS_ASPECT, _PANEL_TEXT = 9.6, 1.6, 0.55
+
+
+def _plane_aspect(steps: pd.DataFrame, ref: pd.DataFrame) -> float:
+    """Height over width of the part of the plane the paths and the reference cover."""
+    xs = pd.concat([steps["x"], ref["x_ref"]]).to_numpy(dtype=float)
+    ys = pd.concat([steps["y"], ref["y_ref"]]).to_numpy(dtype=float)
+    dx, dy = np.nanmax(xs) - np.nanmin(xs), np.nanmax(ys) - np.nanmin(ys)
+    return float(np.clip(dy / dx, 0.2, 5.0)) if dx > 0 and dy > 0 else 1.0
+
+
+def _grid(n: int, aspect: float) -> tuple[int, int, tuple[float, float]]:
+    """Rows, columns and size (in) of ``n`` panels of a plane ``aspect`` high over wide: of the
+    grids whose last row is at least half full, the one that brings the figure nearest
+    ``_PATHS_ASPECT``."""
+
+    def shape(cols: int) -> tuple[int, int, tuple[float, float]]:
+        rows = -(-n // cols)
+        height = rows * (_PATHS_WIDTH / cols * aspect + _PANEL_TEXT) + 0.6  # and the legend
+        return rows, cols, (_PATHS_WIDTH, height)
+
+    return min(
+        (shape(c) for c in range(1, n + 1) if 2 * (-(-n // c) * c - n) <= c),
+        key=lambda g: abs(math.log(g[2][0] / g[2][1] / _PATHS_ASPECT)),
+    )
 
 
 _STATE_UNITS = {"x": "m", "y": "m", "theta": "rad", "vx": "m/s", "vy": "m/s", "omega": "rad/s"}
