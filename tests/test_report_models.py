@@ -126,7 +126,7 @@ def test_a_cartpole_report_has_its_signals_against_time(cartpole_doc: Document) 
 
 def test_a_mixed_folder_has_the_papers_table_for_the_robot_alone(mixed_doc: Document) -> None:
     md = mixed_doc.markdown
-    assert "### Table 1: unconstrained eight-shaped trajectory (simulation), beside scenario eight" in md
+    assert "### Table 1: scenario eight" in md
     assert "### Scenario cartpole_balance (model cartpole): measured only" in md
     assert "### Scenario eight (model" not in md  # the robot's scenario has the paper's table
     rows = _table(md, TABLE)

@@ -164,15 +164,11 @@ def _cell(text: Any) -> str:
 
 
 def md_table(
-    title: str | None,
-    header: Sequence[str],
-    rows: Iterable[Sequence[Any]],
-    note: str | None = None,
+    title: str, header: Sequence[str], rows: Iterable[Sequence[Any]], note: str | None = None
 ) -> list[str]:
-    """A pipe table preceded by its one-line bold title (so two reports diff cleanly; None: the
-    heading just above is its title) and, if given, a one-line ``note`` under the title (what
-    the table's brackets are)."""
-    lines = ([f"**{title}**", ""] if title is not None else []) + ([note, ""] if note else [])
+    """A pipe table preceded by its one-line bold title (so two reports diff cleanly) and, if
+    given, a one-line ``note`` under the title (what the table's brackets are)."""
+    lines = [f"**{title}**", ""] + ([note, ""] if note else [])
     lines.append("| " + " | ".join(_cell(h) for h in header) + " |")
     lines.append("|" + "|".join(" --- " for _ in header) + "|")
     for r in rows:

@@ -227,6 +227,7 @@ def side_by_side(run: Run, key: str, table: dict[str, Any], scenario: str) -> li
             row += [DASH, measured(s, meas_fn)]
         body.append(row + [measured(s, meas_fn) for s in extra])
     where = scenario + ("" if settings == "default" else f", settings {settings}")
+    title = f"{table['title']}, beside scenario {where}."
     notes = []
     if not table["simulation"]:
         notes.append("The paper's figures here are the physical robot's; this run is a simulation.")
@@ -237,8 +238,8 @@ def side_by_side(run: Run, key: str, table: dict[str, Any], scenario: str) -> li
             "This scenario gives every solver the paper's RCPROP weights (the fair default); the "
             "paper gave IP and AS their own."
         )
-    return (  # the heading is the table's one title
-        [f"### {table['title']}, beside scenario {where}", ""]
+    return (
+        [f"### {table['title'].split(':')[0]}: scenario {scenario}", ""]
         + ([" ".join(notes), ""] if notes else [])
-        + md_table(None, header, body, note=run.interval_note)
+        + md_table(title, header, body, note=run.interval_note)
     )
