@@ -1,6 +1,9 @@
-"""The layout of what the report draws and typesets, read back from the PDF and the figures: a table
-cell's line breaks only between words and never inside a value, a table too wide for the page is
-set in parts, and a heading, a title or a figure always shares its page with what follows.
+"""The layout of what the report typesets and draws, read back from the PDF and from the drawn
+figures: a table cell's line breaks only between words and never inside a value, a table too wide
+for the page is set in parts, a heading, a title or a figure always shares its page with what
+follows; no two tick labels of the closed-loop panel and no two rung values of the work-precision
+diagram overlap, a rung line breaks where nothing was measured between two rungs, and each
+solver's path has a panel of its own.
 """
 
 from __future__ import annotations
