@@ -48,7 +48,7 @@ def _page_lines(pdf_path: Path) -> list[list[str]]:
     ],
 )
 def test_a_number_keeps_its_unit_and_an_interval_its_ends(text: str, held: str) -> None:
-    from benchmarks.report.pdf import keep_together
+    from benchmarks.report.pdf_tables import keep_together
 
     assert keep_together(text) == held.format(*[NBSP] * held.count("{}"))
 
@@ -402,12 +402,12 @@ def test_each_solvers_path_has_a_panel_of_its_own_beside_the_reference(drawn) ->
     share their axes."""
     import numpy as np
 
-    from benchmarks.report import plots
+    from benchmarks.report import trajectory_plots
     from benchmarks.report.names import display_name
 
     steps = _paths()
     order = ["rcprop", "ipopt", "gauss_newton"]
-    fig = drawn(plots, "path_plane", steps, order)
+    fig = drawn(trajectory_plots, "path_plane", steps, order)
     panels = [ax for ax in fig.axes if ax.get_visible()]
     assert len(panels) == 4
 
@@ -425,10 +425,10 @@ def test_each_solvers_path_has_a_panel_of_its_own_beside_the_reference(drawn) ->
 
 
 def test_one_solvers_path_is_one_panel(drawn) -> None:
-    from benchmarks.report import plots
+    from benchmarks.report import trajectory_plots
 
     steps = _paths()
-    fig = drawn(plots, "path_plane", steps[steps["solver"] == "rcprop"], ["rcprop"])
+    fig = drawn(trajectory_plots, "path_plane", steps[steps["solver"] == "rcprop"], ["rcprop"])
     assert [ax.get_title() for ax in fig.axes] == [""]
     assert tuple(fig.get_size_inches()) == (6.4, 5.0)
 

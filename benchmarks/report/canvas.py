@@ -1,6 +1,8 @@
 """What every figure of the report shares: the Agg backend, a figure with its axes, the legend
-above them, and the one drawing that writes the PNG (:func:`save`). Only the drawing modules
-(:mod:`benchmarks.report.plots`, :mod:`benchmarks.report.precision_plots`) import it.
+above them, the solvers a table has, and the one drawing that writes the PNG (:func:`save`). Only
+the drawing modules (:mod:`benchmarks.report.plots`, :mod:`benchmarks.report.trajectory_plots`,
+:mod:`benchmarks.report.precision_plots` and the text they set, :mod:`benchmarks.report.figure_text`)
+import it.
 """
 
 from __future__ import annotations
@@ -38,6 +40,13 @@ _WIDTHS = {"rcprop": 2.4, "ipopt": 1.7}
 def line_kw(solver: str) -> dict[str, Any]:
     s = solver_style(solver)
     return {"color": s["color"], "linestyle": s["linestyle"], "linewidth": _WIDTHS.get(solver, 1.2)}
+
+
+def present(rows: Any, order: Sequence[str]) -> list[str]:
+    """The solvers of ``order`` that have rows in ``rows`` (a table with a ``solver`` column), in
+    that order."""
+    have = set(rows["solver"])
+    return [s for s in order if s in have]
 
 
 def new_figure(nrows: int, ncols: int, size: tuple[float, float], **kw: Any) -> tuple[Any, Any]:

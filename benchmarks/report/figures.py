@@ -26,7 +26,8 @@ from benchmarks.store.keys import value_text
 
 @dataclass
 class Figure:
-    """One figure: ``plots.<drawer>(*args, path, **kwargs)`` draws it to ``figures/<name>.png``."""
+    """One figure: ``<drawer>(*args, path, **kwargs)``, a function of a drawing module
+    (:mod:`~benchmarks.report.draw`), draws it to ``figures/<name>.png``."""
 
     name: str
     caption: str
@@ -248,7 +249,7 @@ def _model_trajectories(view: ModelView, fig: Callable[..., Figure], where: str)
 
 
 def _panel(view: ModelView, name: str, kind: str) -> tuple[str, str, str]:
-    """One panel of :func:`~benchmarks.report.plots.time_panels`: the column, its axis label and
+    """One panel of :func:`~benchmarks.report.trajectory_plots.time_panels`: the column, its axis label and
     how it is drawn (``state`` with its reference, ``input`` held over each step, ``error``)."""
     return name, view.label(name, "error " if kind == "error" else ""), kind
 
