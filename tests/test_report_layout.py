@@ -43,8 +43,10 @@ def _page_lines(pdf_path: Path) -> list[list[str]]:
         ("Max time / step (ms)", "Max time{}/{}step (ms)"),
         ("gauss_newton here", "gauss_newton here"),
         ("Largest limit breach (unit of the limit)", "Largest limit breach (unit of the limit)"),
-        # a list longer than a value may break after its commas
+        # a list longer than a value may break after its commas, and only there
         ("[-0.35, -0.2, 0, 0, 0, 0]", "[-0.35, -0.2, 0, 0, 0, 0]"),
+        ("x 0.0702 m, y 0.0506 m, θ 0.0023 rad", "x{}0.0702{}m, y{}0.0506{}m, θ{}0.0023{}rad"),
+        ("0 / 0 / 120 / 0 / 0 of 120", "0 / 0 / 120 / 0 / 0 of 120"),
     ],
 )
 def test_a_number_keeps_its_unit_and_an_interval_its_ends(text: str, held: str) -> None:

@@ -68,7 +68,8 @@ def keep_together(text: str) -> str:
     word with a digit (a number keeps its unit: "3.5e-10 %", "480 of 480"), next to a lone
     symbol ("P = 50 s", "time / step") and inside square brackets (an interval's two ends); a
     line may still break before an opening bracket or parenthesis. A run held together that is
-    longer than ``_LONGEST_RUN`` characters keeps its spaces: that is a list, not one value."""
+    longer than ``_LONGEST_RUN`` characters is a list, not one value: it may break after its
+    commas ("x 0.0702 m, / y 0.0506 m"), and an item still that long at any of its spaces."""
     words = text.split(" ")
     runs = [[words[0]]]
     depth = words[0].count("[") - words[0].count("]")
@@ -79,8 +80,22 @@ def keep_together(text: str) -> str:
         else:
             runs.append([word])
         depth += word.count("[") - word.count("]")
+    return " ".join(_held(r) if len(" ".join(r)) <= _LONGEST_RUN else _items(r) for r in runs)
+
+
+def _held(words: Sequence[str]) -> str:
+    return _NBSP.join(words)
+
+
+def _items(words: Sequence[str]) -> str:
+    """A long run's words held together item by item, an item ending at a comma."""
+    items: list[list[str]] = [[]]
+    for w in words:
+        items[-1].append(w)
+        if w.endswith(","):
+            items.append([])
     return " ".join(
-        _NBSP.join(r) if len(" ".join(r)) <= _LONGEST_RUN else " ".join(r) for r in runs
+        _held(i) if len(" ".join(i)) <= _LONGEST_RUN else " ".join(i) for i in items if i
     )
 
 
