@@ -313,7 +313,7 @@ NOT_A_SOLVER = {
     ("getattr", "args", "'precision_from'"): "an argparse namespace (report)",
     ("hasattr", "os", "'sched_setaffinity'"): "the platform (timing: CPU pinning)",
     ("hasattr", "signal", "'pthread_sigmask'"): "the platform (workers)",
-    ("hasattr", "m", "figure.drawer"): "a report module (draw)",
+    ("hasattr", "plots", "figure.drawer"): "a report module (draw)",
     ("getattr", "module", "figure.drawer"): "a report module (draw)",
     ("getattr", "lib", "symbol"): "a ctypes library (codegen)",
     ("getattr", "self", "f.name"): "a Scenario's dataclass fields (scenario)",

@@ -18,7 +18,6 @@ import threading
 import time
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
 
 from benchmarks.report.figures import Figure
 from benchmarks.report.publish import FIGURES_DIR
@@ -85,14 +84,7 @@ def figure_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def _import_drawing() -> None:
-    _drawing_modules()  # imported before drawing
-
-
-def _drawing_modules() -> tuple[Any, ...]:
-    """The modules whose functions draw the figures, each :attr:`Figure.drawer` one of theirs."""
-    from benchmarks.report import plots, precision_plots, trajectory_plots
-
-    return plots, trajectory_plots, precision_plots
+    from benchmarks.report import plots, precision_plots  # noqa: F401 -- imported before drawing
 
 
 def prepare(workers: int | None) -> ProcessPoolExecutor | None:
@@ -105,8 +97,10 @@ def prepare(workers: int | None) -> ProcessPoolExecutor | None:
 
 def draw_one(job: tuple[Figure, Path]) -> None:
     """Draw one figure into its file (run in a worker process): written aside, then renamed."""
+    from benchmarks.report import plots, precision_plots
+
     figure, path = job
-    module = next(m for m in _drawing_modules() if hasattr(m, figure.drawer))
+    module = plots if hasattr(plots, figure.drawer) else precision_plots
     part = path.with_name(path.name + ".part")
     getattr(module, figure.drawer)(*figure.args, part, **figure.kwargs)
     os.replace(part, path)

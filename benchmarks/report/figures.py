@@ -26,8 +26,7 @@ from benchmarks.store.keys import value_text
 
 @dataclass
 class Figure:
-    """One figure: ``<drawer>(*args, path, **kwargs)``, a function of a drawing module
-    (:mod:`~benchmarks.report.draw`), draws it to ``figures/<name>.png``."""
+    """One figure: ``plots.<drawer>(*args, path, **kwargs)`` draws it to ``figures/<name>.png``."""
 
     name: str
     caption: str
@@ -249,8 +248,9 @@ def _model_trajectories(view: ModelView, fig: Callable[..., Figure], where: str)
 
 
 def _panel(view: ModelView, name: str, kind: str) -> tuple[str, str, str]:
-    """One panel of :func:`~benchmarks.report.trajectory_plots.time_panels`: the column, its axis label and
-    how it is drawn (``state`` with its reference, ``input`` held over each step, ``error``)."""
+    """One panel of :func:`~benchmarks.report.trajectory_plots.time_panels`: the column, its axis
+    label and how it is drawn (``state`` with its reference, ``input`` held over each step,
+    ``error``)."""
     return name, view.label(name, "error " if kind == "error" else ""), kind
 
 

@@ -1,6 +1,7 @@
 """The report's figures of time, suboptimality, convergence and sweeps, drawn with matplotlib's
-Agg backend from the tables of a results folder (the trajectories:
-:mod:`benchmarks.report.trajectory_plots`).
+Agg backend from the tables of a results folder, and the trajectory figures of
+:mod:`benchmarks.report.trajectory_plots` under their own names (the drawing step looks a
+figure's drawer up here).
 
 Every function takes the rows of one scenario (and one settings key) of ``steps.csv`` or
 ``iterations.csv``, ``summary.csv``'s rows for a sweep, writes one PNG and returns nothing; the
@@ -28,6 +29,15 @@ from benchmarks.report.canvas import present as _present
 from benchmarks.report.canvas import save as _save
 from benchmarks.report.names import display_name
 from benchmarks.report.style import SUBOPT_FLOOR, solver_style
+
+# draw.py finds a figure's drawer here: the trajectory figures are this module's too
+from benchmarks.report.trajectory_plots import (  # noqa: F401
+    errors_time,
+    inputs_time,
+    path_plane,
+    states_time,
+    time_panels,
+)
 
 
 def _positive(values: pd.Series) -> np.ndarray:
