@@ -173,7 +173,9 @@ def _robot_trajectories(
         fig(
             "path",
             "path_plane",
-            f"Reference and closed-loop paths in the x-y plane, {where}, every solver"
+            f"Reference and closed-loop paths in the x-y plane, {where}: every solver together, "
+            "then each alone beside the reference (solvers that reach the same optimum draw "
+            "the same path)"
             + _paper_fig(run, scenario, "path")
             + ".",
         ),
@@ -247,8 +249,9 @@ def _model_trajectories(view: ModelView, fig: Callable[..., Figure], where: str)
 
 
 def _panel(view: ModelView, name: str, kind: str) -> tuple[str, str, str]:
-    """One panel of :func:`~benchmarks.report.plots.time_panels`: the column, its axis label and
-    how it is drawn (``state`` with its reference, ``input`` held over each step, ``error``)."""
+    """One panel of :func:`~benchmarks.report.trajectory_plots.time_panels`: the column, its axis
+    label and how it is drawn (``state`` with its reference, ``input`` held over each step,
+    ``error``)."""
     return name, view.label(name, "error " if kind == "error" else ""), kind
 
 

@@ -6,6 +6,13 @@ out the blocks the report writes (headings, paragraphs, bullet lists, pipe table
 is one image) with fpdf2, and refuses any other block rather than drop it. Inline bold, italics and
 code become fpdf2's own markup. Text stays selectable: it is set in DejaVu Sans, the TrueType font
 matplotlib ships, so Greek letters and symbols survive.
+
+Two rules of typesetting hold throughout. A heading, a table's title and note, and a figure keep
+with what follows them: each goes to a new page unless the start of the next block (a table's
+header and first row, a paragraph's first lines, the figure's caption) fits below it on this one.
+And a table's columns are at least as wide as their widest unbreakable run, so that a cell's line
+breaks only between words; a table too wide for the page at that is set in parts, each with the
+first column (:mod:`benchmarks.report.pdf_tables`).
 """
 
 from __future__ import annotations
@@ -13,13 +20,21 @@ from __future__ import annotations
 import importlib.util
 import re
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from fpdf import FPDF
 from fpdf.enums import XPos, YPos
-from fpdf.fonts import FontFace
 from markdown_it import MarkdownIt
 from markdown_it.token import Token
+
+from benchmarks.report.pdf_tables import (
+    TableLayout,
+    count_lines,
+    table,
+    table_head_height,
+    table_layout,
+)
 
 
 def _font_dir() -> Path:
@@ -100,32 +115,159 @@ def markdown_to_pdf(
     tokens = MarkdownIt("commonmark", {"html": False}).enable("table").parse(markdown)
     pdf = _ReportPDF(title)
     pdf.add_page()
+    blocks = _blocks(tokens, base_dir, pdf)
+    for k, block in enumerate(blocks):
+        if block.kind == "image" and wait is not None:
+            wait(block.path)
+        if _keeps_with_next(blocks, k) and pdf.get_y() > pdf.t_margin + 0.01:
+            _keep_with_next(pdf, blocks, k, wait)
+        _render(pdf, block)
+    pdf.output(str(out_path))
+
+
+@dataclass(frozen=True)
+class _Block:
+    """One block of the Markdown: a heading (``level``, ``text``), a paragraph (``text``), a
+    bullet list (``items``), a table (``rows``, and its ``layout``, :func:`table_layout`) or an
+    image (``path``, ``alt``)."""
+
+    kind: str
+    text: Inline | None = None
+    level: int = 0
+    items: tuple[Inline, ...] = ()
+    rows: tuple[tuple[Inline, ...], ...] = ()
+    layout: TableLayout | None = None
+    path: Path = Path()
+    alt: str = ""
+
+
+def _blocks(tokens: Sequence[Token], base_dir: Path, pdf: FPDF) -> list[_Block]:
+    """The Markdown's blocks in order, each table laid out for ``pdf``; a block the report never
+    writes is refused."""
+    out: list[_Block] = []
     i = 0
     while i < len(tokens):
         t = tokens[i]
         if t.type == "heading_open":
-            _heading(pdf, int(t.tag[1:]), Inline(tokens[i + 1]))
+            out.append(_Block("heading", Inline(tokens[i + 1]), level=int(t.tag[1:])))
             i += 3
         elif t.type == "paragraph_open":
             image = _image(tokens[i + 1])
             if image:
-                if wait is not None:
-                    wait(base_dir / image[0])
-                _picture(pdf, base_dir / image[0], image[1])
+                out.append(_Block("image", path=base_dir / image[0], alt=image[1]))
             else:
-                _paragraph(pdf, Inline(tokens[i + 1]))
+                out.append(_Block("paragraph", Inline(tokens[i + 1])))
             i += 3
         elif t.type == "bullet_list_open":
             end = _closing(tokens, i)
-            _bullets(pdf, [Inline(x) for x in tokens[i:end] if x.type == "inline"])
+            items = tuple(Inline(x) for x in tokens[i:end] if x.type == "inline")
+            out.append(_Block("bullets", items=items))
             i = end + 1
         elif t.type == "table_open":
             end = _closing(tokens, i)
-            _table(pdf, _rows(tokens[i:end]))
+            rows = _rows(tokens[i:end])
+            layout = table_layout(pdf, rows)
+            out.append(_Block("table", rows=tuple(map(tuple, rows)), layout=layout))
             i = end + 1
         else:
             raise ValueError(f"report.pdf: unexpected Markdown block {t.type} (line {t.map})")
-    pdf.output(str(out_path))
+    return out
+
+
+def _render(pdf: FPDF, block: _Block) -> None:
+    if block.kind == "heading":
+        assert block.text is not None
+        _heading(pdf, block.level, block.text)
+    elif block.kind == "paragraph":
+        assert block.text is not None
+        _paragraph(pdf, block.text)
+    elif block.kind == "bullets":
+        _bullets(pdf, list(block.items))
+    elif block.kind == "table":
+        assert block.layout is not None
+        table(pdf, block.rows, block.layout)
+        pdf.set_font("Sans", "", _BODY_PT)
+    else:
+        _picture(pdf, block.path, block.alt)
+
+
+def _is_title(block: _Block) -> bool:
+    """A paragraph wholly in bold: the title of what follows it (a table, a list)."""
+    if block.kind != "paragraph" or block.text is None:
+        return False
+    m = block.text.markup
+    return len(m) > 4 and m.startswith("**") and m.endswith("**") and "**" not in m[2:-2]
+
+
+def _keeps_with_next(blocks: Sequence[_Block], k: int) -> bool:
+    """Whether block ``k`` must share its page with the start of the next block: a heading, a
+    title, a paragraph just above a table (the table's note), a figure above its caption."""
+    b = blocks[k]
+    nxt = blocks[k + 1].kind if k + 1 < len(blocks) else None
+    if b.kind == "heading" or _is_title(b):
+        return True
+    if b.kind == "paragraph":
+        return nxt == "table"
+    return b.kind == "image" and nxt == "paragraph"
+
+
+def _keep_with_next(
+    pdf: FPDF, blocks: Sequence[_Block], k: int, wait: Callable[[Path], None] | None
+) -> None:
+    """A new page unless blocks ``k`` on that keep with the next, and the start of the first
+    that does not, fit on this one."""
+    need = 0.0
+    j = k
+    while True:
+        block = blocks[j]
+        if block.kind == "image" and wait is not None:
+            wait(block.path)  # its size is read from the file
+        keep = _keeps_with_next(blocks, j)
+        need += _height(pdf, block, whole=keep)
+        j += 1
+        if not keep or j == len(blocks):
+            break
+    pdf.set_font("Sans", "", _BODY_PT)  # as it was before the blocks were measured
+    if pdf.will_page_break(need):
+        pdf.add_page()
+
+
+#: The lines of a paragraph or a list item that must follow a block kept with it.
+_HEAD_LINES = 2
+
+
+def _height(pdf: FPDF, block: _Block, whole: bool) -> float:
+    """The height (mm) ``block`` takes on the page: whole, or only its start (a paragraph's or
+    a list's first lines, a table's header and first row; a heading or a figure whole)."""
+    if block.kind == "heading":
+        assert block.text is not None
+        size = _HEADING_PT.get(block.level, _BODY_PT)
+        n = count_lines(pdf, _texts(block.text), _text_width(pdf), size, bold=True)
+        return (2.5 if block.level > 1 else 0) + n * size * 0.5 + 1.5
+    if block.kind == "paragraph":
+        assert block.text is not None
+        n = count_lines(pdf, _texts(block.text), _text_width(pdf), _BODY_PT, bold=False)
+        return n * 4.6 + 1.8 if whole else min(n, _HEAD_LINES) * 4.6
+    if block.kind == "bullets":
+        width = _text_width(pdf) - 6
+        items = block.items if whole else block.items[:1]
+        heights = [count_lines(pdf, _texts(it), width, _BODY_PT, bold=False) for it in items]
+        if not whole:
+            return min(heights[0], _HEAD_LINES) * 4.6
+        return sum(n * 4.6 + 0.8 for n in heights) + 1.2
+    if block.kind == "table":
+        assert block.layout is not None
+        return table_head_height(pdf, block.rows, block.layout)
+    return _picture_size(pdf, block.path)[1] + 3
+
+
+def _texts(text: Inline) -> tuple[str, str]:
+    return text.markup, text.plain
+
+
+def _text_width(pdf: FPDF) -> float:
+    """The width (mm) a paragraph's lines hold: the text width less a cell's margins."""
+    return pdf.epw - 2 * pdf.c_margin
 
 
 def _closing(tokens: Sequence[Token], start: int) -> int:
@@ -150,8 +292,6 @@ def _rows(tokens: Sequence[Token]) -> list[list[Inline]]:
 
 def _heading(pdf: FPDF, level: int, text: Inline) -> None:
     size = _HEADING_PT.get(level, _BODY_PT)
-    if pdf.will_page_break(size * 2.2):
-        pdf.add_page()
     pdf.ln(2.5 if level > 1 else 0)
     pdf.set_font("Sans", "B", size)
     pdf.multi_cell(0, size * 0.5, text.markup, markdown=True, align="L")
@@ -178,43 +318,9 @@ def _bullets(pdf: FPDF, items: list[Inline]) -> None:
     pdf.ln(1.2)
 
 
-#: The longest table cell typeset whole (about a third of a page in a narrow column).
-_CELL_CHARS = 1200
-
-
-def _table(pdf: FPDF, rows: list[list[Inline]]) -> None:
-    ncols = len(rows[0])
-    size = 8.0 if ncols <= 6 else 7.0 if ncols <= 9 else 6.0
-    pdf.set_font("Sans", "", size)
-    widths = [
-        min(max(max(pdf.get_string_width(r[j].plain) for r in rows) + 3.0, 12.0), 70.0)
-        for j in range(ncols)
-    ]
-    pdf.ln(0.5)
-    with pdf.table(
-        col_widths=widths,
-        width=min(sum(widths), pdf.epw),
-        align="LEFT",
-        text_align="LEFT",
-        markdown=True,
-        line_height=size * 0.48,
-        padding=(0.8, 1.0),
-        headings_style=FontFace(emphasis="BOLD", fill_color=(232, 236, 242)),
-        borders_layout="HORIZONTAL_LINES",
-    ) as table:
-        for r in rows:
-            row = table.row()
-            for cell in r:
-                # a cell taller than a page cannot be typeset: such a cell is cut, never the PDF
-                long = len(cell.plain) > _CELL_CHARS
-                row.cell(cell.plain[:_CELL_CHARS] + " ..." if long else cell.markup)
-    pdf.set_font("Sans", "", _BODY_PT)
-    pdf.ln(3)
-
-
-def _picture(pdf: FPDF, path: Path, alt: str) -> None:
-    """A figure at the text width, at most 42% of the page high (two figures and their captions
-    to a page), on a new page when it does not fit."""
+def _picture_size(pdf: FPDF, path: Path) -> tuple[float, float]:
+    """A figure's width and height (mm) on the page: the text width, at most 42% of the page
+    high (two figures and their captions to a page)."""
     from PIL import Image  # fpdf2 depends on Pillow; only the size is read here
 
     with Image.open(path) as im:
@@ -224,6 +330,12 @@ def _picture(pdf: FPDF, path: Path, alt: str) -> None:
     max_height = pdf.eph * 0.42
     if height > max_height:
         width, height = width * max_height / height, max_height
+    return width, height
+
+
+def _picture(pdf: FPDF, path: Path, alt: str) -> None:
+    """A figure (:func:`_picture_size`), centred, on a new page when it does not fit."""
+    width, height = _picture_size(pdf, path)
     if pdf.will_page_break(height + 2):
         pdf.add_page()
     pdf.image(str(path), x=pdf.l_margin + (pdf.epw - width) / 2, w=width, h=height, alt_text=alt)

@@ -27,14 +27,13 @@ import pandas as pd
 from benchmarks.report.canvas import line_kw as _line_kw
 from benchmarks.report.canvas import new_figure as _new
 from benchmarks.report.canvas import save as _save
+from benchmarks.report.figure_text import Label, place_labels, plain_log_ticks, value_labels
 from benchmarks.report.model import as_number
 from benchmarks.report.names import display_name
 from benchmarks.report.precision import PRECISION_FLOOR, PROFILE_THRESHOLD, profile_curve
 from benchmarks.report.style import solver_style
 
 _BAND = {"color": "0.9", "zorder": 0}
-#: Points of one line closer than this (decades, on both axes) share one value label.
-_NEAR_DECADES = 0.08
 _FLOOR_LINE = {"color": "0.45", "linestyle": (0, (4, 2)), "linewidth": 0.9}
 
 
@@ -67,40 +66,9 @@ def _legend_n(fig: Any, handles: Sequence[Any], labels: Sequence[str], ncol: int
     )
 
 
-def _annotate_values(
-    ax: Any, xs: Sequence[float], ys: Sequence[float], values: Sequence[Any], color: str
-) -> None:
-    """Each rung's knob value beside its point; points that coincide share one label."""
-    groups: list[tuple[float, float, list[str]]] = []
-    for x, y, v in zip(xs, ys, values, strict=True):
-        if not (np.isfinite(x) and np.isfinite(y) and x > 0 and y > 0):
-            continue
-        for gx, gy, names in groups:
-            if abs(math.log10(x / gx)) < _NEAR_DECADES and abs(math.log10(y / gy)) < _NEAR_DECADES:
-                names.append(str(v))
-                break
-        else:
-            groups.append((x, y, [str(v)]))
-    for x, y, names in groups:
-        ax.annotate(
-            ", ".join(names),
-            (x, y),
-            xytext=(3, 3),
-            textcoords="offset points",
-            fontsize=6,
-            color=color,
-        )
-
-
-def _plain_log_ticks(ax: Any, axis: str) -> None:
-    """Log-axis tick labels as plain numbers (0.06, not 6×10⁻²), where the range is narrow."""
-    from matplotlib.ticker import FuncFormatter
-
-    fmt = FuncFormatter(lambda v, _: f"{v:g}")
-    target = ax.yaxis if axis == "y" else ax.xaxis
-    target.set_major_formatter(fmt)
-    target.set_minor_formatter(fmt)
-    ax.tick_params(axis=axis, which="minor", labelsize=8)
+def _marker_radius(kw: dict[str, Any]) -> float:
+    """How far (points) from its centre a marker drawn with ``kw`` reaches."""
+    return kw["markersize"] / 2 + kw.get("markeredgewidth", 0.0) / 2
 
 
 def _marker_kw(solver: str, hollow: bool, default: bool) -> dict[str, Any]:
@@ -138,30 +106,37 @@ def work_precision_diagram(
 
     ax.axvspan(left, floor, **_BAND)
     ax.axvline(floor, **_FLOOR_LINE)
-    ax.text(
-        floor,
-        1.0,
-        f" floor {floor:.0e}",
-        transform=ax.get_xaxis_transform(),
-        fontsize=7,
-        color="0.35",
-        va="top",
-        ha="left",
-    )
-    if has_inf:
-        ax.axvspan(hi * 6, x_inf * 5, **_BAND)
+    texts = [
         ax.text(
-            x_inf,
-            1.0,
-            "∞ (failed)",
+            floor,
+        1.0,
+            f" floor {floor:.0e}",
             transform=ax.get_xaxis_transform(),
             fontsize=7,
             color="0.35",
             va="top",
-            ha="center",
+            ha="left",
+        )
+    ]
+    if has_inf:
+        ax.axvspan(hi * 6, x_inf * 5, **_BAND)
+        texts.append(
+            ax.text(
+                x_inf,
+                1.0,
+                "∞ (failed)",
+                transform=ax.get_xaxis_transform(),
+                fontsize=7,
+                color="0.35",
+                va="top",
+                ha="center",
+            )
         )
     handles: list[Any] = []
     labels: list[str] = []
+    values: list[Label] = []
+    failures: list[Label] = []
+    points: list[tuple[Any, float, float, float]] = []
     for solver, fam, g in _families(wp, order):
         fams = list(dict.fromkeys(f for f in wp.loc[wp["solver"] == solver, "family"] if f))
         hollow = bool(fam) and fams.index(fam) > 0
@@ -179,23 +154,16 @@ def work_precision_diagram(
         line_kw = {**_line_kw(solver), **_marker_kw(solver, hollow, default)}
         if default:
             line_kw["linestyle"] = "none"
-        h = ax.plot(x, y, **line_kw)[0]
+        points += [(ax, xm, ym, _marker_radius(line_kw)) for xm, ym in zip(x, y, strict=True)]
+        h = ax.plot(*_with_gaps(x, y, g["subopt_median"].to_numpy(float), floor), **line_kw)[0]
         if fam or not fams:  # a solver without rungs is named by its default point
             handles.append(h)
             labels.append(f"{display_name(solver)}, {fam or 'default only'}")
         if not default:
-            _annotate_values(ax, x, y, list(g["value"]), color)
+            values += value_labels(x, y, list(g["value"]), color)
         for xm, ym, rate in zip(x, y, g["failure_rate"].to_numpy(float), strict=True):
             if rate > 0:
-                ax.annotate(
-                    f"{rate:.0%} failed",
-                    (xm, ym),
-                    xytext=(4, -9),
-                    textcoords="offset points",
-                    fontsize=6.5,
-                    color=color,
-                    fontweight="bold",
-                )
+                failures.append(Label(f"{rate:.0%} failed", xm, ym, color, (4, -9), bold=True))
     if (wp["family"] == "").any():
         handles.append(_default_handle())
         labels.append("default setup (solver's colour)")
@@ -215,7 +183,39 @@ def work_precision_diagram(
     ax.set_xlabel("suboptimality (J − J_ref) / J_ref (–, log scale)")
     ax.set_ylabel("time per step (ms, log scale)")
     _legend_n(fig, handles, labels, 3)
+    place_labels(fig, [(ax, failures + values)], points, texts)
     _save(fig, path)
+
+
+#: Consecutive rungs of one knob whose median suboptimalities are further apart than this many
+#: decades are not joined by the line: nothing was measured between them (docs/precision.md).
+_GAP_DECADES = 3.0
+
+
+def _with_gaps(
+    x: Sequence[float], y: Sequence[float], subopt: Sequence[float], floor: float
+) -> tuple[list[float], list[float]]:
+    """The points of a rung line, in knob order, with a break (NaN) between consecutive rungs
+    that are not neighbours in accuracy: their median suboptimalities (at least ``floor``) more
+    than ``_GAP_DECADES`` decades apart, or either one infinite (failed steps: the band at the
+    right is off the accuracy scale)."""
+    xs: list[float] = []
+    ys: list[float] = []
+    for k, (xk, yk) in enumerate(zip(x, y, strict=True)):
+        if k and _apart(subopt[k - 1], subopt[k], floor):
+            xs.append(math.nan)
+            ys.append(math.nan)
+        xs.append(xk)
+        ys.append(yk)
+    return xs, ys
+
+
+def _apart(a: float, b: float, floor: float) -> bool:
+    if math.isinf(a) or math.isinf(b):
+        return True
+    if math.isnan(a) or math.isnan(b):
+        return False
+    return abs(math.log10(max(a, floor) / max(b, floor))) > _GAP_DECADES
 
 
 def _default_handle() -> Any:
@@ -250,6 +250,8 @@ def closed_loop_panel(
     fig, axes = _new(1, len(rms), (4.5 * len(rms), 4.0))
     handles: list[Any] = []
     labels: list[str] = []
+    values: list[list[Label]] = [[] for _ in rms]
+    points: list[tuple[Any, float, float, float]] = []
     for solver, fam, g in _families(cl, order):
         fams = list(dict.fromkeys(f for f in cl.loc[cl["solver"] == solver, "family"] if f))
         hollow = bool(fam) and fams.index(fam) > 0
@@ -261,16 +263,12 @@ def closed_loop_panel(
         for j, (col, _) in enumerate(rms):
             y = g[col].to_numpy(float)
             h = axes[0, j].plot(t, y, **kw)[0]
+            points += [(axes[0, j], a, b, _marker_radius(kw)) for a, b in zip(t, y, strict=True)]
             # values only where the rungs track differently: converged rungs sit on one point
             spread = np.nanmax(y) > 1.01 * np.nanmin(y) if np.isfinite(y).any() else False
             if not default and spread:
-                _annotate_values(
-                    axes[0, j],
-                    list(t),
-                    list(y),
-                    list(g["value"]),
-                    solver_style(solver)["color"],
-                )
+                color = solver_style(solver)["color"]
+                values[j] += value_labels(list(t), list(y), list(g["value"]), color)
         if fam or not fams:  # a solver without rungs is named by its default point
             handles.append(h)
             labels.append(f"{display_name(solver)}, {fam or 'default only'}")
@@ -283,8 +281,9 @@ def closed_loop_panel(
         ax.set_yscale("log")
         ax.set_xlabel("median time per step (ms, log scale)")
         ax.set_ylabel(label)
-        _plain_log_ticks(ax, "y")
+        plain_log_ticks(ax, "y")
     _legend_n(fig, handles, labels, 3)
+    place_labels(fig, [(axes[0, j], values[j]) for j in range(len(rms))], points)
     _save(fig, path)
 
 
