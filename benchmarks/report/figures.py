@@ -285,7 +285,8 @@ def swept_parameters(run: Run, scenario: str) -> dict[str, dict[str, Any]]:
     ran = [s for s in run.ran_settings(scenario) if not _STUDY_KEYS & run.point(s).keys()]
     if len(ran) < 2:
         return {}
-    keys = list(dict.fromkeys(k for s in ran for k in run.point(s)))
+    # a sweep over seeds is a Monte Carlo study: its distributions are the robustness section's
+    keys = [k for k in dict.fromkeys(k for s in ran for k in run.point(s)) if k != "seed"]
     swept = {}
     for k in keys:
         values = {}

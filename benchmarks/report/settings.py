@@ -31,7 +31,6 @@ def section_settings(run: Run) -> list[str]:
     rules (timing, the timed regions, the choices) are the repository's docs and section 6."""
     lines = ["## 4. Settings", "", "### Scenarios", ""]
     lines += scenario_settings(run)
-    lines += ["### Solver options that differ from their defaults", ""]
     lines += solver_options(run)
     blas = (
         f" BLAS/OpenMP pools seen during the sweep: {fmt_value(run.meta.timing_blas)}."
