@@ -29,7 +29,9 @@ from benchmarks.store.schema import ITERATION_COLUMNS, STEP_COLUMNS, SUMMARY_COL
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the worker patches below
 
-# tiny groups: 10 steps of rcprop and ipopt, no reference; 2 scenarios x 2 settings = 4 groups
+# tiny groups: 10 steps of rcprop and ipopt, no reference; 2 scenarios x 2 settings = 4 groups;
+# two timed solves of every step (the loop's own and one re-solve, whose input must be the loop's
+# on any engine) and no more for a disturbed block: these tests compare no times
 SWEEP = [
     "run",
     "eight",
@@ -43,6 +45,10 @@ SWEEP = [
     "--set",
     "Np=6,8",
     "--no-suboptimality",
+    "--rounds",
+    "2",
+    "--max-rounds",
+    "2",
     "--quiet",
 ]
 RUNS, STEPS = 8, 10
@@ -115,6 +121,16 @@ def scheduler(running):
     return running
 
 
+#: Dask's periodic checks in the module's scheduler and workers (event loop, memory, system), less
+#: often than its defaults (20 ms, 100 ms, 500 ms): idle between tests, the cluster spends its CPU
+#: on little else. What a test asserts depends on none of them.
+QUIET = {
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
+
+
 @pytest.fixture(scope="module")
 def running():
     """A running scheduler with two single-threaded workers, as `dask scheduler` and two
@@ -130,7 +146,7 @@ def running():
 
     forkserver = cluster_mod.local_start_config()  # as --cluster local:N starts its workers
     with dask.config.set(forkserver):  # the nanny's restart of a killed worker too
-        with dask.config.set(cluster_mod.WORKER_CONFIG), warnings.catch_warnings():
+        with dask.config.set({**cluster_mod.WORKER_CONFIG, **QUIET}), warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the HTTP server's port 8787 in use by another one
             cluster = LocalCluster(
                 n_workers=2,
@@ -189,6 +205,49 @@ class PlainRun:
         return self._fork.exitcode
 
 
+def _command(argv: list[str], err: str, session: bool) -> None:
+    """In a process of :class:`Command`: ``nmpcbench ARGV``, stdout to /dev/null, stderr to the
+    file ``err`` (file descriptor 2, so the processes it starts write there too); it exits with
+    the command's status."""
+    if session:
+        os.setsid()
+    os.dup2(os.open(os.devnull, os.O_WRONLY), 1)  # beneath sys.stdout and sys.stderr
+    os.dup2(os.open(err, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), 2)
+    sys.exit(main(argv))
+
+
+class Command:
+    """``nmpcbench ARGV`` in a process of its own, forked from the server process that forks the
+    local workers (:func:`~benchmarks.harness.cluster_worker.local_start_config`; it imported
+    Dask, CasADi, numba and the harness once and started no thread): a separate process, as the
+    command is, without a fresh interpreter's 1-2 s of imports. With ``session``, it leads a
+    process group of its own, as a terminal's job does."""
+
+    def __init__(self, argv: list[str], err: Path, session: bool = False) -> None:
+        cluster_mod.local_start_config()  # the server's imports, if it is not running yet
+        self.err_path = err
+        context = multiprocessing.get_context("forkserver")
+        self._proc = context.Process(target=_command, args=(argv, str(err), session))
+        self._proc.start()
+        self.pid = self._proc.pid
+
+    def wait(self, timeout: float) -> int | None:
+        """The exit status, or None (the process killed) if it still runs after ``timeout``."""
+        self._proc.join(timeout)
+        if self._proc.exitcode is None:
+            self.kill()
+            return None
+        return self._proc.exitcode
+
+    def kill(self) -> None:
+        self._proc.kill()
+        self._proc.join()
+
+    @property
+    def err(self) -> str:
+        return self.err_path.read_text(encoding="utf-8") if self.err_path.exists() else ""
+
+
 def test_local_cluster_equals_in_process_and_plain_runs_import_no_dask(tmp_path):
     here = tmp_path / "in-process"
     plain = PlainRun([*SWEEP, "--out", str(here)])  # beside the cluster run
@@ -222,6 +281,25 @@ def check_report_hosts(folder: Path) -> None:
     assert "Host: every run on" not in two and "The runs ran on 2 hosts" in two
     assert "CPU models are mixed" in two and "Other CPU: elsewhere" in two
     assert "| elsewhere | Other CPU | 1 Dask worker | 4 |" in two
+
+
+# before the tests of the module's scheduler (`running`), so that no idle cluster runs beside it
+def test_ctrl_c_of_a_local_cluster_sweep_is_one_line(tmp_path):
+    """Ctrl-C in a terminal reaches the whole process group: the client, its workers and their
+    forkserver. Only the client answers, in one line, and every finished run is kept."""
+    out = tmp_path / "swept"
+    argv = [*SWEEP, "--out", str(out), "--cluster", "local:2"]
+    proc = Command(argv, tmp_path / "stderr", session=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)
+    code, err = proc.wait(timeout=60), proc.err
+    assert code == 130, err[-3000:]
+    assert err.splitlines() == [
+        "nmpcbench: interrupted; every finished run is kept (use --resume)"
+    ], err[-3000:]
+    assert list((out / "runs").glob("*.json"))
 
 
 def _die_on_second_run(marker: str) -> None:
@@ -260,16 +338,11 @@ def test_a_killed_client_resumes(scheduler, tmp_path):
     cluster, _ = scheduler
     out = tmp_path / "swept"
     args = [*SWEEP, "--out", str(out), "--scheduler", cluster.scheduler_address]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "benchmarks", *args],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    proc = Command(args, tmp_path / "stderr")
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
         time.sleep(0.01)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    proc.kill()  # SIGKILL
     before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
     assert 1 <= sum(n.endswith(".json") for n in before) < RUNS, "killed too late to test"
     assert main([*args, "--resume"]) == 0
@@ -399,26 +472,3 @@ def test_a_server_that_is_not_a_scheduler_is_one_line_at_once(tmp_path, monkeypa
     assert rc == 2 and len(err) == 1, err
     assert f"--scheduler {address}: not a Dask scheduler (the server there sent nothing" in err[0]
     assert took < 5 and not (tmp_path / "never").exists()
-
-
-def test_ctrl_c_of_a_local_cluster_sweep_is_one_line(tmp_path):
-    """Ctrl-C in a terminal reaches the whole process group: the client, its workers and their
-    forkserver. Only the client answers, in one line, and every finished run is kept."""
-    out = tmp_path / "swept"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "benchmarks", *SWEEP, "--out", str(out), "--cluster", "local:2"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,  # a process group of its own, as a terminal's job is
-    )
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
-        time.sleep(0.01)
-    os.killpg(proc.pid, signal.SIGINT)
-    err = proc.communicate(timeout=60)[1]
-    assert proc.returncode == 130, err[-3000:]
-    assert err.splitlines() == [
-        "nmpcbench: interrupted; every finished run is kept (use --resume)"
-    ], err[-3000:]
-    assert list((out / "runs").glob("*.json"))
