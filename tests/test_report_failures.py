@@ -41,6 +41,21 @@ from benchmarks.store import ResultsFolder, schema
 OLD_FIGURES = 18
 
 
+@pytest.fixture(scope="module", autouse=True)
+def drawing_warmed(tmp_path_factory) -> None:
+    """This process has imported the drawing modules and drawn a log axis before its first test:
+    every drawing pool a report forks from it (or from a forked copy of it, :class:`Child`)
+    starts with matplotlib imported and its fonts and tick-label parser loaded, instead of each
+    worker loading them again. The workers of a fresh interpreter load them themselves
+    (``workers-importing`` below)."""
+    from benchmarks.report import canvas, plots, precision_plots  # noqa: F401
+
+    fig, axes = canvas.new_figure(1, 1, (2.0, 2.0))
+    axes[0, 0].semilogy([1.0, 2.0], [1e-3, 1.0])
+    axes[0, 0].set_xlabel("time t (s)")
+    canvas.save(fig, tmp_path_factory.mktemp("warm") / "warm.png")
+
+
 def _copy(folder: Path, dest: Path) -> Path:
     shutil.copytree(folder, dest)
     return dest
@@ -212,11 +227,16 @@ def test_a_pdf_layout_failure_is_one_line_and_keeps_the_previous_report(
     assert_unchanged(before, folder)
 
 
-def test_a_killed_report_leaves_the_previous_one(small_results, tmp_path: Path) -> None:
+def test_a_killed_report_leaves_the_previous_one(
+    small_results, tmp_path: Path, monkeypatch
+) -> None:
     """SIGKILL while the figures are being drawn: the old report.md, report.pdf and figures/ stay
     (only the temporary folder is left behind, for the next report to remove)."""
+    from benchmarks.report import canvas
+
     folder = _copy(small_results, tmp_path / "run")
     before = _with_previous_report(folder)
+    monkeypatch.setattr(canvas, "DPI", 40)  # in the forked command: the same drawing, fewer pixels
     # `nmpcbench report` in a forked copy of this process: a real separate process, as the
     # command is, without a fresh interpreter's imports (`python -m benchmarks`: test_cli); its
     # stderr to a file (the killed command's resource tracker warns of its semaphores)
@@ -243,7 +263,7 @@ def _children(pid: int) -> list[str]:
 
 @pytest.mark.parametrize("when", ["workers-importing", "figures-drawn"])
 def test_ctrl_c_of_a_report_drawing_in_worker_processes_is_one_line(
-    when, replayed_results, tmp_path
+    when, replayed_results, tmp_path, monkeypatch
 ):
     """Ctrl-C reaches the whole process group, the drawing workers too (while they import the
     drawing modules, or draw): only the command answers, in one line, and the previous report
@@ -268,8 +288,9 @@ def test_ctrl_c_of_a_report_drawing_in_worker_processes_is_one_line(
             return len(_children(proc.pid)) >= 2
 
     else:
-        from benchmarks.report import plots, precision_plots  # noqa: F401 -- forked imported
+        from benchmarks.report import canvas
 
+        monkeypatch.setattr(canvas, "DPI", 40)  # the same drawing, fewer pixels
         child = Child(argv, tmp_path / "stderr", session=True)
         pid = child.pid
 
