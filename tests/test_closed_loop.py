@@ -14,6 +14,12 @@ from solvers.problem.ocp import OCP
 from solvers.registry import SOLVERS, register
 
 
+def steps(sc, solver, settings, ocp, reference):
+    """The step table of ``solver``'s closed loop on ``sc``, without the run's fixed per-call cost
+    (51 more timed solves after the loop), which no test here reads."""
+    return run_closed_loop(sc, solver, settings, ocp, reference, call_cost_too=False).steps
+
+
 def rms(d, c):
     return float(np.sqrt(np.mean((d[c] - d[c + "_ref"]) ** 2)))
 
@@ -25,7 +31,7 @@ def loops():
         sc = load(name).with_overrides({"suboptimality": False}, "test")
         ocp = OCP(sc.problem())
         for solver in ("rcprop", "ipopt", "active_set"):
-            out[name, solver] = run_closed_loop(sc, solver, "default", ocp, None).steps
+            out[name, solver] = steps(sc, solver, "default", ocp, None)
     return out
 
 
@@ -119,8 +125,8 @@ def test_suboptimality_against_the_reference():
     sc = load("eight").with_overrides({"duration": 1.0}, "test")
     ocp = OCP(sc.problem())
     ref = Optimum(ocp)
-    ip = run_closed_loop(sc, "ipopt", "default", ocp, ref).steps
-    rc = run_closed_loop(sc, "rcprop", "default", ocp, ref).steps
+    ip = steps(sc, "ipopt", "default", ocp, ref)
+    rc = steps(sc, "rcprop", "default", ocp, ref)
     assert np.abs(ip["suboptimality"]).max() < 1e-7
     assert (rc["suboptimality"] > -1e-9).all() and rc["suboptimality"].max() > 1e-6
     assert np.isfinite(rc["reference_cost"]).all()
@@ -165,7 +171,7 @@ def test_rcprop_gradient_routes_give_the_same_loop():
     runs = {}
     for route in ("codegen", "handwritten"):
         s = sc.with_overrides({"rcprop.gradient": route}, "t")
-        runs[route] = run_closed_loop(s, "rcprop", route, ocp, None).steps
+        runs[route] = steps(s, "rcprop", route, ocp, None)
     cols = ["x", "y", "theta", "vx", "vy", "omega", "ax", "ay", "atheta"]
     np.testing.assert_allclose(
         runs["codegen"][cols].to_numpy(), runs["handwritten"][cols].to_numpy(), atol=1e-9
@@ -179,8 +185,8 @@ def test_pooled_reference_equals_the_in_process_one():
     ocp = OCP(sc.problem())
     pool = OptimumPool(2)
     try:
-        a = run_closed_loop(sc, "rcprop", "default", ocp, Optimum(ocp)).steps
-        b = run_closed_loop(sc, "rcprop", "default", ocp, pool.reference(ocp.spec)).steps
+        a = steps(sc, "rcprop", "default", ocp, Optimum(ocp))
+        b = steps(sc, "rcprop", "default", ocp, pool.reference(ocp.spec))
     finally:
         pool.close()
     np.testing.assert_array_equal(a["reference_cost"].to_numpy(), b["reference_cost"].to_numpy())
@@ -238,7 +244,7 @@ def test_measurement_noise_is_the_same_for_every_solver_and_reproducible():
     true = ["x", "y", "theta", "vx", "vy", "omega"]
 
     def noise_of(solver, scenario=sc, reference=None):
-        d = run_closed_loop(scenario, solver, "default", ocp, reference).steps
+        d = steps(scenario, solver, "default", ocp, reference)
         return d, d[meas].to_numpy() - d[true].to_numpy()
 
     d_ip, n_ip = noise_of("ipopt", reference=ref)
@@ -256,8 +262,8 @@ def test_actuator_gain_makes_the_plant_differ_from_the_model():
     base = load("eight").with_overrides({"duration": 4.0, "suboptimality": False}, "t")
     weak = base.with_overrides({"actuator_gain": [0.7, 0.7, 0.7]}, "t")
     ocp = OCP(base.problem())
-    a = run_closed_loop(base, "ipopt", "default", ocp, None).steps
-    b = run_closed_loop(weak, "ipopt", "default", ocp, None).steps
+    a = steps(base, "ipopt", "default", ocp, None)
+    b = steps(weak, "ipopt", "default", ocp, None)
     assert np.abs(b["x"].to_numpy() - a["x"].to_numpy()).max() > 1e-3  # another trajectory
     # the controller, unaware, commands more to make up for the weak actuators
     assert np.abs(b[["ax", "ay"]].to_numpy()).mean() > np.abs(a[["ax", "ay"]].to_numpy()).mean()
