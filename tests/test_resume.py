@@ -99,58 +99,6 @@ def alive(pid):
     return state != "Z"
 
 
-def test_kill_and_resume(cwd):
-    """``nmpcbench run`` with spawned reference workers (``--jobs 2``), in a forked copy of this
-    process (a real separate process, as the command is, without a fresh interpreter's imports),
-    SIGKILLed after its first finished run: the workers solved that run's references (they do not
-    rerun the command) and die with it; it cannot release anything (its lock file stays). --resume
-    then finishes the sweep as a fresh run would have run it, redoing no finished run."""
-    out = cwd / "swept"
-    proc = Child([*SWEEP, "--jobs", "2", "--out", out], cwd.parent / f"{cwd.name}.err")
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
-        assert proc.poll() is None, f"the sweep ended before it was killed: {proc.err}"
-        time.sleep(0.01)
-    workers = children(proc.pid)
-    proc.kill()
-    # its reference workers do not outlive it
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(alive(w) for w in workers):
-        time.sleep(0.05)
-    assert workers and not any(alive(w) for w in workers)
-    assert (out / LOCK_FILE).is_file()  # left behind by the killed writer
-    done_before = {p.name for p in (out / "runs").glob("*.json")}
-    assert 1 <= len(done_before) < 4, "the kill came too late to test anything"
-    for mark in done_before:  # every step of a finished run has its reference cost
-        steps = pd.read_csv(out / "runs" / mark.replace(".json", ".steps.csv"))
-        assert len(steps) == STEPS and steps["reference_cost"].notna().all()
-    mtimes = {
-        p.name: p.stat().st_mtime_ns
-        for p in (out / "runs").iterdir()
-        if p.name.split(".")[0] + ".json" in done_before
-    }
-
-    assert main([*SWEEP, "--out", str(out), "--resume"]) == 0
-    meta = json.loads((out / "run.json").read_text())
-    assert meta["complete"] and len(meta["invocations"]) == 2
-    for name, mtime in mtimes.items():  # finished runs were not redone
-        assert (out / "runs" / name).stat().st_mtime_ns == mtime
-    steps = pd.read_csv(out / "steps.csv")
-    counts = steps.groupby(["scenario", "solver"]).size()
-    assert len(counts) == 4 and (counts == STEPS).all()  # every run once, no duplicate rows
-    assert len(pd.read_csv(out / "summary.csv")) == 4
-
-    fresh = cwd / "fresh"  # compared on deterministic columns only: no reference needed
-    assert main([*SWEEP, "--out", str(fresh), "--no-suboptimality"]) == 0
-    a = steps[DETERMINISTIC].sort_values(["scenario", "solver", "step"]).reset_index(drop=True)
-    b = (
-        pd.read_csv(fresh / "steps.csv")[DETERMINISTIC]
-        .sort_values(["scenario", "solver", "step"])
-        .reset_index(drop=True)
-    )
-    pd.testing.assert_frame_equal(a, b)
-
-
 # -- --resume checks what it resumes -------------------------------------------------------------
 def _resume_refused(out: Path, argv, *needles) -> str:
     before = snapshot(out)
@@ -381,3 +329,56 @@ def test_resume_of_a_corrupt_folder_is_one_line(case, tiny, cwd):
     corrupt(f)
     line = _resume_refused(out, TINY_RUN)
     assert f"{f}: " in line and says in line, line
+
+
+# last: the sweep it forks starts from a process whose earlier tests loaded the solvers' kernels
+def test_kill_and_resume(cwd):
+    """``nmpcbench run`` with spawned reference workers (``--jobs 2``), in a forked copy of this
+    process (a real separate process, as the command is, without a fresh interpreter's imports),
+    SIGKILLed after its first finished run: the workers solved that run's references (they do not
+    rerun the command) and die with it; it cannot release anything (its lock file stays). --resume
+    then finishes the sweep as a fresh run would have run it, redoing no finished run."""
+    out = cwd / "swept"
+    proc = Child([*SWEEP, "--jobs", "2", "--out", out], cwd.parent / f"{cwd.name}.err")
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list((out / "runs").glob("*.json")):
+        assert proc.poll() is None, f"the sweep ended before it was killed: {proc.err}"
+        time.sleep(0.01)
+    workers = children(proc.pid)
+    proc.kill()
+    # its reference workers do not outlive it
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(alive(w) for w in workers):
+        time.sleep(0.05)
+    assert workers and not any(alive(w) for w in workers)
+    assert (out / LOCK_FILE).is_file()  # left behind by the killed writer
+    done_before = {p.name for p in (out / "runs").glob("*.json")}
+    assert 1 <= len(done_before) < 4, "the kill came too late to test anything"
+    for mark in done_before:  # every step of a finished run has its reference cost
+        steps = pd.read_csv(out / "runs" / mark.replace(".json", ".steps.csv"))
+        assert len(steps) == STEPS and steps["reference_cost"].notna().all()
+    mtimes = {
+        p.name: p.stat().st_mtime_ns
+        for p in (out / "runs").iterdir()
+        if p.name.split(".")[0] + ".json" in done_before
+    }
+
+    assert main([*SWEEP, "--out", str(out), "--resume"]) == 0
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["complete"] and len(meta["invocations"]) == 2
+    for name, mtime in mtimes.items():  # finished runs were not redone
+        assert (out / "runs" / name).stat().st_mtime_ns == mtime
+    steps = pd.read_csv(out / "steps.csv")
+    counts = steps.groupby(["scenario", "solver"]).size()
+    assert len(counts) == 4 and (counts == STEPS).all()  # every run once, no duplicate rows
+    assert len(pd.read_csv(out / "summary.csv")) == 4
+
+    fresh = cwd / "fresh"  # compared on deterministic columns only: no reference needed
+    assert main([*SWEEP, "--out", str(fresh), "--no-suboptimality"]) == 0
+    a = steps[DETERMINISTIC].sort_values(["scenario", "solver", "step"]).reset_index(drop=True)
+    b = (
+        pd.read_csv(fresh / "steps.csv")[DETERMINISTIC]
+        .sort_values(["scenario", "solver", "step"])
+        .reset_index(drop=True)
+    )
+    pd.testing.assert_frame_equal(a, b)
