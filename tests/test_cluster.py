@@ -52,6 +52,9 @@ SWEEP = [
     "--quiet",
 ]
 RUNS, STEPS = 8, 10
+#: One group of one run (RCPROP on eight, four steps), for a test of where the runs ran.
+ONE_GROUP = ["run", "eight", "--solver", "rcprop", "--set", "duration=0.2", "--no-suboptimality"]
+ONE_GROUP += ["--rounds", "1", "--quiet"]
 
 
 #: The columns that differ between two runs of one sweep, named in one place: clock readings (every
@@ -438,8 +441,8 @@ def test_the_scheduler_from_the_environment(scheduler, tmp_path, monkeypatch, ca
     assert "$NMPCBENCH_SCHEDULER tcp://127.0.0.1:9: cannot connect" in capsys.readouterr().err
     monkeypatch.setenv(cluster_mod.SCHEDULER_ENV, scheduler[0].scheduler_address)
     out = tmp_path / "swept"
-    assert main([*SWEEP, "--out", str(out)]) == 0
-    assert {m["where"]["worker"].split(":")[0] for m in marks(out)} == {"tcp"}
+    assert main([*ONE_GROUP, "--out", str(out)]) == 0
+    assert [m["where"]["worker"].split(":")[0] for m in marks(out)] == ["tcp"]
 
 
 @pytest.mark.parametrize("value", ["garbage", "inproc://xyz"])
