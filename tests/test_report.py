@@ -479,3 +479,19 @@ def test_a_max_claim_says_which_maximum_is_the_cold_step(small_results, cold, wo
     text = _cold_max(run, "eight", SETTINGS, "ipopt")
     warm = _warm_max(run, "eight", SETTINGS, "ipopt") / _warm_max(run, "eight", SETTINGS, "rcprop")
     assert text == f"; {words}, and over the warm steps (the second on) the max ratio is {warm:.1f}"
+
+
+def test_a_table_of_per_method_weights_names_the_solvers_the_paper_gave_none(small_results) -> None:
+    from benchmarks.report.tables import side_by_side
+
+    run = Run(ResultsFolder(small_results).read(), load_paper())
+    run.solvers = [*run.solvers, "gauss_newton"]
+    own = {"ipopt": {"Q": [750.0] * 6}, "active_set": {"Q": [750.0] * 6}}
+    params = run.params
+    run.params = lambda sc, st: {**params(sc, st), "weights": own}  # type: ignore[method-assign]
+    text = "\n".join(side_by_side(run, "3", run.paper["tables"]["3"], "eight"))
+    assert "This scenario gives each method the paper's own weights (Table 3)." in text
+    assert "The paper gave none to gauss_newton: they run with the scenario's own weights" in text
+    run.params = lambda sc, st: {**params(sc, st), "weights": {}}  # type: ignore[method-assign]
+    text = "\n".join(side_by_side(run, "3", run.paper["tables"]["3"], "eight"))
+    assert "The paper gave none" not in text  # one problem for every solver: nothing to name
