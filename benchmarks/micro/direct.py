@@ -44,7 +44,7 @@ from scenarios import Scenario, load
 from solvers.base import NoOptions, Solver, SolveResult, SolverInfo, Status
 from solvers.compiled.ccall import call_fg
 from solvers.compiled.rcprop_kernel import rprop_solve
-from solvers.nlpsol.backend import quiet_stdout
+from solvers.nlpsol.backend import quiet_stdout, shooting_path
 from solvers.problem.ocp import OCP
 from solvers.registry import SOLVERS, make_solver, register
 
@@ -132,7 +132,7 @@ def nlpsol_stepper(sc: Scenario, ocp: OCP, solver: str, readout: bool = False):
     caches, whatever it is). The status is read after the timer either way, as the backend does.
     """
     backend = make_solver(solver, ocp, sc.solver_options(solver))
-    if backend.options.get("shooting", "single") != "single":
+    if shooting_path(backend.options.get("shooting", "single"), ocp) != "single":
         raise ValueError("the direct loop covers single shooting only")
     nlp = ocp.nlp_single()
     with quiet_stdout():

@@ -13,7 +13,8 @@ from benchmarks.micro.points import SCENARIOS, problem
 def test_runner_null_solver(benchmark, scenario: str) -> None:
     """A whole closed loop of the null solver; ``extra_info`` has the cost per step."""
     sc, ocp = problem(scenario)
-    sc = sc.with_overrides({"duration": 3.0}, scenario)
+    # the null solver applies nothing: the robot drifts off the track, so no lost-track bound
+    sc = sc.with_overrides({"duration": 3.0, "lost_track": [0.0] * 6}, scenario)
     with null_solver_registered() as name:
         out = benchmark.pedantic(
             run_closed_loop,
