@@ -65,6 +65,17 @@ def breach(run: Run, scenario: str, settings: str, group: str) -> Cell:
     return cell
 
 
+def broken_limits(limits: Mapping[str, str], r: Row) -> str:
+    """The groups of ``limits`` (group -> unit) a run's summary row ``r`` broke, each by its
+    largest breach in its unit: ``atmax 8.6 m/s²``; empty where it broke none."""
+    broken = []
+    for g, unit in limits.items():
+        v = num(r.get(MAX_VIOLATION_PREFIX + g))
+        if v is not None and v > 0:
+            broken.append(f"{g} {fmt_sig(v, 2)} {unit}")
+    return ", ".join(broken)
+
+
 def closed_loop_cells(run: Run, scenario: str) -> Ends:
     """The :data:`CLOSED_LOOP_HEADER` cells of a row of a closed-loop table of ``scenario``
     (:func:`~benchmarks.report.precision.closed_loop_points`): the groups of limits its run broke,
@@ -75,12 +86,7 @@ def closed_loop_cells(run: Run, scenario: str) -> Ends:
     limits = run.view(scenario).limits
 
     def cells(r: Row) -> list[str]:
-        broken = []
-        for g, unit in limits.items():
-            v = num(r.get(MAX_VIOLATION_PREFIX + g))
-            if v is not None and v > 0:
-                broken.append(f"{g} {fmt_sig(v, 2)} {unit}")
-        breaches = (", ".join(broken) or "0") if imposed else NOT_IMPOSED
+        breaches = (broken_limits(limits, r) or "0") if imposed else NOT_IMPOSED
         status = r["run_status"]
         if status == RUN_DONE:
             return [breaches, fmt_pct(r["failure_rate"])]

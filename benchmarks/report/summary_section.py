@@ -25,14 +25,14 @@ from benchmarks.report.fmt import (
     fmt_rms,
     fmt_sig,
     md_table,
-    num,
 )
 from benchmarks.report.header import completeness_problems, noise_warnings
 from benchmarks.report.model import Run
 from benchmarks.report.names import display_name
+from benchmarks.report.outcomes import broken_limits
 from benchmarks.report.robust.seeds import median_row, seed_studies
 from benchmarks.store.keys import option_owner
-from benchmarks.store.schema import LOST_TRACK, MAX_VIOLATION_PREFIX, RUN_DONE
+from benchmarks.store.schema import LOST_TRACK, RUN_DONE
 
 TITLE = "## 1. Summary"
 #: Scenario keys whose sweep points are not a scenario's own settings in the summary: a study's
@@ -77,14 +77,10 @@ def _breach(run: Run, scenario: str, settings: str, solver: str, row: dict[str, 
     "not imposed" where the problem the solver solved had no limits."""
     if run.formulation(scenario, settings, solver) == "none":
         return NOT_IMPOSED
-    broken = []
-    for group, unit in run.view(scenario, settings).limits.items():
-        v = num(row.get(MAX_VIOLATION_PREFIX + group))
-        if v is not None and v > 0:
-            broken.append(f"{group} {fmt_sig(v, 2)} {unit}")
-    if broken or not run.view(scenario, settings).limits:
-        return ", ".join(broken) or fmt_sig(row["max_violation"], 2)
-    return "0"
+    limits = run.view(scenario, settings).limits
+    if not limits:  # a mark that records no groups: the largest breach of any limit
+        return fmt_sig(row["max_violation"], 2)
+    return broken_limits(limits, row) or "0"
 
 
 def _tracking(run: Run, scenario: str, settings: str, row: dict[str, Any]) -> str:
